@@ -1,0 +1,412 @@
+"""Newmark (average acceleration) time integration of a linear structure on
+fractional (spring + c·D^α) supports, paper eqs. (19)-(25).
+
+One step solves
+
+    M ü_{n+1} + C̄ u̇_{n+1} + K u_{n+1} = F̄_{n+1}                      (20)
+    C̄ = Δt^(1-α) C                                                   (21)
+    F̄_{n+1} = F_{n+1} - Δt^(-α) C [z_n + Σ_{j=1}^{n} A_{j+1} z_{n+1-j}]  (22)
+
+per support j, where z = w_j - y_j is the support's relative displacement
+(base excitation y_j acts through both spring and damper) and the history is
+taken on z - z_0 (Caputo form, default).  Writing Δt ż_{n+1} ≈ z_{n+1} - z_n
+shows that the damper force c Δt^(-α)[Δt ż_{n+1} + z_n + Σ...] is the GL sum
+(14) of z at t_{n+1}.
+
+Forms of the history (``form``):
+
+* ``caputo`` (default): history on z - z_0, a shaft held still at u_0 before
+  release; this reproduces the paper's seismic results.
+* ``riemann_liouville``: GL on z itself, z_0 included at its lag.
+* ``paper_literal``: eq. (22) exactly as printed: z_0 appears only as the
+  ``z_n`` term at n = 0, which adds a spurious impulse -Δt^(-α) c z_0 at the
+  first step (kept to show the effect, see MODEL.md).
+
+Two histories (``history``): ``full`` (exact GL sum, cost O(n) per step)
+and ``soe`` (bounded: exact window + sum of exponentials, see
+:mod:`fracdamp_ros.core.fractional`).  With ``soe`` every step is an affine
+map of a fixed-size state, so ``advance`` applies precomputed powers of that
+map: one matrix-vector product per block of steps.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from .fractional import FullGLHistory, SOEHistory, check_alpha
+
+FORMS = ("caputo", "riemann_liouville", "paper_literal")
+BETA, GAMMA = 0.25, 0.5  # average acceleration: unconditionally stable
+
+
+class NumericalDivergence(RuntimeError):
+    """The integration produced non-finite values or runaway energy."""
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """Per-step outputs of :meth:`NewmarkGL.advance` (arrays of length n)."""
+
+    t: np.ndarray
+    u: np.ndarray          # (n, len(dofs)) displacements of the recorded dofs
+    support_force: np.ndarray  # (n, B) spring + damper force of each support
+
+
+def _check_positive(name, x, allow_zero=False):
+    x = float(x)
+    ok = math.isfinite(x) and (x >= 0 if allow_zero else x > 0)
+    if not ok:
+        rel = "non-negative" if allow_zero else "positive"
+        raise ValueError(f"{name} must be a finite {rel} number, got {x!r}")
+    return x
+
+
+class NewmarkGL:
+    """Newmark–GL integrator of ``M ü + Σ_j c_j D^α_j z_j e_j + K u = F``.
+
+    Parameters
+    ----------
+    M, K_struct : ndarray (N, N)
+        Mass and structural stiffness (without supports).
+    dofs : sequence of int, length B
+        Degree of freedom of each support (0-based).
+    k, c, alpha : sequence of float, length B
+        Support spring (N/m), damper coefficient (N s^α/m) and order.
+    dt : float
+        Time step (s).
+    u0, v0 : ndarray (N,), optional
+        Initial state; the initial acceleration follows from the equation of
+        motion at t = 0 (a consistent start).
+    F0, y0 : initial force (N,) and base displacement (B,).
+    history : {"soe", "full"}
+    form : {"caputo", "riemann_liouville", "paper_literal"}
+    max_energy : float
+        Energy (J) above which the run is declared divergent.
+    """
+
+    def __init__(self, M, K_struct, dofs, k, c, alpha, dt, *, u0=None, v0=None,
+                 F0=None, y0=None, history="soe", form="caputo",
+                 max_energy=1e12, history_opts=None):
+        self.M = np.array(M, dtype=float)
+        self.K_struct = np.array(K_struct, dtype=float)
+        N = self.M.shape[0]
+        if self.M.shape != (N, N) or self.K_struct.shape != (N, N):
+            raise ValueError("M and K_struct must be square and of equal size")
+        self.N = N
+        self.dofs = np.array(dofs, dtype=int)
+        B = self.dofs.size
+        self.B = B
+        if np.any(self.dofs < 0) or np.any(self.dofs >= N):
+            raise ValueError(f"support dofs must lie in [0, {N - 1}]")
+        self.k = np.array([_check_positive("k", x, True) for x in np.broadcast_to(k, B)])
+        self.c = np.array([_check_positive("c", x, True) for x in np.broadcast_to(c, B)])
+        self.alpha = np.array([check_alpha(x) for x in np.broadcast_to(alpha, B)])
+        self.dt = _check_positive("dt", dt)
+        if form not in FORMS:
+            raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+        if history not in ("soe", "full"):
+            raise ValueError(f"history must be 'soe' or 'full', got {history!r}")
+        self.form = form
+        self.history_kind = history
+        self.max_energy = float(max_energy)
+        self._history_opts = dict(history_opts or {})
+        self.E = np.zeros((N, B))
+        self.E[self.dofs, np.arange(B)] = 1.0
+        dt_ = self.dt
+        self._a = (1 / (BETA * dt_**2), GAMMA / (BETA * dt_), 1 / (BETA * dt_),
+                   1 / (2 * BETA) - 1, GAMMA / BETA - 1, dt_ * (GAMMA / (2 * BETA) - 1))
+        self._rebuild_matrices()
+        self._init_state(u0, v0, F0, y0)
+
+    # ------------------------------------------------------------------ setup
+    def _rebuild_matrices(self):
+        self.K = self.K_struct + (self.E * self.k) @ self.E.T
+        self.dta = self.dt ** (-self.alpha)            # Δt^(-α) per support
+        self.cbar = self.c * self.dt ** (1.0 - self.alpha)  # (21)
+        a0, a1 = self._a[0], self._a[1]
+        Keff = self.K + a0 * self.M + a1 * (self.E * self.cbar) @ self.E.T
+        self.Keff_inv = np.linalg.inv(Keff)
+        self._prop = None
+
+    def _init_state(self, u0, v0, F0, y0):
+        N, B = self.N, self.B
+        u = np.zeros(N) if u0 is None else np.array(u0, dtype=float).reshape(N)
+        v = np.zeros(N) if v0 is None else np.array(v0, dtype=float).reshape(N)
+        F = np.zeros(N) if F0 is None else np.array(F0, dtype=float).reshape(N)
+        y = np.zeros(B) if y0 is None else np.array(y0, dtype=float).reshape(B)
+        self._initial = (u.copy(), v.copy(), F.copy(), y.copy())
+        z0 = u[self.dofs] - y
+        self.offset = z0.copy() if self.form == "caputo" else np.zeros(B)
+        hist_z0 = z0 if self.form == "riemann_liouville" else np.zeros(B)
+        fd0 = self._initial_damper_force(z0, v[self.dofs])
+        a = np.linalg.solve(self.M, F + self.E @ (self.k * y) - self.K @ u - self.E @ fd0)
+        self.n = 0
+        if self.history_kind == "full":
+            self.hist = FullGLHistory(self.alpha, hist_z0)
+        else:
+            self.hist = SOEHistory(self.alpha, hist_z0, **self._history_opts)
+        self.u, self.v, self.a = u, v, a
+        self.yprev = y.copy()
+        self.fd = fd0
+
+    def _initial_damper_force(self, z0, vz0):
+        """Damper force at t = 0 that makes a_0 consistent with the history."""
+        viscous = self.alpha == 1.0
+        fd = np.where(viscous, self.c * vz0, 0.0)
+        if self.form == "riemann_liouville":
+            # discrete RL at t=0 (the continuous one is singular, z0 t^-α/Γ(1-α))
+            fd = np.where(viscous, fd, self.c * self.dta * z0)
+        return fd
+
+    def reset(self, u0=None, v0=None, F0=None, y0=None):
+        """Back to a (given or the original) initial state, history cleared."""
+        u, v, F, y = self._initial
+        self._init_state(u if u0 is None else u0, v if v0 is None else v0,
+                         F if F0 is None else F0, y if y0 is None else y0)
+
+    def set_support(self, j: int, *, k=None, c=None, alpha=None):
+        """Change a support's parameters between steps; the history is kept."""
+        newk = self.k[j] if k is None else _check_positive("k", k, True)
+        newc = self.c[j] if c is None else _check_positive("c", c, True)
+        newa = self.alpha[j] if alpha is None else check_alpha(alpha)
+        self.k[j], self.c[j] = newk, newc
+        if newa != self.alpha[j]:
+            self.alpha[j] = newa
+            self.hist.set_alpha(j, newa)
+        self._rebuild_matrices()
+
+    # ------------------------------------------------------------- stepping
+    @property
+    def t(self) -> float:
+        return self.n * self.dt
+
+    def _newmark(self, u, v, a, yprev, F, y, H):
+        """One Newmark step given the GL history term H (per support).
+
+        Works on single states (N,) or on column stacks (N, ncols), which is
+        how the SOE propagator is assembled from this very code.
+        """
+        a0, a1, a2, a3, a4, a5 = self._a
+        col = (slice(None),) + (None,) * (u.ndim - 1)
+        d = self.dofs
+        rhs = (F + self.E @ (self.k[col] * y)
+               + self.M @ (a0 * u + a2 * v + a3 * a)
+               + self.E @ (self.cbar[col] * (a1 * u[d] + a4 * v[d] + a5 * a[d])
+                           - self.c[col] * self.dta[col] * (H - (y - yprev))))
+        u1 = self.Keff_inv @ rhs
+        acc1 = a0 * (u1 - u) - a2 * v - a3 * a
+        v1 = v + self.dt * ((1 - GAMMA) * a + GAMMA * acc1)
+        fd1 = self.c[col] * self.dta[col] * (self.dt * v1[d] - (y - yprev) + H)
+        return u1, v1, acc1, fd1
+
+    def _newest(self, u, yprev):
+        """z_n - offset, the 'z_n' term of (22), taken from the state."""
+        col = (slice(None),) + (None,) * (u.ndim - 1)
+        return u[self.dofs] - yprev - self.offset[col]
+
+    def step(self, F=None, y=None):
+        """Advance one step with force F_{n+1} (N,) and base y_{n+1} (B,)."""
+        F = np.zeros(self.N) if F is None else np.asarray(F, dtype=float)
+        y = self.yprev if y is None else np.asarray(y, dtype=float)
+        H = self._newest(self.u, self.yprev) + self.hist.lagged()
+        u1, v1, a1, fd1 = self._newmark(self.u, self.v, self.a, self.yprev, F, y, H)
+        self.hist.push(u1[self.dofs] - y - self.offset)
+        self.u, self.v, self.a, self.fd, self.yprev = u1, v1, a1, fd1, y.copy()
+        self.n += 1
+        self._check()
+
+    def advance(self, n: int, F=None, y=None, record_dofs=None):
+        """Advance ``n`` steps with F and y held (zero-order hold).
+
+        Returns a :class:`StepRecord` of the ``record_dofs`` displacements and
+        the support forces at every step when ``record_dofs`` is given.
+        On divergence the state is rolled back and NumericalDivergence raised.
+        """
+        n = int(n)
+        F = np.zeros(self.N) if F is None else np.asarray(F, dtype=float).reshape(self.N)
+        y = self.yprev.copy() if y is None else np.broadcast_to(
+            np.asarray(y, dtype=float), (self.B,)).copy()
+        rec = None if record_dofs is None else np.asarray(record_dofs, dtype=int)
+        saved = self._snapshot()
+        try:
+            if self.history_kind == "soe":
+                out = self._propagator().advance(self, n, F, y, rec)
+            else:
+                out = self._loop(n, F, y, rec)
+            self._check()
+        except NumericalDivergence:
+            self._restore(saved)
+            raise
+        return out
+
+    def _loop(self, n, F, y, rec):
+        t0 = self.n
+        us = np.empty((n, 0 if rec is None else rec.size))
+        fs = np.empty((n, self.B))
+        for i in range(n):
+            self.step(F, y)
+            if rec is not None:
+                us[i] = self.u[rec]
+                fs[i] = self.support_forces()
+        if rec is None:
+            return None
+        return StepRecord((t0 + 1 + np.arange(n)) * self.dt, us, fs)
+
+    # --------------------------------------------------------------- outputs
+    def support_forces(self) -> np.ndarray:
+        """Force in each support: spring k (w_j - y_j) + fractional damper."""
+        return self.k * (self.u[self.dofs] - self.yprev) + self.fd
+
+    def energy(self) -> float:
+        """Kinetic + strain energy (J), bearing springs included."""
+        return 0.5 * (self.v @ self.M @ self.v + self.u @ self.K @ self.u)
+
+    def history_error_bound(self) -> float:
+        """Bound on the damper-force error of the bounded history (N)."""
+        if self.history_kind == "full":
+            return 0.0
+        return float(np.max(self.c * self.dta * self.hist.error_bound()))
+
+    def _check(self):
+        if not (np.all(np.isfinite(self.u)) and np.all(np.isfinite(self.v))):
+            raise NumericalDivergence(f"non-finite state at step {self.n}")
+        e = self.energy()
+        if not e <= self.max_energy:
+            raise NumericalDivergence(
+                f"energy {e:.3e} J exceeds max_energy {self.max_energy:.3e} J at step {self.n}")
+
+    def _snapshot(self):
+        import copy
+        return (self.u, self.v, self.a, self.fd, self.yprev.copy(), self.n,
+                copy.deepcopy(self.hist))
+
+    def _restore(self, s):
+        self.u, self.v, self.a, self.fd, self.yprev, self.n, self.hist = s
+
+    def _propagator(self):
+        if self._prop is None:
+            self._prop = SOEPropagator(self)
+        return self._prop
+
+
+class SOEPropagator:
+    """The SOE Newmark–GL step as an affine map X_{n+1} = T X_n + Bw w.
+
+    X = [u, v, a, y_prev, f_damper, W, S] (fixed size), w = [F, y, offset].
+    T and Bw are obtained by applying :meth:`NewmarkGL._newmark` and the SOE
+    update to identity matrices, so they are the explicit step exactly.
+    ``advance`` then applies T^m per block of m steps.
+    """
+
+    def __init__(self, nm: NewmarkGL, block: int = 10):
+        self.nm = nm
+        h = nm.hist
+        N, B, K, L = nm.N, nm.B, h.W.shape[1], h.S.shape[1]
+        self.sizes = [N, N, N, B, B, B * K, B * L]
+        self.edges = np.cumsum([0] + self.sizes)
+        self.dim = int(self.edges[-1])
+        self.nw = N + 2 * B
+        self.K, self.L = K, L
+        I = np.eye(self.dim)
+        self.T = self._affine_step(I, np.zeros((self.nw, self.dim)))
+        self.Bw = self._affine_step(np.zeros((self.dim, self.nw)), np.eye(self.nw))
+        self.block = block
+        self.Tm = np.linalg.matrix_power(self.T, block)
+        G = self.Bw.copy()
+        for _ in range(block - 1):
+            G = self.T @ G + self.Bw
+        self.Gm = G
+        self._out_cache = {}
+
+    def _split(self, X):
+        e = self.edges
+        return [X[e[i]:e[i + 1]] for i in range(7)]
+
+    def _affine_step(self, X, w):
+        nm, B = self.nm, self.nm.B
+        u, v, a, yprev, _fd, W, S = self._split(X)
+        ncol = X.shape[1]
+        W = W.reshape(B, self.K, ncol)
+        S = S.reshape(B, self.L, ncol)
+        F, y, off = w[:nm.N], w[nm.N:nm.N + B], w[nm.N + B:]
+        h = nm.hist
+        lagged = (np.einsum("bj,bjc->bc", h.g_win, W)
+                  + np.einsum("bl,blc->bc", h.w_soe, S))
+        H = u[nm.dofs] - yprev - off + lagged
+        u1, v1, a1, fd1 = nm._newmark(u, v, a, yprev, F, y, H)
+        z1 = u1[nm.dofs] - y - off
+        S1 = h.decay[None, :, None] * S + h.entry[None, :, None] * W[:, -1:, :]
+        W1 = np.concatenate((z1[:, None, :], W[:, :-1, :]), axis=1)
+        return np.vstack((u1, v1, a1, y, fd1, W1.reshape(-1, ncol), S1.reshape(-1, ncol)))
+
+    def pack(self, nm):
+        h = nm.hist
+        return np.concatenate((nm.u, nm.v, nm.a, nm.yprev, nm.fd, h.W.ravel(), h.S.ravel()))
+
+    def unpack(self, nm, X, n_steps, zmax):
+        u, v, a, yprev, fd, W, S = self._split(X)
+        nm.u, nm.v, nm.a, nm.yprev, nm.fd = u.copy(), v.copy(), a.copy(), yprev.copy(), fd.copy()
+        h = nm.hist
+        h.W = W.reshape(nm.B, self.K).copy()
+        h.S = S.reshape(nm.B, self.L).copy()
+        h._n += n_steps
+        h.max_abs = np.maximum(h.max_abs, zmax)
+        nm.n += n_steps
+
+    def _outputs(self, rec):
+        """Rows giving, at each of the m steps of a block, u[rec] and the
+        support forces from the block's start state and input."""
+        key = tuple(rec)
+        if key not in self._out_cache:
+            nm, e = self.nm, self.edges
+            R = np.zeros((len(rec) + 2 * nm.B, self.dim))
+            R[np.arange(len(rec)), rec] = 1.0
+            r = len(rec)
+            # support force = k (u_d - y_prev) + f_damper; rows for u_d, y, fd
+            for j in range(nm.B):
+                R[r + j, nm.dofs[j]] = 1.0
+                R[r + j, e[3] + j] = -1.0
+                R[r + nm.B + j, e[4] + j] = 1.0
+            O, P = [], []
+            Rk, Pk = R.copy(), np.zeros((R.shape[0], self.nw))
+            for _ in range(self.block):
+                Pk = Pk + Rk @ self.Bw   # R G_k = Σ_{i<k} R T^i Bw
+                Rk = Rk @ self.T
+                O.append(Rk)
+                P.append(Pk)
+            self._out_cache[key] = (np.vstack(O), np.vstack(P), R.shape[0])
+        return self._out_cache[key]
+
+    def advance(self, nm, n, F, y, rec):
+        w = np.concatenate((F, y, nm.offset))
+        X = self.pack(nm)
+        gw, bw = self.Gm @ w, self.Bw @ w
+        m, B, K = self.block, nm.B, self.K
+        nblk, rem = divmod(n, m)
+        W0 = self.edges[5]
+        zmax = np.zeros(B)
+        if rec is not None:
+            O, P, nr = self._outputs(rec)
+            Pw = P @ w
+            out = np.empty((n, nr))
+            R1, P1 = O[:nr], P[:nr] @ w     # one-step output rows
+        for b in range(nblk):
+            if rec is not None:
+                out[b * m:(b + 1) * m] = (O @ X + Pw).reshape(m, nr)
+            X = self.Tm @ X + gw
+            # the window holds the last K ≥ m samples of z: an exact running max
+            zmax = np.maximum(zmax, np.abs(X[W0:W0 + B * K]).reshape(B, K).max(axis=1))
+        for i in range(rem):
+            if rec is not None:
+                out[nblk * m + i] = R1 @ X + P1
+            X = self.T @ X + bw
+            zmax = np.maximum(zmax, np.abs(X[W0:W0 + B * K:K]))
+        t0 = nm.n
+        self.unpack(nm, X, n, zmax)
+        if rec is None:
+            return None
+        r = len(rec)
+        forces = nm.k * out[:, r:r + B] + out[:, r + B:r + 2 * B]
+        return StepRecord((t0 + 1 + np.arange(n)) * nm.dt, out[:, :r], forces)
