@@ -1,0 +1,226 @@
+"""Complex eigenmodes of the shaft on fractional bearings, eqs. (17)-(18):
+
+    (-λ_r M + K_shaft + K*_supp(ω_r)) Φ_r = 0,
+    K*_supp(ω) = Σ_j (k_j + c_j (iω)^α_j) e_j e_jᵀ,
+    ω_r = Re √λ_r,   η_r = Im λ_r / Re λ_r.
+
+Method.  In the undamped modal basis (K_shaft + Σ k_j e_j e_jᵀ, M), with
+eigenvalues λ0_i and bearing rows U (2 × N), the damped problem is
+diag(λ0) + Uᵀ D(ω) U with D = diag(c_j (iω)^α_j): a diagonal plus a rank-2
+term.  For fixed ω its eigenvalues are the roots of the 2×2 secular
+determinant det(I + D Σ_i u_i u_iᵀ / (λ0_i - λ)), O(N) per evaluation; the
+pole at λ0_r is removed analytically (matrix determinant lemma) so the root
+near mode r is found by a complex secant iteration.  The outer condition
+ω = Re √λ(ω) is solved by a secant iteration on ω (fixed-point iteration
+alone stalls at heavy damping).  Everything is exact: no modal truncation.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from .shaft import Shaft
+
+
+@dataclass(frozen=True)
+class ComplexMode:
+    lam: complex            # λ_r
+    omega: float            # ω_r = Re √λ_r (rad/s)
+    loss_factor: float      # η_r = Im λ_r / Re λ_r
+    shape: np.ndarray       # complex Φ_r (N,), largest component = 1
+    iterations: int         # outer (ω) iterations
+    residual: float         # normwise backward error of (17) at ω_r
+    omega_undamped: float   # ω of the undamped mode it continues from
+
+    @property
+    def w_real(self) -> np.ndarray:
+        """Real part of the transverse displacement, normalised to max |.| = 1."""
+        w = self.shape[0::2].real
+        mx = np.max(np.abs(w))
+        return w / mx if mx > 0 else w
+
+    @property
+    def w_phase(self) -> np.ndarray:
+        """Phase (rad) of the transverse displacement along the shaft."""
+        return np.angle(self.shape[0::2])
+
+
+@dataclass(frozen=True)
+class ModalResults:
+    modes: tuple
+    elapsed_s: float = 0.0
+
+    @property
+    def omega(self) -> np.ndarray:
+        return np.array([m.omega for m in self.modes])
+
+    @property
+    def loss_factor(self) -> np.ndarray:
+        return np.array([m.loss_factor for m in self.modes])
+
+    @property
+    def lam(self) -> np.ndarray:
+        return np.array([m.lam for m in self.modes])
+
+    def as_dict(self, shapes: bool = True) -> dict:
+        out = []
+        for i, m in enumerate(self.modes):
+            d = {"mode": i + 1, "omega": m.omega, "frequency_hz": m.omega / (2 * math.pi),
+                 "loss_factor": m.loss_factor, "lambda": [m.lam.real, m.lam.imag],
+                 "iterations": m.iterations, "residual": m.residual,
+                 "omega_undamped": m.omega_undamped}
+            if shapes:
+                d["w_real"] = m.w_real.tolist()
+                d["w_phase"] = m.w_phase.tolist()
+            out.append(d)
+        return {"modes": out, "elapsed_s": self.elapsed_s}
+
+
+def _d_of(shaft: Shaft, omega: float) -> np.ndarray:
+    """Damper part of K*_supp: c_j (iω)^α_j (springs are in the basis)."""
+    return np.array([b.c * (1j * omega) ** b.alpha if b.c > 0 else 0j for b in shaft.bearings])
+
+
+class _Secular:
+    def __init__(self, lam0, U):
+        self.lam0 = lam0
+        self.U = U           # (N, 2): row i = u_i
+
+    def f(self, lam, d, r):
+        """δ det(I + D G) with the λ0_r pole removed (δ = λ0_r - λ)."""
+        U, lam0 = self.U, self.lam0
+        delta = lam0 - lam
+        delta[r] = 1.0
+        inv = 1.0 / delta
+        inv[r] = 0.0
+        G = (U.T * inv) @ U                       # 2×2, mode r excluded
+        A = np.eye(2) + d[:, None] * G
+        ur = U[r]
+        adjA = np.array([[A[1, 1], -A[0, 1]], [-A[1, 0], A[0, 0]]])
+        detA = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+        return detA * (lam0[r] - lam) + ur @ adjA @ (d * ur)
+
+    def root(self, lam_start, d, r, tol=1e-14, maxit=60):
+        x0 = lam_start
+        x1 = lam_start * (1 + 1e-6) + 1e-9 * (abs(lam_start) + 1.0) * 1j
+        f0, f1 = self.f(x0, d, r), self.f(x1, d, r)
+        for _ in range(maxit):
+            if f1 == f0:
+                break
+            x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
+            x0, f0 = x1, f1
+            x1, f1 = x2, self.f(x2, d, r)
+            if abs(x1 - x0) <= tol * max(abs(x1), 1e-30):
+                break
+        return x1
+
+    def vector(self, lam, d, r):
+        """Null vector in modal coordinates: x_i = -u_i·ξ / (λ0_i - λ)."""
+        U, lam0 = self.U, self.lam0
+        delta = lam0 - lam
+        if np.all(d == 0):
+            x = np.zeros(lam0.size, complex)
+            x[r] = 1.0
+            return x
+        G = (U.T / delta) @ U
+        M2 = np.eye(2) + d[:, None] * G
+        i = int(np.argmax(np.abs(M2).sum(axis=1)))
+        xi = np.array([-M2[i, 1], M2[i, 0]])
+        return -(U @ xi) / delta
+
+
+def complex_modes(shaft: Shaft, n_modes: int = 10, rtol: float = 1e-10,
+                  start: ModalResults | None = None, max_iter: int = 100) -> ModalResults:
+    """First ``n_modes`` complex modes of (17), each to relative ``rtol`` in ω.
+
+    ``start``: a previous solution (other bearing parameters) to continue
+    from, so that modes keep their identity as α, k or c change.
+    """
+    import time
+    t0 = time.perf_counter()
+    lam0, Phi0 = shaft.undamped_modes()
+    N = lam0.size
+    n_modes = int(n_modes)
+    if not 1 <= n_modes <= N:
+        raise ValueError(f"n_modes must be in [1, {N}], got {n_modes}")
+    U = Phi0[shaft.bearing_dofs, :].T.copy()
+    sec = _Secular(lam0, U)
+    modes = []
+    for r in range(n_modes):
+        lam_guess = complex(start.modes[r].lam) if start is not None and r < len(start.modes) else complex(lam0[r])
+        try:
+            lam, omega, it = _solve_mode(shaft, sec, r, lam_guess, rtol, max_iter)
+        except ArithmeticError:
+            lam, omega, it = _continuation(shaft, sec, r, rtol, max_iter)
+        modes.append((r, lam, omega, it))
+    # identity check: two modes converging to one root → continue in damping
+    lams = np.array([m[1] for m in modes])
+    for i in range(len(modes)):
+        if np.any(np.abs(lams[:i] - lams[i]) < 1e-8 * abs(lams[i]) + 1e-12):
+            r = modes[i][0]
+            lam, omega, it = _continuation(shaft, sec, r, rtol, max_iter)
+            modes[i] = (r, lam, omega, it)
+            lams[i] = lam
+    out = []
+    Kshaft, M = shaft.K_shaft, shaft.M
+    nK, nM = np.linalg.norm(Kshaft, 1) + shaft.k.max(), np.linalg.norm(M, 1)
+    for r, lam, omega, it in modes:
+        d = _d_of(shaft, omega)
+        x = sec.vector(lam, d, r)
+        phi = Phi0 @ x
+        phi = phi / phi[np.argmax(np.abs(phi))]
+        Kstar = Kshaft.astype(complex)
+        Kstar[shaft.bearing_dofs, shaft.bearing_dofs] += np.array(
+            [b.support_stiffness(omega) for b in shaft.bearings])
+        # normwise backward error of (17) (Tisseur 2000): ~1e-16 when exact
+        resid = np.linalg.norm(Kstar @ phi - lam * (M @ phi), 1) / (
+            (nK + abs(lam) * nM) * np.linalg.norm(phi, 1))
+        eta = lam.imag / lam.real if lam.real != 0 else math.inf
+        out.append(ComplexMode(lam, omega, eta, phi, it, float(resid), math.sqrt(lam0[r])))
+    return ModalResults(tuple(out), time.perf_counter() - t0)
+
+
+def _omega_of(lam: complex) -> float:
+    return float(np.sqrt(complex(lam)).real)   # principal root: Re ≥ 0
+
+
+def _solve_mode(shaft, sec, r, lam_guess, rtol, max_iter, scale=1.0):
+    """Secant on g(ω) = Re√λ(ω) - ω, λ(ω) the secular root near mode r."""
+    def lam_of(omega, guess):
+        return sec.root(guess, scale * _d_of(shaft, omega), r)
+
+    w0 = _omega_of(lam_guess)
+    lam_a = lam_of(w0, lam_guess)
+    g0 = _omega_of(lam_a) - w0
+    if abs(g0) <= rtol * max(w0, 1e-300):
+        return lam_a, _omega_of(lam_a), 1
+    w1 = w0 + g0                     # one fixed-point step to start the secant
+    lam_b = lam_of(w1, lam_a)
+    g1 = _omega_of(lam_b) - w1
+    it = 2
+    while abs(g1) > rtol * max(abs(w1), 1e-300) and it < max_iter:
+        if g1 == g0:
+            break
+        w2 = w1 - g1 * (w1 - w0) / (g1 - g0)
+        if not w2 > 0:
+            w2 = 0.5 * w1
+        w0, g0 = w1, g1
+        w1 = w2
+        lam_b = lam_of(w1, lam_b)
+        g1 = _omega_of(lam_b) - w1
+        it += 1
+    if abs(g1) > rtol * max(abs(w1), 1e-300):
+        raise ArithmeticError(f"mode {r + 1}: ω iteration did not converge ({it} iterations)")
+    return lam_b, _omega_of(lam_b), it
+
+
+def _continuation(shaft, sec, r, rtol, max_iter):
+    """Follow mode r from the undamped problem as the dampers are ramped in."""
+    lam = complex(sec.lam0[r])
+    total = 0
+    for s in np.geomspace(1e-3, 1.0, 25):
+        lam, omega, it = _solve_mode(shaft, sec, r, lam, rtol, max_iter, scale=s)
+        total += it
+    return lam, omega, total

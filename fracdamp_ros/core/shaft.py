@@ -1,0 +1,170 @@
+"""Euler–Bernoulli shaft on two fractional bearings (paper section 3).
+
+Two DOFs per node (w, θ), consistent mass, ``elements`` elements,
+N = 2 (elements + 1) DOFs.  The bearings act on the w of the first node
+(DOF 0) and of the last node (DOF N - 2), 0-based.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import math
+
+import numpy as np
+from scipy import linalg
+
+from .fractional import check_alpha
+
+
+@dataclass(frozen=True)
+class ShaftGeometry:
+    """Paper values by default; d = 0.04 m matches the paper's frequencies."""
+
+    length: float = 1.0          # m
+    diameter: float = 0.04       # m
+    youngs_modulus: float = 210e9  # Pa
+    density: float = 7900.0      # kg/m³
+    elements: int = 60
+
+    def __post_init__(self):
+        for name in ("length", "diameter", "youngs_modulus", "density"):
+            x = float(getattr(self, name))
+            if not (math.isfinite(x) and x > 0):
+                raise ValueError(f"shaft.{name} must be a positive number, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, x)
+        if int(self.elements) != self.elements or not 1 <= int(self.elements) <= 2000:
+            raise ValueError(f"shaft.elements must be an integer in [1, 2000], got {self.elements!r}")
+        object.__setattr__(self, "elements", int(self.elements))
+
+    @property
+    def area(self) -> float:
+        return math.pi * self.diameter ** 2 / 4
+
+    @property
+    def inertia(self) -> float:
+        return math.pi * self.diameter ** 4 / 64
+
+    @property
+    def n_dofs(self) -> int:
+        return 2 * (self.elements + 1)
+
+    @property
+    def nodes_x(self) -> np.ndarray:
+        return np.linspace(0.0, self.length, self.elements + 1)
+
+
+@dataclass(frozen=True)
+class Bearing:
+    """Spring k (N/m) in parallel with a fractional damper c D^α (N s^α/m)."""
+
+    k: float = 1e4
+    c: float = 50.0
+    alpha: float = 1.0
+
+    def __post_init__(self):
+        for name in ("k", "c"):
+            x = float(getattr(self, name))
+            if not (math.isfinite(x) and x >= 0):
+                raise ValueError(f"bearing {name} must be a finite non-negative number, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, x)
+        object.__setattr__(self, "alpha", check_alpha(self.alpha))
+
+    def support_stiffness(self, omega: float) -> complex:
+        """Complex dynamic stiffness k + c (iω)^α (eq. 18)."""
+        return self.k + self.c * (1j * omega) ** self.alpha
+
+
+def beam_element(geom: ShaftGeometry):
+    """Element stiffness and consistent mass (4×4) of one beam element."""
+    le = geom.length / geom.elements
+    EI, rA = geom.youngs_modulus * geom.inertia, geom.density * geom.area
+    l, l2 = le, le * le
+    Ke = EI / le**3 * np.array([[12, 6 * l, -12, 6 * l],
+                                [6 * l, 4 * l2, -6 * l, 2 * l2],
+                                [-12, -6 * l, 12, -6 * l],
+                                [6 * l, 2 * l2, -6 * l, 4 * l2]])
+    Me = rA * le / 420 * np.array([[156, 22 * l, 54, -13 * l],
+                                   [22 * l, 4 * l2, 13 * l, -3 * l2],
+                                   [54, 13 * l, 156, -22 * l],
+                                   [-13 * l, -3 * l2, -22 * l, 4 * l2]])
+    return Ke, Me
+
+
+def assemble(geom: ShaftGeometry):
+    """Global shaft mass and stiffness (dense N×N; bandwidth 4)."""
+    Ke, Me = beam_element(geom)
+    N = geom.n_dofs
+    K = np.zeros((N, N))
+    M = np.zeros((N, N))
+    for e in range(geom.elements):
+        s = slice(2 * e, 2 * e + 4)
+        K[s, s] += Ke
+        M[s, s] += Me
+    return M, K
+
+
+class Shaft:
+    """A shaft and its two bearings: matrices, static deflection, modal basis."""
+
+    def __init__(self, geom: ShaftGeometry = ShaftGeometry(),
+                 left: Bearing = Bearing(), right: Bearing | None = None):
+        self.geom = geom
+        self.bearings = [left, left if right is None else right]
+        self.M, self.K_shaft = assemble(geom)
+        N = geom.n_dofs
+        self.N = N
+        self.bearing_dofs = np.array([0, N - 2])
+        self.end_dof = N - 2
+        self._modal = None
+
+    def with_bearing(self, j: int, **changes) -> "Shaft":
+        b = list(self.bearings)
+        b[j] = replace(b[j], **changes)
+        s = Shaft.__new__(Shaft)
+        s.__dict__.update(self.__dict__)
+        s.bearings = b
+        if "k" in changes:
+            s._modal = None
+        return s
+
+    @property
+    def k(self):
+        return np.array([b.k for b in self.bearings])
+
+    @property
+    def c(self):
+        return np.array([b.c for b in self.bearings])
+
+    @property
+    def alpha(self):
+        return np.array([b.alpha for b in self.bearings])
+
+    def stiffness(self) -> np.ndarray:
+        """K = K_shaft + Σ k_j e_j e_jᵀ (eqs. 23-24)."""
+        K = self.K_shaft.copy()
+        K[self.bearing_dofs, self.bearing_dofs] += self.k
+        return K
+
+    def node_dof(self, node: int, rotation: bool = False) -> int:
+        if not 0 <= node <= self.geom.elements:
+            raise ValueError(f"node must be in [0, {self.geom.elements}], got {node}")
+        return 2 * node + (1 if rotation else 0)
+
+    def static_deflection(self, end_displacement: float = 3e-3, dof: int | None = None) -> np.ndarray:
+        """Static shape with ``end_displacement`` imposed at ``dof`` (default:
+        w of the right end) and no other load: the paper's seismic start."""
+        dof = self.end_dof if dof is None else dof
+        K = self.stiffness()
+        free = np.setdiff1d(np.arange(self.N), [dof])
+        u = np.zeros(self.N)
+        u[dof] = end_displacement
+        u[free] = linalg.solve(K[np.ix_(free, free)], -K[free, dof] * end_displacement,
+                               assume_a="sym")
+        return u
+
+    def undamped_modes(self):
+        """(ω0², Φ0): eigenpairs of (K, M) with K_supp = k, mass-normalised
+        (Φ0ᵀ M Φ0 = I), ascending."""
+        if self._modal is None:
+            lam, phi = linalg.eigh(self.stiffness(), self.M)
+            self._modal = (np.clip(lam, 0.0, None), phi)
+        return self._modal
