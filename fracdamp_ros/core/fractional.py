@@ -199,6 +199,12 @@ class FullGLHistory:
     def newest(self) -> np.ndarray:
         return self._z[:, self._n - 1].copy()
 
+    def snapshot(self):
+        return self._n   # samples past n are simply overwritten later
+
+    def restore(self, n) -> None:
+        self._n = n
+
     def push(self, z) -> None:
         if self._n == self._z.shape[1]:
             cap = 2 * self._n
@@ -258,6 +264,12 @@ class SOEHistory:
 
     def newest(self) -> np.ndarray:
         return self.W[:, 0].copy()
+
+    def snapshot(self):
+        return (self.W.copy(), self.S.copy(), self._n, self.max_abs.copy())
+
+    def restore(self, snap) -> None:
+        self.W, self.S, self._n, self.max_abs = snap
 
     def push(self, z) -> None:
         # the sample leaving the window enters the exponential tail at lag K+1

@@ -278,12 +278,13 @@ class NewmarkGL:
                 f"energy {e:.3e} J exceeds max_energy {self.max_energy:.3e} J at step {self.n}")
 
     def _snapshot(self):
-        import copy
-        return (self.u, self.v, self.a, self.fd, self.yprev.copy(), self.n,
-                copy.deepcopy(self.hist))
+        # arrays are replaced, never mutated, by a step: references suffice,
+        # except for the history, whose own snapshot copies what it mutates
+        return (self.u, self.v, self.a, self.fd, self.yprev, self.n, self.hist.snapshot())
 
     def _restore(self, s):
-        self.u, self.v, self.a, self.fd, self.yprev, self.n, self.hist = s
+        self.u, self.v, self.a, self.fd, self.yprev, self.n, hs = s
+        self.hist.restore(hs)
 
     def _propagator(self):
         if self._prop is None:
@@ -312,12 +313,16 @@ class SOEPropagator:
         I = np.eye(self.dim)
         self.T = self._affine_step(I, np.zeros((self.nw, self.dim)))
         self.Bw = self._affine_step(np.zeros((self.dim, self.nw)), np.eye(self.nw))
-        self.block = block
-        self.Tm = np.linalg.matrix_power(self.T, block)
-        G = self.Bw.copy()
-        for _ in range(block - 1):
-            G = self.T @ G + self.Bw
-        self.Gm = G
+        # Powers for blocks of 40 and 10 steps (T^m, G_m = Σ_{i<m} T^i Bw),
+        # by doubling; 10 matches the node's 100 Hz tick at Δt = 1 ms.
+        T10 = np.linalg.matrix_power(self.T, 10)
+        G10 = self.Bw.copy()
+        for _ in range(9):
+            G10 = self.T @ G10 + self.Bw
+        T20, G20 = T10 @ T10, G10 + T10 @ G10
+        T40, G40 = T20 @ T20, G20 + T20 @ G20
+        self.powers = {40: (T40, G40), 10: (T10, G10), 1: (self.T, self.Bw)}
+        self.block = 40
         self._out_cache = {}
 
     def _split(self, X):
@@ -356,15 +361,15 @@ class SOEPropagator:
         nm.n += n_steps
 
     def _outputs(self, rec):
-        """Rows giving, at each of the m steps of a block, u[rec] and the
-        support forces from the block's start state and input."""
+        """Rows giving, at each step k = 1..40 of a block, u[rec], u_d - y_prev
+        and the damper force, from the block's start state X and input w:
+        out_k = O_k X + P_k w with O_k = R T^k, P_k = Σ_{i<k} R T^i Bw."""
         key = tuple(rec)
         if key not in self._out_cache:
             nm, e = self.nm, self.edges
-            R = np.zeros((len(rec) + 2 * nm.B, self.dim))
-            R[np.arange(len(rec)), rec] = 1.0
             r = len(rec)
-            # support force = k (u_d - y_prev) + f_damper; rows for u_d, y, fd
+            R = np.zeros((r + 2 * nm.B, self.dim))
+            R[np.arange(r), rec] = 1.0
             for j in range(nm.B):
                 R[r + j, nm.dofs[j]] = 1.0
                 R[r + j, e[3] + j] = -1.0
@@ -372,7 +377,7 @@ class SOEPropagator:
             O, P = [], []
             Rk, Pk = R.copy(), np.zeros((R.shape[0], self.nw))
             for _ in range(self.block):
-                Pk = Pk + Rk @ self.Bw   # R G_k = Σ_{i<k} R T^i Bw
+                Pk = Pk + Rk @ self.Bw
                 Rk = Rk @ self.T
                 O.append(Rk)
                 P.append(Pk)
@@ -382,27 +387,28 @@ class SOEPropagator:
     def advance(self, nm, n, F, y, rec):
         w = np.concatenate((F, y, nm.offset))
         X = self.pack(nm)
-        gw, bw = self.Gm @ w, self.Bw @ w
-        m, B, K = self.block, nm.B, self.K
-        nblk, rem = divmod(n, m)
+        B, K = nm.B, self.K
         W0 = self.edges[5]
         zmax = np.zeros(B)
         if rec is not None:
             O, P, nr = self._outputs(rec)
             Pw = P @ w
             out = np.empty((n, nr))
-            R1, P1 = O[:nr], P[:nr] @ w     # one-step output rows
-        for b in range(nblk):
-            if rec is not None:
-                out[b * m:(b + 1) * m] = (O @ X + Pw).reshape(m, nr)
-            X = self.Tm @ X + gw
-            # the window holds the last K ≥ m samples of z: an exact running max
-            zmax = np.maximum(zmax, np.abs(X[W0:W0 + B * K]).reshape(B, K).max(axis=1))
-        for i in range(rem):
-            if rec is not None:
-                out[nblk * m + i] = R1 @ X + P1
-            X = self.T @ X + bw
-            zmax = np.maximum(zmax, np.abs(X[W0:W0 + B * K:K]))
+        done = 0
+        for m in (40, 10, 1):
+            Tm, Gm = self.powers[m]
+            if n - done < m:
+                continue
+            gw = Gm @ w
+            while n - done >= m:
+                if rec is not None:
+                    out[done:done + m] = (O[:m * nr] @ X + Pw[:m * nr]).reshape(m, nr)
+                X = Tm @ X + gw
+                done += m
+                # the window holds the last K ≥ m samples of z (or the newest
+                # sample when m = 1): an exact running maximum of |z|
+                win = X[W0:W0 + B * K].reshape(B, K)
+                zmax = np.maximum(zmax, np.abs(win if m > 1 else win[:, :1]).max(axis=1))
         t0 = nm.n
         self.unpack(nm, X, n, zmax)
         if rec is None:

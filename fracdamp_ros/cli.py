@@ -1,0 +1,234 @@
+"""`fracdamp`: offline access to the numerical core, no ROS needed.
+
+    fracdamp poles    --m 1 --c 1 --k 1 --alpha 0.5
+    fracdamp response --m 1 --c 1 --k 1 --alpha 0.5 --excitation ic --x0 1
+    fracdamp critical --m 1 --k 1 --alpha 0.9
+    fracdamp modes    --diameter 0.04 --k 1e4 --c 1000 --alpha 1 --modes 5
+    fracdamp simulate --case 3
+    fracdamp analyze  RUN.mcap --out DIR
+    fracdamp replay   RUN.mcap
+
+Every subcommand prints a readable table, or with ``--json`` a document at
+full precision.  Bad arguments exit with status 2 and a message naming them.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+
+def _finite(name):
+    def conv(text):
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--{name}: not a number: {text!r}") from None
+        if not math.isfinite(x):
+            raise argparse.ArgumentTypeError(f"--{name}: must be finite, got {text!r}")
+        return x
+    return conv
+
+
+def _add_osc(p, need_c=True):
+    p.add_argument("--m", type=_finite("m"), default=1.0, help="mass m (kg)")
+    if need_c:
+        p.add_argument("--c", type=_finite("c"), default=1.0, help="damper coefficient c (N s^α/m)")
+    p.add_argument("--k", type=_finite("k"), default=1.0, help="stiffness k (N/m)")
+    p.add_argument("--alpha", type=_finite("alpha"), default=0.5, help="fractional order α in [0, 1]")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def _cpx(z):
+    return f"{z.real:+.10g} {z.imag:+.10g}j"
+
+
+def cmd_poles(a):
+    from .core.oscillator import OscillatorParams, poles
+    pr = poles(OscillatorParams(a.m, a.c, a.k, a.alpha), max_denominator=a.max_denominator)
+    if a.json:
+        return pr.as_dict()
+    lines = [f"m s^2 + c s^alpha + k = 0   m={a.m:g} c={a.c:g} k={a.k:g} alpha={a.alpha:g}",
+             f"rational alpha      p/q = {pr.p}/{pr.q}  (then Newton on (5), {pr.newton_iterations} iterations)",
+             "true poles:"]
+    lines += [f"  s = {_cpx(s)}" for s in pr.poles]
+    lines += [f"omega_d             {pr.omega_d:.10g} rad/s",
+              f"decay rate          {pr.decay_rate:.10g} 1/s",
+              f"residual |(5)|/(m+c+k) {pr.residual:.3e}",
+              f"roots of (6) in r = s^(1/q): {len(pr.r_roots)} ({int(pr.r_true.sum())} true)"]
+    for r, t, s in zip(pr.r_roots, pr.r_true, pr.s_images):
+        lines.append(f"  r = {_cpx(r)}  {'true      ' if t else 'extraneous'}  r^q = {_cpx(s)}")
+    return "\n".join(lines)
+
+
+def cmd_response(a):
+    from .core.oscillator import OscillatorParams, response
+    p = OscillatorParams(a.m, a.c, a.k, a.alpha)
+    r = response(p, a.excitation, x0=a.x0, v0=a.v0, dt=a.dt, t_end=a.t_end, scheme=a.scheme,
+                 form=a.form, history=a.history)
+    if a.json:
+        return {"m": p.m, "c": p.c, "k": p.k, "alpha": p.alpha, "excitation": a.excitation,
+                "scheme": r.scheme, "form": r.form, "order": r.order, "dt": a.dt,
+                "t": r.t.tolist(), "x": r.x.tolist()}
+    every = max(1, len(r.t) // a.rows)
+    lines = [f"response ({a.excitation}, scheme {r.scheme}, {r.form}, order {r.order:g} in dt)",
+             f"{'t (s)':>12} {'x':>16}"]
+    lines += [f"{t:12.6g} {x:16.9g}" for t, x in zip(r.t[::every], r.x[::every])]
+    return "\n".join(lines)
+
+
+def cmd_critical(a):
+    from .core.oscillator import critical_damping
+    cd = critical_damping(a.m, a.k, a.alpha)
+    if a.json:
+        return cd.as_dict()
+    if cd.exists:
+        return f"critical damping c_cr = {cd.c_critical:.6g} N s^alpha/m  (alpha={cd.alpha:g}; {cd.reason})"
+    return f"no critical damping for alpha={cd.alpha:g}: {cd.reason}"
+
+
+def _shaft_args(p):
+    p.add_argument("--length", type=_finite("length"), default=1.0)
+    p.add_argument("--diameter", type=_finite("diameter"), default=0.04)
+    p.add_argument("--youngs-modulus", type=_finite("youngs-modulus"), default=210e9)
+    p.add_argument("--density", type=_finite("density"), default=7900.0)
+    p.add_argument("--elements", type=int, default=60)
+    p.add_argument("--k", type=_finite("k"), default=1e4, help="both bearings: k (N/m)")
+    p.add_argument("--c", type=_finite("c"), default=50.0, help="both bearings: c (N s^α/m)")
+    p.add_argument("--alpha", type=_finite("alpha"), default=1.0, help="both bearings: α")
+    for side in ("left", "right"):
+        for q in ("k", "c", "alpha"):
+            p.add_argument(f"--{side}-{q}", type=_finite(f"{side}-{q}"), default=None,
+                           help=f"{side} bearing {q} (overrides --{q})")
+    p.add_argument("--json", action="store_true")
+
+
+def _shaft_from(a):
+    from .core.shaft import Bearing, ShaftGeometry
+    geom = ShaftGeometry(a.length, a.diameter, a.youngs_modulus, a.density, a.elements)
+
+    def bearing(side):
+        g = lambda q: getattr(a, f"{side}_{q}") if getattr(a, f"{side}_{q}") is not None else getattr(a, q)  # noqa: E731
+        return Bearing(g("k"), g("c"), g("alpha"))
+    return geom, bearing("left"), bearing("right")
+
+
+def cmd_modes(a):
+    from .core.eigen import complex_modes
+    from .core.shaft import Shaft
+    geom, left, right = _shaft_from(a)
+    res = complex_modes(Shaft(geom, left, right), a.modes)
+    if a.json:
+        return res.as_dict(shapes=a.shapes)
+    lines = [f"complex modes, {geom.elements} elements, d={geom.diameter:g} m; "
+             f"left k={left.k:g} c={left.c:g} a={left.alpha:g}, right k={right.k:g} c={right.c:g} a={right.alpha:g}",
+             f"{'mode':>4} {'omega_r (rad/s)':>16} {'f (Hz)':>12} {'eta_r':>12} {'iter':>5} {'backward err':>13}"]
+    for i, m in enumerate(res.modes):
+        lines.append(f"{i + 1:4d} {m.omega:16.8g} {m.omega / 2 / math.pi:12.6g} {m.loss_factor:12.5g} "
+                     f"{m.iterations:5d} {m.residual:13.2e}")
+    lines.append(f"solved in {res.elapsed_s * 1e3:.1f} ms")
+    return "\n".join(lines)
+
+
+def cmd_simulate(a):
+    from .core.plant import SEISMIC_CASES, ShaftPlant, run_seismic_case
+    if a.case is not None:
+        t, w = run_seismic_case(a.case, elements=a.elements, diameter=a.diameter, t_end=a.t_end,
+                                steps=a.steps, history=a.history, form=a.form, imposed=a.imposed)
+        title = f"seismic case {a.case}: {SEISMIC_CASES[a.case]['expect']}"
+    else:
+        geom, left, right = _shaft_from(a)
+        plant = ShaftPlant(geom, left, right, dt=a.t_end / a.steps, history=a.history, form=a.form)
+        if a.imposed:
+            plant.seismic_start(a.imposed)
+        w0 = plant.end_displacement
+        out = plant.advance(a.steps)
+        t, w = np.concatenate(([0.0], out.t)), np.concatenate(([w0], out.end_displacement))
+        title = "free run"
+    if a.out:
+        np.savetxt(a.out, np.column_stack((t, w)), header="t_s w_end_m", comments="")
+    if a.json:
+        return {"title": title, "t": t.tolist(), "w_end": w.tolist(), "form": a.form,
+                "history": a.history}
+    every = max(1, len(t) // a.rows)
+    lines = [title, f"{'t (s)':>10} {'w_end (m)':>16}"]
+    lines += [f"{ti:10.5g} {wi:16.8e}" for ti, wi in zip(t[::every], w[::every])]
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="fracdamp", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    p = sub.add_parser("poles", help="poles of m s^2 + c s^alpha + k")
+    _add_osc(p)
+    p.add_argument("--max-denominator", type=int, default=24)
+    p.set_defaults(func=cmd_poles)
+
+    p = sub.add_parser("response", help="time response of the 1-DOF oscillator")
+    _add_osc(p)
+    p.add_argument("--excitation", choices=["ic", "impulse", "step"], default="ic")
+    p.add_argument("--x0", type=_finite("x0"), default=0.0)
+    p.add_argument("--v0", type=_finite("v0"), default=0.0)
+    p.add_argument("--dt", type=_finite("dt"), default=1e-3)
+    p.add_argument("--t-end", type=_finite("t-end"), default=20.0)
+    p.add_argument("--scheme", choices=["newmark", "euler"], default="newmark")
+    p.add_argument("--form", choices=["caputo", "riemann_liouville"], default="caputo")
+    p.add_argument("--history", choices=["full", "soe"], default="full")
+    p.add_argument("--rows", type=int, default=21, help="table rows (text output)")
+    p.set_defaults(func=cmd_response)
+
+    p = sub.add_parser("critical", help="critical damping of the fractional oscillator")
+    _add_osc(p, need_c=False)
+    p.set_defaults(func=cmd_critical)
+
+    p = sub.add_parser("modes", help="complex eigenmodes of the shaft")
+    _shaft_args(p)
+    p.add_argument("--modes", type=int, default=5)
+    p.add_argument("--shapes", action="store_true", help="include mode shapes in --json")
+    p.set_defaults(func=cmd_modes)
+
+    p = sub.add_parser("simulate", help="time response of the shaft (seismic cases)")
+    _shaft_args(p)
+    p.add_argument("--case", type=int, choices=[1, 2, 3, 4], default=None)
+    p.add_argument("--t-end", type=_finite("t-end"), default=1.0)
+    p.add_argument("--steps", type=int, default=1000)
+    p.add_argument("--imposed", type=_finite("imposed"), default=3e-3,
+                   help="imposed right-end displacement of the static start (m); 0: start at rest")
+    p.add_argument("--history", choices=["full", "soe"], default="full")
+    p.add_argument("--form", choices=["caputo", "riemann_liouville", "paper_literal"], default="caputo")
+    p.add_argument("--out", default=None, help="write t, w_end columns to this file")
+    p.add_argument("--rows", type=int, default=21)
+    p.set_defaults(func=cmd_simulate)
+
+    try:
+        from .analysis import cli as analysis_cli
+        analysis_cli.register(sub)
+    except ImportError:  # analysis tools are optional (matplotlib)
+        pass
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    try:
+        out = a.func(a)
+    except (ValueError, ArithmeticError, OSError) as e:
+        print(f"fracdamp {a.cmd}: error: {e}", file=sys.stderr)
+        return 2
+    if out is None:
+        return 0
+    if isinstance(out, (dict, list)):
+        json.dump(out, sys.stdout, indent=1 if a.json else None)
+        sys.stdout.write("\n")
+    else:
+        print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,218 @@
+"""Streaming plants for the node and the command line: the FE shaft on two
+fractional bearings, and the 1-DOF oscillator, behind one small interface.
+
+A plant holds its inputs (zero-order hold), advances n steps at a time and
+exposes its state without copying any history.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import math
+
+import numpy as np
+
+from .newmark import NewmarkGL
+from .shaft import Bearing, Shaft, ShaftGeometry
+
+# The paper's seismic test (MODEL.md, section 2): 3 mm at the right end,
+# static deflection, release; T = 1 s in 1000 steps, 60 elements.
+SEISMIC_CASES = {
+    1: dict(alpha=1.0, k=1e4, c=50.0, expect="classical decaying vibration"),
+    2: dict(alpha=1.0, k=1e4, c=500.0, expect="supercritical: returns without oscillating"),
+    3: dict(alpha=0.6, k=1e4, c=5000.0, expect="returns oscillating about a drifting equilibrium, no sign change"),
+    4: dict(alpha=0.6, k=1e5, c=50.0, expect="rigid-body motion plus the first modes"),
+}
+
+
+@dataclass(frozen=True)
+class Advance:
+    """Outputs of every step of one :meth:`Plant.advance` call."""
+
+    t: np.ndarray               # (n,) simulation time (s)
+    end_displacement: np.ndarray  # (n,)
+    bearing_forces: np.ndarray  # (n, B)
+
+
+class ShaftPlant:
+    """The FE shaft on two fractional bearings, stepped by Newmark–GL."""
+
+    kind = "shaft"
+
+    def __init__(self, geom: ShaftGeometry = ShaftGeometry(), left: Bearing = Bearing(),
+                 right: Bearing | None = None, dt: float = 1e-3, history: str = "soe",
+                 form: str = "caputo", n_modal: int = 10):
+        self.shaft = Shaft(geom, left, right)
+        self.dt = float(dt)
+        self.history = history
+        self.form = form
+        self.n_modal = min(int(n_modal), self.shaft.N)
+        N = self.shaft.N
+        self.force = np.zeros(N)
+        self.base = np.zeros(2)
+        self._u0 = np.zeros(N)
+        self._make_integrator(self._u0)
+
+    def _make_integrator(self, u0):
+        s = self.shaft
+        self.nm = NewmarkGL(s.M, s.K_shaft, s.bearing_dofs, s.k, s.c, s.alpha, self.dt,
+                            u0=u0, F0=self.force, y0=self.base, history=self.history,
+                            form=self.form)
+
+    # -- inputs (already validated by the caller) --------------------------
+    def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
+        """Point force (N) and moment (N m) at ``node``, held until changed."""
+        dw, dth = self.shaft.node_dof(node), self.shaft.node_dof(node, True)
+        f = self.force.copy()
+        f[dw], f[dth] = force, moment
+        self.force = f
+
+    def clear_forces(self) -> None:
+        self.force = np.zeros(self.shaft.N)
+
+    def set_base(self, y_left: float, y_right: float) -> None:
+        self.base = np.array([y_left, y_right], dtype=float)
+
+    # -- parameters --------------------------------------------------------
+    def set_bearing(self, j: int, **changes) -> None:
+        """Change k, c and/or α of bearing j (0 left, 1 right); history kept."""
+        Bearing(**{**self.shaft.bearings[j].__dict__, **changes})  # validate first
+        self.shaft = self.shaft.with_bearing(j, **changes)
+        self.nm.set_support(j, **changes)
+
+    # -- stepping ------------------------------------------------------------
+    def advance(self, n: int) -> Advance:
+        rec = self.nm.advance(n, self.force, self.base, record_dofs=[self.shaft.end_dof])
+        return Advance(rec.t, rec.u[:, 0], rec.support_force)
+
+    def reset(self, u0=None) -> None:
+        """Back to rest (or to ``u0``) with the history cleared; inputs zeroed."""
+        self.force = np.zeros(self.shaft.N)
+        self.base = np.zeros(2)
+        self._u0 = np.zeros(self.shaft.N) if u0 is None else np.asarray(u0, dtype=float)
+        self._make_integrator(self._u0)
+
+    def seismic_start(self, end_displacement: float = 3e-3) -> np.ndarray:
+        """Static deflection under ``end_displacement`` at the right end, then
+        release (consistent initial acceleration, history cleared)."""
+        u0 = self.shaft.static_deflection(end_displacement)
+        self.reset(u0)
+        return u0
+
+    # -- state ---------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return self.nm.t
+
+    @property
+    def u(self) -> np.ndarray:
+        return self.nm.u
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.nm.v
+
+    @property
+    def end_displacement(self) -> float:
+        return float(self.nm.u[self.shaft.end_dof])
+
+    def bearing_forces(self) -> np.ndarray:
+        return self.nm.support_forces()
+
+    def modal(self):
+        """Modal displacement q, velocity q̇ and energy of the first n_modal
+        mass-normalised undamped modes: q = Φᵀ M u, E = ½(q̇² + ω² q²)."""
+        lam0, Phi = self.shaft.undamped_modes()
+        P = Phi[:, :self.n_modal].T @ self.shaft.M
+        q, qd = P @ self.nm.u, P @ self.nm.v
+        return q, qd, 0.5 * (qd**2 + lam0[:self.n_modal] * q**2)
+
+    def history_info(self) -> dict:
+        h = self.nm.hist
+        return {"kind": self.nm.history_kind, "size_per_bearing": int(h.size),
+                "bytes": int(h.nbytes()), "error_bound_N": self.nm.history_error_bound()}
+
+
+class OscillatorPlant:
+    """The 1-DOF oscillator m x'' + c D^α x + k x = F as a plant; its
+    'end displacement' is x, its 'bearing force' k x + c D^α x."""
+
+    kind = "oscillator"
+
+    def __init__(self, m=1.0, c=1.0, k=1.0, alpha=0.5, dt=1e-3, history="soe", form="caputo"):
+        from .oscillator import OscillatorParams
+        self.params = OscillatorParams(m, c, k, alpha)
+        self.dt, self.history, self.form = float(dt), history, form
+        self.force = np.zeros(1)
+        self.base = np.zeros(1)
+        self.reset()
+
+    def reset(self, x0: float = 0.0) -> None:
+        p = self.params
+        self.force = np.zeros(1)
+        self.nm = NewmarkGL([[p.m]], [[0.0]], [0], [p.k], [p.c], [p.alpha], self.dt,
+                            u0=[x0], history=self.history, form=self.form)
+
+    def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
+        if node != 0:
+            raise ValueError("the oscillator has one node, node_0")
+        self.force = np.array([force], dtype=float)
+
+    def clear_forces(self) -> None:
+        self.force = np.zeros(1)
+
+    def set_base(self, y_left: float, y_right: float = 0.0) -> None:
+        self.base = np.array([y_left], dtype=float)
+
+    def set_params(self, **changes) -> None:
+        from .oscillator import OscillatorParams
+        new = OscillatorParams(**{**self.params.__dict__, **changes})
+        if new.m != self.params.m:
+            raise ValueError("oscillator.m cannot change while running")
+        self.params = new
+        self.nm.set_support(0, k=new.k, c=new.c, alpha=new.alpha)
+
+    def advance(self, n: int) -> Advance:
+        rec = self.nm.advance(n, self.force, self.base, record_dofs=[0])
+        return Advance(rec.t, rec.u[:, 0], rec.support_force)
+
+    @property
+    def t(self) -> float:
+        return self.nm.t
+
+    @property
+    def u(self):
+        return self.nm.u
+
+    @property
+    def v(self):
+        return self.nm.v
+
+    @property
+    def end_displacement(self) -> float:
+        return float(self.nm.u[0])
+
+    def bearing_forces(self) -> np.ndarray:
+        return self.nm.support_forces()
+
+    def history_info(self) -> dict:
+        h = self.nm.hist
+        return {"kind": self.nm.history_kind, "size_per_bearing": int(h.size),
+                "bytes": int(h.nbytes()), "error_bound_N": self.nm.history_error_bound()}
+
+
+def run_seismic_case(case: int, *, elements: int = 60, diameter: float = 0.04, t_end: float = 1.0,
+                     steps: int = 1000, history: str = "full", form: str = "caputo",
+                     imposed: float = 3e-3):
+    """The paper's seismic case 1..4: right-end displacement against time."""
+    if case not in SEISMIC_CASES:
+        raise ValueError(f"case must be one of {sorted(SEISMIC_CASES)}, got {case!r}")
+    cfg = SEISMIC_CASES[case]
+    b = Bearing(cfg["k"], cfg["c"], cfg["alpha"])
+    plant = ShaftPlant(ShaftGeometry(diameter=diameter, elements=elements), b, b,
+                       dt=t_end / steps, history=history, form=form)
+    plant.seismic_start(imposed)
+    w0 = plant.end_displacement
+    out = plant.advance(steps)
+    t = np.concatenate(([0.0], out.t))
+    w = np.concatenate(([w0], out.end_displacement))
+    return t, w
