@@ -1,0 +1,172 @@
+"""One MCAP file per run, written off the real-time thread.
+
+Format (what rosbag2's MCAP storage writes, so `ros2 bag info/play`,
+Foxglove and the python readers open it): profile ``ros2``, schemas
+``ros2msg`` with every nested definition, ``cdr`` messages (exact payloads),
+channel metadata ``offered_qos_profiles``, zstd chunks with message indexes,
+summary with statistics, and a ``fracdamp_run`` metadata record.
+
+log_time and publish_time are the plant's *run time*: simulated time since
+the node started (it does not go back on reset), equal to the messages'
+header stamps.
+
+``write`` only enqueues (bounded queue, drops counted, never blocks);
+a writer thread serialises and writes.  A full disk or an unwritable
+directory stops the logging with a clear status, never the simulation.
+Each chunk is flushed to disk when complete: after SIGKILL, every complete
+chunk is recoverable (``fracdamp_ros.mcap_log.recover``).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import queue
+import threading
+import time
+
+from mcap.writer import CompressionType, Writer
+
+from .schemas import exact_cdr, full_definition, msg_type_name
+
+_DUR_INF = "    sec: 2147483647\n    nsec: 4294967295"
+
+
+def qos_yaml(reliability: int = 1, durability: int = 2, depth: int = 10, history: int = 1) -> str:
+    """offered_qos_profiles in rosbag2's YAML layout (1 reliable, 2 volatile,
+    1 transient_local; history 1 keep_last)."""
+    return (f"- history: {history}\n  depth: {depth}\n  reliability: {reliability}\n"
+            f"  durability: {durability}\n  deadline:\n{_DUR_INF}\n  lifespan:\n{_DUR_INF}\n"
+            f"  liveliness: 1\n  liveliness_lease_duration:\n{_DUR_INF}\n"
+            f"  avoid_ros_namespace_conventions: false")
+
+
+LATCHED_TOPICS = {"eigenmodes", "poles"}
+
+
+class Recorder:
+    def __init__(self, path: str, run_params: dict, version: str, chunk_size: int = 256 * 1024,
+                 queue_size: int = 20000, namespace: str = "/"):
+        self.path = path
+        self.ns = namespace.rstrip("/")
+        self.dropped = 0
+        self.written = 0
+        self.error = None
+        self._q = queue.Queue(maxsize=queue_size)
+        self._channels = {}
+        self._schemas = {}
+        self._closed = False
+        self._f = open(path, "wb")  # raises OSError: caller reports
+        self._w = Writer(self._f, chunk_size=chunk_size, compression=CompressionType.ZSTD,
+                         use_chunking=True, enable_crcs=True)
+        self._w.start(profile="ros2", library=f"fracdamp_ros {version}")
+        meta = {k: json.dumps(v) if not isinstance(v, str) else v for k, v in run_params.items()}
+        meta["fracdamp_ros.version"] = version
+        meta["started_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat()
+        self._w.add_metadata("fracdamp_run", meta)
+        self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
+        self._thread.start()
+
+    @classmethod
+    def for_node(cls, node, directory: str, params: dict, version: str):
+        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        path = os.path.join(directory, f"fracdamp_{stamp}_{os.getpid()}.mcap")
+        try:
+            os.makedirs(directory, exist_ok=True)
+            return cls(path, params, version, namespace=node.get_namespace())
+        except OSError as e:
+            node.get_logger().error(f"MCAP logging disabled: cannot write {path}: {e}")
+            return _Disabled(f"failed: {e}")
+
+    # -- producer side (any thread, never blocks) --------------------------
+    def write(self, topic: str, msg, log_time_ns: int) -> None:
+        if self._closed or self.error:
+            return
+        try:
+            self._q.put_nowait((topic, msg, int(log_time_ns)))
+        except queue.Full:
+            self.dropped += 1
+
+    def log_parameters(self, changed: dict, log_time_ns: int) -> None:
+        from rcl_interfaces.msg import ParameterEvent
+        from rclpy.parameter import Parameter
+        ev = ParameterEvent(node="shaft")
+        ev.stamp.sec, ev.stamp.nanosec = divmod(int(log_time_ns), 1_000_000_000)
+        ev.changed_parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in changed.items()]
+        self.write("/parameter_events", ev, log_time_ns)
+
+    def status(self) -> str:
+        if self.error:
+            return f"stopped: {self.error}"
+        return f"recording {self.path}: {self.written} written, {self.dropped} dropped"
+
+    # -- writer thread -------------------------------------------------------
+    def _full_topic(self, topic):
+        return topic if topic.startswith("/") else f"{self.ns}/{topic}"
+
+    def _channel(self, topic, msg):
+        ch = self._channels.get(topic)
+        if ch is None:
+            tname = msg_type_name(msg)
+            sid = self._schemas.get(tname)
+            if sid is None:
+                sid = self._w.register_schema(tname, "ros2msg", full_definition(tname).encode())
+                self._schemas[tname] = sid
+            latched = topic in LATCHED_TOPICS
+            qos = qos_yaml(durability=1 if latched else 2, depth=1 if latched else 10)
+            ch = self._w.register_channel(self._full_topic(topic), "cdr", sid,
+                                          {"offered_qos_profiles": qos})
+            self._channels[topic] = ch
+        return ch
+
+    def _run(self):
+        last_flush = time.monotonic()
+        while True:
+            item = self._q.get()
+            if item is None:
+                break
+            if self.error:
+                continue
+            topic, msg, t = item
+            try:
+                ch = self._channel(topic, msg)
+                self._w.add_message(ch, log_time=t, data=exact_cdr(msg), publish_time=t)
+                self.written += 1
+                if time.monotonic() - last_flush > 1.0:
+                    self._f.flush()
+                    last_flush = time.monotonic()
+            except OSError as e:      # disk full, I/O error: stop logging only
+                self.error = f"{e} (file readable up to its last complete chunk)"
+
+    def close(self) -> None:
+        """Drain the queue and finish the file (summary, statistics, indexes)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._q.put(None)
+        self._thread.join(timeout=30.0)
+        try:
+            if not self.error:
+                self._w.finish()
+            self._f.close()
+        except OSError as e:
+            self.error = f"could not finish the file: {e}"
+
+
+class _Disabled:
+    path = None
+
+    def __init__(self, why):
+        self.why = why
+
+    def write(self, *a, **k):
+        pass
+
+    def log_parameters(self, *a, **k):
+        pass
+
+    def status(self):
+        return self.why
+
+    def close(self):
+        pass

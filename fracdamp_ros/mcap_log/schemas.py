@@ -1,0 +1,148 @@
+"""ros2msg schema text and exact CDR payloads for MCAP files.
+
+* :func:`full_definition` concatenates a message's ``.msg`` file with those of
+  every nested type, in the rosbag2 layout (``===...`` separator lines and
+  ``MSG: pkg/Type`` headers), read from the installed share directories.
+* :func:`cdr_size` walks a message with the rosidl type strings and returns
+  the exact length of its CDR encoding; rclpy's ``serialize_message`` can
+  return trailing bytes (seen for sensor_msgs/JointState), which strict
+  readers refuse, so payloads are cut to this length.
+"""
+from __future__ import annotations
+
+import os
+import re
+
+from ament_index_python.packages import get_package_share_directory
+
+PRIMITIVE_SIZES = {
+    "bool": 1, "boolean": 1, "byte": 1, "char": 1, "octet": 1, "uint8": 1, "int8": 1,
+    "int16": 2, "uint16": 2, "int32": 4, "uint32": 4, "float": 4, "float32": 4,
+    "int64": 8, "uint64": 8, "double": 8, "float64": 8,
+}
+MSG_PRIMITIVES = set(PRIMITIVE_SIZES) | {"string", "wstring", "time", "duration"}
+SEPARATOR = "=" * 80
+
+
+def msg_type_name(msg_or_cls) -> str:
+    """'std_msgs/msg/Float64MultiArray' for a message class or instance."""
+    cls = msg_or_cls if isinstance(msg_or_cls, type) else type(msg_or_cls)
+    pkg = cls.__module__.split(".")[0]
+    return f"{pkg}/msg/{cls.__name__}"
+
+
+def _msg_file(pkg: str, name: str) -> str:
+    return os.path.join(get_package_share_directory(pkg), "msg", f"{name}.msg")
+
+
+def _deps(pkg: str, text: str):
+    out = []
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        ftype = line.split()[0]
+        if "=" in line.split()[1] if len(line.split()) > 1 else False:
+            continue  # constant
+        base = re.sub(r"\[.*\]$", "", ftype)
+        base = re.sub(r"<=\d+$", "", base)
+        if base in MSG_PRIMITIVES or base.startswith(("string<", "wstring<")):
+            continue
+        if "/" in base:
+            p, n = base.split("/", 1)
+            n = n.split("/")[-1]
+        elif base == "Header":
+            p, n = "std_msgs", "Header"
+        else:
+            p, n = pkg, base
+        out.append((p, n))
+    return out
+
+
+def full_definition(type_name: str) -> str:
+    """The ros2msg schema text of ``pkg/msg/Type`` with all nested types."""
+    pkg, _, name = type_name.split("/")
+    with open(_msg_file(pkg, name)) as f:
+        main = f.read()
+    seen, order, stack = set(), [], list(_deps(pkg, main))
+    while stack:
+        p, n = stack.pop(0)
+        if (p, n) in seen:
+            continue
+        seen.add((p, n))
+        with open(_msg_file(p, n)) as f:
+            text = f.read()
+        order.append((p, n, text))
+        stack.extend(_deps(p, text))
+    parts = [main.rstrip("\n")]
+    for p, n, text in order:
+        parts.append(f"{SEPARATOR}\nMSG: {p}/{n}\n{text.rstrip(chr(10))}")
+    return "\n".join(parts) + "\n"
+
+
+# ----------------------------------------------------------------- CDR size
+
+def _align(pos: int, n: int) -> int:
+    return pos + (-pos % n)
+
+
+def _size_of(value, typ: str, pos: int) -> int:
+    m = re.match(r"^sequence<(.+?)(?:, \d+)?>$", typ)
+    if m:
+        pos = _align(pos, 4) + 4
+        return _size_elems(value, m.group(1), pos)
+    m = re.match(r"^(.+)\[(\d+)\]$", typ)
+    if m:
+        return _size_elems(value, m.group(1), pos)
+    return _size_scalar(value, typ, pos)
+
+
+def _size_elems(values, typ, pos):
+    if typ in PRIMITIVE_SIZES:
+        n = len(values)
+        if n:
+            s = PRIMITIVE_SIZES[typ]
+            pos = _align(pos, s) + s * n
+        return pos
+    for v in values:
+        pos = _size_scalar(v, typ, pos)
+    return pos
+
+
+def _size_scalar(value, typ, pos):
+    if typ in PRIMITIVE_SIZES:
+        s = PRIMITIVE_SIZES[typ]
+        return _align(pos, s) + s
+    if typ == "string" or typ.startswith("string<"):
+        return _align(pos, 4) + 4 + len(value.encode("utf-8")) + 1
+    if typ == "wstring" or typ.startswith("wstring<"):
+        raise NotImplementedError("wstring fields are not supported")
+    # nested message
+    for fname, ftype in value.get_fields_and_field_types().items():
+        pos = _size_of(getattr(value, fname), ftype, pos)
+    return pos
+
+
+def cdr_size(msg) -> int:
+    """Length in bytes of the CDR encoding of ``msg``, with the 4-byte
+    encapsulation header (alignment is relative to the end of that header)."""
+    return 4 + _msg_size(msg)
+
+
+def _msg_size(msg) -> int:
+    pos = 0
+    for fname, ftype in msg.get_fields_and_field_types().items():
+        pos = _size_of(getattr(msg, fname), ftype, pos)
+    if pos == 0:
+        pos = 1  # an empty struct is sent as one dummy byte
+    return pos
+
+
+def exact_cdr(msg) -> bytes:
+    """serialize_message(msg) cut to its exact CDR length."""
+    from rclpy.serialization import serialize_message
+    raw = serialize_message(msg)
+    n = cdr_size(msg)
+    if n > len(raw):
+        raise ValueError(f"CDR size {n} exceeds the serialised length {len(raw)} for {msg_type_name(msg)}")
+    return raw[:n]

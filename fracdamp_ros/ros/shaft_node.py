@@ -1,0 +1,606 @@
+"""`ros2 run fracdamp_ros shaft_node`: the real-time plant.
+
+A thin adapter: messages become plain values (``fracdamp_ros.inputs``), the
+physics lives in ``fracdamp_ros.core``.  A simulation thread steps the plant
+against the wall clock (or as fast as possible with ``real_time_factor: 0``,
+publishing /clock); the executor thread serves subscriptions, services and
+parameters.  Both share the plant under one lock.
+"""
+from __future__ import annotations
+
+import json
+import math
+import signal
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, HistoryPolicy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, WrenchStamped, Point, Vector3, Pose, Quaternion
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String, ColorRGBA
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from .. import __version__
+from ..core.eigen import complex_modes
+from ..core.newmark import NumericalDivergence
+from ..core.oscillator import OscillatorParams, poles
+from ..core.plant import OscillatorPlant, ShaftPlant
+from ..core.shaft import Bearing, ShaftGeometry
+from ..inputs import InputRejected, check_stamp, parse_base_excitation, parse_force
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+MODAL_FIELDS = ("omega", "loss_factor", "q", "q_dot", "energy")
+EIGEN_FIELDS = ("omega", "loss_factor", "lambda_re", "lambda_im", "iterations", "residual")
+
+
+def _fr(lo, hi):
+    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+
+
+def _stamp(t: float) -> TimeMsg:
+    sec = int(math.floor(t))
+    return TimeMsg(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+# name: (default, description, float range or None, read_only)
+PARAMS = {
+    "model": ("shaft", "plant: 'shaft' (FE shaft) or 'oscillator' (1-DOF)", None, True),
+    "shaft.length": (1.0, "shaft length L (m)", (1e-3, 100.0), True),
+    "shaft.diameter": (0.04, "shaft diameter d (m); the paper's frequencies need 0.04", (1e-4, 10.0), True),
+    "shaft.youngs_modulus": (210e9, "Young's modulus E (Pa)", (1e6, 1e13), True),
+    "shaft.density": (7900.0, "density rho (kg/m^3)", (1.0, 1e5), True),
+    "shaft.elements": (60, "number of Euler-Bernoulli elements", (1, 400), True),
+    "oscillator.m": (1.0, "oscillator mass m (kg)", (1e-9, 1e9), True),
+    "oscillator.c": (1.0, "oscillator damper c (N s^alpha/m)", (0.0, 1e9), False),
+    "oscillator.k": (1.0, "oscillator stiffness k (N/m)", (0.0, 1e12), False),
+    "oscillator.alpha": (0.5, "oscillator fractional order alpha", (0.0, 1.0), False),
+    "time_step": (1e-3, "integration step dt (s)", (1e-6, 0.1), True),
+    "real_time_factor": (1.0, "1 = wall clock; 0 = as fast as possible, publishing /clock", (0.0, 100.0), True),
+    "publish_rate": (100.0, "rate of state topics (Hz)", (0.1, 1000.0), True),
+    "end_displacement_rate": (0.0, "rate of end_displacement (Hz); 0 = publish_rate, "
+                              "1/time_step = every step", (0.0, 100000.0), True),
+    "history": ("soe", "fractional history: 'soe' (bounded) or 'full' (exact GL, grows)", None, True),
+    "form": ("caputo", "GL form: caputo | riemann_liouville | paper_literal", None, True),
+    "modal.modes": (10, "modes on the modal and eigenmodes topics", (1, 50), True),
+    "force.node": (-1, "node of a force with empty frame_id; -1 = right end", (-1, 100000), False),
+    "seismic.end_displacement": (3e-3, "imposed right-end displacement of set_initial_deflection (m)",
+                                 (-0.05, 0.05), False),
+    "limits.max_force": (1e5, "larger |force.y| is rejected (N)", (0.0, 1e9), False),
+    "limits.max_moment": (1e4, "larger |torque.z| is rejected (N m)", (0.0, 1e9), False),
+    "limits.max_base": (0.05, "larger |base displacement| is rejected (m)", (0.0, 1.0), False),
+    "limits.max_energy": (1e6, "energy (J) above which the plant is declared divergent", (1e-6, 1e15), False),
+    "mcap.enabled": (True, "record the run to MCAP", None, True),
+    "mcap.directory": ("runs", "directory of the MCAP files", None, True),
+}
+for _side in ("left", "right"):
+    PARAMS[f"bearing_{_side}.k"] = (1e4, f"{_side} bearing stiffness k (N/m)", (0.0, 1e12), False)
+    PARAMS[f"bearing_{_side}.c"] = (50.0, f"{_side} bearing damper c (N s^alpha/m)", (0.0, 1e9), False)
+    PARAMS[f"bearing_{_side}.alpha"] = (1.0, f"{_side} bearing fractional order alpha", (0.0, 1.0), False)
+CHOICES = {"model": ("shaft", "oscillator"), "history": ("soe", "full"),
+           "form": ("caputo", "riemann_liouville", "paper_literal")}
+
+
+class StartupError(RuntimeError):
+    pass
+
+
+class ShaftNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("shaft", automatically_declare_parameters_from_overrides=False, **kwargs)
+        self._declare_parameters()
+        self._check_overrides()
+        self.p = {name: self.get_parameter(name).value for name in PARAMS}
+        for name, choices in CHOICES.items():
+            if self.p[name] not in choices:
+                raise StartupError(f"parameter {name} must be one of {choices}, got {self.p[name]!r}")
+        self.lock = threading.RLock()
+        self.dt = float(self.p["time_step"])
+        self.rtf = float(self.p["real_time_factor"])
+        self.steps_per_pub = max(1, int(round(1.0 / (self.p["publish_rate"] * self.dt))))
+        edr = self.p["end_displacement_rate"]
+        self.steps_per_end = self.steps_per_pub if edr <= 0 else max(1, int(round(1.0 / (edr * self.dt))))
+        self.plant = self._make_plant()
+        self.stats = dict(rejected=0, late_ticks=0, ticks=0, steps=0, divergences=0,
+                          step_cost_us=0.0, rejected_reasons={})
+        self.paused_reason = ""
+        self.t_base = 0.0   # run time = t_base + plant time; never goes back on reset
+        self.modes = None
+        self._last_warn = 0.0
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self.recorder = None
+
+        self.pub_end = self.create_publisher(PointStamped, "end_displacement", 10)
+        self.pub_state = self.create_publisher(JointState, "shaft_state", 10)
+        self.pub_forces = self.create_publisher(Float64MultiArray, "bearing_forces", 10)
+        self.pub_modal = self.create_publisher(Float64MultiArray, "modal", 10)
+        self.pub_eigen = self.create_publisher(Float64MultiArray, "eigenmodes", LATCHED)
+        self.pub_poles = self.create_publisher(Float64MultiArray, "poles", LATCHED)
+        self.pub_markers = self.create_publisher(MarkerArray, "markers", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.rtf == 0 else None
+
+        self.create_subscription(Float64MultiArray, "base_excitation", self._on_base, 10)
+        self.create_subscription(WrenchStamped, "force", self._on_force, 10)
+        self.create_service(Trigger, "compute_poles", self._srv_poles)
+        self.create_service(Trigger, "compute_eigenmodes", self._srv_eigen)
+        self.create_service(Trigger, "reset", self._srv_reset)
+        self.create_service(Trigger, "set_initial_deflection", self._srv_seismic)
+        self.add_on_set_parameters_callback(self._validate_params)
+        self.add_post_set_parameters_callback(self._apply_params)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+        if self.p["mcap.enabled"]:
+            self._start_recorder()
+        self._publish_poles()
+        self._update_modes()
+        self._thread = threading.Thread(target=self._sim_loop, name="sim", daemon=True)
+        self.get_logger().info(
+            f"fracdamp_ros {__version__}: model={self.p['model']} dt={self.dt:g}s rtf={self.rtf:g} "
+            f"history={self.p['history']} form={self.p['form']}")
+
+    # ----------------------------------------------------------- parameters
+    def _declare_parameters(self):
+        for name, (default, desc, rng, ro) in PARAMS.items():
+            d = ParameterDescriptor(description=desc, read_only=ro)
+            if rng is not None:
+                if isinstance(default, int) and not isinstance(default, bool):
+                    d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
+                else:
+                    d.floating_point_range = _fr(*rng)
+            self.declare_parameter(name, default, d)
+
+    def _check_overrides(self):
+        unknown = sorted(k for k in self._parameter_overrides if k not in PARAMS
+                         and k not in ("use_sim_time", "start_type_description_service"))
+        if unknown:
+            raise StartupError(f"unknown parameter(s) {unknown}: refusing to start "
+                               f"(known: see `ros2 param describe` or the README)")
+
+    def _validate_params(self, params):
+        changes = {}
+        for prm in params:
+            if prm.name not in PARAMS:
+                continue
+            if prm.name in CHOICES and prm.value not in CHOICES[prm.name]:
+                return SetParametersResult(successful=False,
+                                           reason=f"{prm.name} must be one of {CHOICES[prm.name]}")
+            changes[prm.name] = prm.value
+        try:
+            self._trial(changes)
+        except (ValueError, ArithmeticError) as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        return SetParametersResult(successful=True)
+
+    def _trial(self, changes):
+        """Raise ValueError if the combined parameters cannot be applied."""
+        p = {**self.p, **changes}
+        for side in ("left", "right"):
+            Bearing(p[f"bearing_{side}.k"], p[f"bearing_{side}.c"], p[f"bearing_{side}.alpha"])
+        OscillatorParams(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"], p["oscillator.alpha"])
+        if self.p["model"] == "shaft" and p["force.node"] > self.p["shaft.elements"]:
+            raise ValueError(f"force.node {p['force.node']} exceeds the last node {self.p['shaft.elements']}")
+
+    def _apply_params(self, params):
+        changed = {prm.name: prm.value for prm in params if prm.name in PARAMS}
+        with self.lock:
+            self.p.update(changed)
+            if self.p["model"] == "shaft":
+                for j, side in enumerate(("left", "right")):
+                    upd = {q: float(changed[f"bearing_{side}.{q}"]) for q in ("k", "c", "alpha")
+                           if f"bearing_{side}.{q}" in changed}
+                    if upd:
+                        self.plant.set_bearing(j, **upd)
+            else:
+                upd = {q: float(changed[f"oscillator.{q}"]) for q in ("c", "k", "alpha")
+                       if f"oscillator.{q}" in changed}
+                if upd:
+                    self.plant.set_params(**upd)
+        if any(k.startswith(("bearing_", "oscillator.")) for k in changed):
+            self._publish_poles()
+            self._update_modes()
+        if self.recorder is not None:
+            self.recorder.log_parameters(changed, self._sim_ns())
+
+    def _make_plant(self):
+        p = self.p
+        if p["model"] == "oscillator":
+            return OscillatorPlant(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"],
+                                   p["oscillator.alpha"], dt=self.dt, history=p["history"],
+                                   form="caputo" if p["form"] == "paper_literal" else p["form"])
+        geom = ShaftGeometry(p["shaft.length"], p["shaft.diameter"], p["shaft.youngs_modulus"],
+                             p["shaft.density"], p["shaft.elements"])
+        b = [Bearing(p[f"bearing_{s}.k"], p[f"bearing_{s}.c"], p[f"bearing_{s}.alpha"])
+             for s in ("left", "right")]
+        plant = ShaftPlant(geom, b[0], b[1], dt=self.dt, history=p["history"], form=p["form"],
+                           n_modal=p["modal.modes"])
+        plant.nm.max_energy = p["limits.max_energy"]
+        return plant
+
+    # --------------------------------------------------------------- inputs
+    def _reject(self, what, err):
+        with self.lock:
+            self.stats["rejected"] += 1
+            key = str(err).split(" ")[0]
+            self.stats["rejected_reasons"][key] = self.stats["rejected_reasons"].get(key, 0) + 1
+        now = time.monotonic()
+        if now - self._last_warn > 2.0:   # throttled
+            self._last_warn = now
+            self.get_logger().warning(f"{what} rejected: {err} ({self.stats['rejected']} rejected so far)")
+
+    def _on_base(self, msg):
+        try:
+            y = parse_base_excitation(msg.data, 2 if self.plant.kind == "shaft" else 1,
+                                      self.p["limits.max_base"])
+        except InputRejected as e:
+            return self._reject("base_excitation", e)
+        self._record_input("base_excitation", msg)
+        with self.lock:
+            self.plant.set_base(*y)
+        self._wake.set()
+
+    def _on_force(self, msg):
+        n_nodes = self.p["shaft.elements"] + 1 if self.plant.kind == "shaft" else 1
+        default = self.p["force.node"] if self.p["force.node"] >= 0 else n_nodes - 1
+        w = msg.wrench
+        try:
+            st = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            now = self.get_clock().now().nanoseconds * 1e-9
+            if st != 0.0 and abs(st - now) > 3600.0:
+                check_stamp(st, self.plant.t)
+            f = parse_force(msg.header.frame_id, w.force.y, w.torque.z, default_node=default,
+                            n_nodes=n_nodes, max_force=self.p["limits.max_force"],
+                            max_moment=self.p["limits.max_moment"],
+                            other_components=(w.force.x, w.force.z, w.torque.x, w.torque.y))
+        except InputRejected as e:
+            return self._reject("force", e)
+        self._record_input("force", msg)
+        with self.lock:
+            self.plant.set_force(f.node, f.force, f.moment)
+            self._force_pending = True
+        self._wake.set()
+
+    def _record_input(self, topic, msg):
+        if self.recorder is not None:
+            self.recorder.write(topic, msg, self._sim_ns())
+
+    # ------------------------------------------------------------- sim loop
+    def _sim_ns(self) -> int:
+        return int(round((self.t_base + self.plant.t) * 1e9))
+
+    def _rebase(self):
+        """Before a reset: keep the run clock running."""
+        self.t_base += self.plant.t
+
+    def start(self):
+        self._thread.start()
+
+    def stop(self):
+        self._stop.set()
+        self._wake.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+
+    def _sim_loop(self):
+        try:
+            if self.rtf == 0:
+                self._loop_fast()
+            else:
+                self._loop_realtime()
+        except Exception as e:  # never die silently
+            self.get_logger().error(f"simulation thread stopped: {e!r}")
+
+    def _loop_realtime(self):
+        """Steps owed = wall time elapsed × rtf / dt since the start (no drift).
+        Wakes at every publish tick, and one step after an input arrives."""
+        tick = self.steps_per_pub * self.dt / self.rtf
+        t0 = time.monotonic()
+        done = 0
+        next_wake = t0 + tick
+        self._force_pending = False
+        while not self._stop.is_set():
+            timeout = next_wake - time.monotonic()
+            if timeout > 0:
+                woke = self._wake.wait(timeout)
+                self._wake.clear()
+            else:
+                woke = False
+            if self._stop.is_set():
+                break
+            now = time.monotonic()
+            owed = int((now - t0) * self.rtf / self.dt + 1e-9) - done
+            if now - next_wake > tick:
+                self.stats["late_ticks"] += 1
+            if owed > 0:
+                self._step(owed)
+                done += owed
+            if woke:
+                # an input arrived: take one step with it as soon as it is due
+                next_wake = min(next_wake, t0 + (done + 1) * self.dt / self.rtf)
+            else:
+                k = math.floor((now - t0) / tick) + 1
+                next_wake = t0 + k * tick
+            if self.plant_reset_request():
+                t0, done = time.monotonic(), 0
+
+    def plant_reset_request(self) -> bool:
+        r = getattr(self, "_restart_clock", False)
+        self._restart_clock = False
+        return r
+
+    def _loop_fast(self):
+        while not self._stop.is_set():
+            self._step(self.steps_per_pub)
+            time.sleep(0)  # let the executor thread take the GIL
+
+    def _step(self, n):
+        with self.lock:
+            if self.paused_reason:
+                return
+            t_start = time.perf_counter()
+            first = self.plant.t
+            try:
+                out = self.plant.advance(n)
+                out = type(out)(out.t + self.t_base, out.end_displacement, out.bearing_forces)
+            except NumericalDivergence as e:
+                self.stats["divergences"] += 1
+                self.paused_reason = f"numerical divergence: {e}; plant paused, call reset"
+                self.get_logger().error(self.paused_reason)
+                return
+            cost = (time.perf_counter() - t_start) / n * 1e6
+            self.stats["step_cost_us"] = 0.9 * self.stats["step_cost_us"] + 0.1 * cost if self.stats["steps"] else cost
+            self.stats["steps"] += n
+            self.stats["ticks"] += 1
+            steps_before = int(round(first / self.dt))  # plant steps since reset
+            self._publish_steps(out, steps_before)
+
+    # ----------------------------------------------------------- publishing
+    def _publish_steps(self, out, steps_before):
+        idx = np.arange(1, out.t.size + 1) + steps_before
+        L = self.p["shaft.length"] if self.plant.kind == "shaft" else 0.0
+        pending = getattr(self, "_force_pending", False)
+        for i in np.nonzero((idx % self.steps_per_end == 0) | pending)[0]:
+            pending = False
+            msg = PointStamped()
+            msg.header.stamp = _stamp(out.t[i])
+            msg.header.frame_id = "shaft"
+            msg.point = Point(x=float(L), y=float(out.end_displacement[i]), z=0.0)
+            self.pub_end.publish(msg)
+            self._record_output("end_displacement", msg, out.t[i])
+        self._force_pending = False
+        last = out.t[-1]
+        if np.any(idx % self.steps_per_pub == 0):
+            self._publish_state(last, out.bearing_forces[-1])
+        if self.pub_clock is not None:
+            c = Clock()
+            c.clock = _stamp(last)
+            self.pub_clock.publish(c)
+
+    def _record_output(self, topic, msg, t):
+        if self.recorder is not None:
+            self.recorder.write(topic, msg, int(round(t * 1e9)))
+
+    def _publish_state(self, t, forces):
+        st = _stamp(t)
+        u, v = self.plant.u, self.plant.v
+        js = JointState()
+        js.header.stamp = st
+        js.header.frame_id = "shaft"
+        if self.plant.kind == "shaft":
+            n = u.size // 2
+            if not hasattr(self, "_joint_names"):
+                self._joint_names = [f"{q}_{i}" for i in range(n) for q in ("w", "theta")]
+            js.name = self._joint_names
+        else:
+            js.name = ["x"]
+        js.position = u.tolist()
+        js.velocity = v.tolist()
+        self.pub_state.publish(js)
+        self._record_output("shaft_state", js, t)
+        fm = Float64MultiArray(data=[float(f) for f in forces])
+        fm.layout.dim = [MultiArrayDimension(label="bearing", size=len(forces), stride=len(forces))]
+        self.pub_forces.publish(fm)
+        self._record_output("bearing_forces", fm, t)
+        if self.plant.kind == "shaft" and self.modes is not None:
+            q, qd, e = self.plant.modal()
+            nm = q.size
+            rows = np.column_stack((self.modes.omega[:nm], self.modes.loss_factor[:nm], q, qd, e))
+            mm = Float64MultiArray(data=rows.ravel().tolist())
+            nf = len(MODAL_FIELDS)
+            mm.layout.dim = [MultiArrayDimension(label="mode", size=nm, stride=nm * nf),
+                             MultiArrayDimension(label="quantity:" + ",".join(MODAL_FIELDS), size=nf, stride=nf)]
+            self.pub_modal.publish(mm)
+            self._record_output("modal", mm, t)
+            if self.stats["ticks"] % 10 == 0:
+                self._publish_markers(st)
+
+    def _publish_markers(self, st):
+        g = self.plant.shaft.geom
+        x = g.nodes_x
+        w = self.plant.u[0::2]
+        scale = 0.1 / max(float(np.max(np.abs(w))), 1e-6) if np.any(w) else 1.0
+        scale = min(scale, 100.0)
+        line = Marker()
+        line.header.stamp, line.header.frame_id = st, "shaft"
+        line.ns, line.id, line.type, line.action = "shaft", 0, Marker.LINE_STRIP, Marker.ADD
+        line.scale.x = g.diameter
+        line.pose.orientation = Quaternion(w=1.0)
+        line.color = ColorRGBA(r=0.7, g=0.7, b=0.75, a=1.0)
+        line.points = [Point(x=float(xi), y=float(wi * scale), z=0.0) for xi, wi in zip(x, w)]
+        arr = MarkerArray(markers=[line])
+        for j, xb in enumerate((0.0, g.length)):
+            b = Marker()
+            b.header.stamp, b.header.frame_id = st, "shaft"
+            b.ns, b.id, b.type, b.action = "bearings", j, Marker.CUBE, Marker.ADD
+            b.pose = Pose(position=Point(x=xb, y=-2.5 * g.diameter, z=0.0), orientation=Quaternion(w=1.0))
+            b.scale = Vector3(x=2 * g.diameter, y=2 * g.diameter, z=2 * g.diameter)
+            b.color = ColorRGBA(r=0.2, g=0.4, b=0.8, a=0.8)
+            arr.markers.append(b)
+        self.pub_markers.publish(arr)
+
+    def _publish_diagnostics(self):
+        with self.lock:
+            s = dict(self.stats)
+            hist = self.plant.history_info()
+            t = self.t_base + self.plant.t
+        wall = time.monotonic() - getattr(self, "_diag_t0", time.monotonic())
+        sim_dt = t - getattr(self, "_diag_sim0", t)
+        self._diag_t0, self._diag_sim0 = time.monotonic(), t
+        rtf = sim_dt / wall if wall > 0 else 0.0
+        st = DiagnosticStatus(name="fracdamp_ros/shaft", hardware_id=self.get_fully_qualified_name())
+        st.level = DiagnosticStatus.ERROR if self.paused_reason else (
+            DiagnosticStatus.WARN if s["late_ticks"] else DiagnosticStatus.OK)
+        st.message = self.paused_reason or "running"
+        vals = {"sim_time_s": t, "real_time_factor_measured": rtf, "late_ticks": s["late_ticks"],
+                "ticks": s["ticks"], "steps": s["steps"], "step_cost_us": s["step_cost_us"],
+                "inputs_rejected": s["rejected"], "divergences": s["divergences"],
+                "history_kind": hist["kind"], "history_size_per_bearing": hist["size_per_bearing"],
+                "history_bytes": hist["bytes"], "history_error_bound_N": hist["error_bound_N"],
+                "mcap_status": self.recorder.status() if self.recorder else "disabled"}
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
+        da = DiagnosticArray(status=[st])
+        da.header.stamp = _stamp(t)
+        self.pub_diag.publish(da)
+        self._record_output("/diagnostics", da, t)
+
+    def _publish_poles(self):
+        doc = self._poles_doc()
+        if doc is None:
+            return
+        vals = [doc["poles"][0][0], doc["poles"][0][1], doc["poles"][1][0], doc["poles"][1][1],
+                doc["omega_d"], doc["decay_rate"], doc["residual"]]
+        m = Float64MultiArray(data=[float(v) for v in vals])
+        m.layout.dim = [MultiArrayDimension(
+            label="re1,im1,re2,im2,omega_d,decay_rate,residual", size=len(vals), stride=len(vals))]
+        self.pub_poles.publish(m)
+
+    def _poles_doc(self):
+        p = self.p
+        try:
+            return poles(OscillatorParams(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"],
+                                          p["oscillator.alpha"])).as_dict()
+        except (ValueError, ArithmeticError) as e:
+            self.get_logger().error(f"poles: {e}")
+            return None
+
+    def _update_modes(self):
+        if self.plant.kind != "shaft":
+            return
+        with self.lock:
+            shaft = self.plant.shaft
+        self.modes = complex_modes(shaft, self.p["modal.modes"], start=self.modes)
+        rows = []
+        for m in self.modes.modes:
+            rows.append([m.omega, m.loss_factor, m.lam.real, m.lam.imag, m.iterations, m.residual])
+        arr = Float64MultiArray(data=np.asarray(rows, float).ravel().tolist())
+        nf = len(EIGEN_FIELDS)
+        arr.layout.dim = [MultiArrayDimension(label="mode", size=len(rows), stride=len(rows) * nf),
+                          MultiArrayDimension(label="quantity:" + ",".join(EIGEN_FIELDS), size=nf, stride=nf)]
+        self.pub_eigen.publish(arr)
+        self._record_output("eigenmodes", arr, self.t_base + self.plant.t)
+
+    # ------------------------------------------------------------- services
+    def _srv_poles(self, req, resp):
+        doc = self._poles_doc()
+        resp.success = doc is not None
+        resp.message = json.dumps(doc if doc is not None else {"error": "invalid oscillator parameters"})
+        return resp
+
+    def _srv_eigen(self, req, resp):
+        if self.plant.kind != "shaft":
+            resp.success, resp.message = False, json.dumps({"error": "model is oscillator: use compute_poles"})
+            return resp
+        self._update_modes()
+        resp.success = True
+        resp.message = json.dumps(self.modes.as_dict(shapes=True))
+        return resp
+
+    def _srv_reset(self, req, resp):
+        with self.lock:
+            self._rebase()
+            self.plant.reset()
+            self.paused_reason = ""
+            self._restart_clock = True
+            t = self.plant.t
+        resp.success, resp.message = True, json.dumps({"reset": True, "t": t})
+        return resp
+
+    def _srv_seismic(self, req, resp):
+        if self.plant.kind != "shaft":
+            resp.success, resp.message = False, json.dumps({"error": "model is oscillator"})
+            return resp
+        d = float(self.p["seismic.end_displacement"])
+        with self.lock:
+            self._rebase()
+            u0 = self.plant.seismic_start(d)
+            self.paused_reason = ""
+            self._restart_clock = True
+        resp.success = True
+        resp.message = json.dumps({"end_displacement": d, "w0": u0[0::2].tolist(),
+                                   "theta0": u0[1::2].tolist()})
+        return resp
+
+    # ------------------------------------------------------------ recording
+    def _start_recorder(self):
+        try:
+            from ..mcap_log.recorder import Recorder
+        except ImportError as e:
+            self.get_logger().error(f"MCAP logging unavailable: {e}")
+            return
+        self.recorder = Recorder.for_node(self, self.p["mcap.directory"], dict(self.p), __version__)
+        if self.recorder.path:
+            self.get_logger().info(f"recording to {self.recorder.path}")
+
+    def close(self):
+        self.stop()
+        if self.recorder is not None:
+            self.recorder.close()
+            self.get_logger().info(f"MCAP closed: {self.recorder.status()}")
+
+
+def main(args=None):
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = None
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        node = ShaftNode()
+        node.start()
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except StartupError as e:
+        import sys
+        print(f"shaft_node: {e}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())
