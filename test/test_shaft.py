@@ -1,0 +1,216 @@
+"""FE shaft, complex eigenmodes and Newmark–GL against independent references."""
+import math
+
+import numpy as np
+import pytest
+from scipy import linalg
+
+from fracdamp_ros.core.eigen import complex_modes
+from fracdamp_ros.core.newmark import NewmarkGL, NumericalDivergence
+from fracdamp_ros.core.oscillator import OscillatorParams, exact_response
+from fracdamp_ros.core.plant import ShaftPlant, run_seismic_case
+from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
+
+FREE_FREE = np.array([4.730040745, 7.853204624, 10.99560784, 14.13716549])
+GEOM = ShaftGeometry()
+
+
+def _beam_omega(beta_l, g=GEOM):
+    return beta_l ** 2 * math.sqrt(g.youngs_modulus * g.inertia / (g.density * g.area * g.length ** 4))
+
+
+def test_soft_bearings_give_free_free_frequencies():
+    lam, _ = Shaft(GEOM, Bearing(1e-6, 0, 1)).undamped_modes()
+    w = np.sqrt(lam)
+    assert w[0] < 1e-2 and w[1] < 1e-2            # two rigid-body modes
+    np.testing.assert_allclose(w[2:6], _beam_omega(FREE_FREE), rtol=5e-6)  # 60-element mesh error
+
+
+def test_stiff_bearings_give_pinned_pinned_frequencies():
+    lam, _ = Shaft(GEOM, Bearing(1e13, 0, 1)).undamped_modes()
+    np.testing.assert_allclose(np.sqrt(lam[:4]), _beam_omega(np.pi * np.arange(1, 5)), rtol=1e-5)
+
+
+def test_mesh_convergence_is_fourth_order():
+    errs = []
+    for ne in (4, 8, 16):
+        lam, _ = Shaft(ShaftGeometry(elements=ne), Bearing(1e13, 0, 1)).undamped_modes()
+        errs.append(abs(math.sqrt(lam[2]) / _beam_omega(3 * np.pi) - 1))
+    assert errs[0] / errs[1] > 12 and errs[1] / errs[2] > 12
+
+
+@pytest.mark.parametrize("c,alpha", [(50, 1.0), (1000, 1.0), (5000, 0.6), (50, 0.6), (1000, 0.3)])
+def test_complex_modes_satisfy_the_nonlinear_eigenproblem(c, alpha):
+    shaft = Shaft(GEOM, Bearing(1e4, c, alpha))
+    res = complex_modes(shaft, 10)
+    for m in res.modes:
+        assert m.residual < 1e-12
+        # ω_r really is Re √λ_r of the problem evaluated at ω_r (fixed point)
+        assert m.omega == pytest.approx(np.sqrt(m.lam).real, rel=1e-10)
+        Kstar = shaft.K_shaft.astype(complex)
+        Kstar[shaft.bearing_dofs, shaft.bearing_dofs] += [b.support_stiffness(m.omega) for b in shaft.bearings]
+        smin = linalg.svdvals(Kstar - m.lam * shaft.M)[-1]
+        assert smin < 1e-9 * np.linalg.norm(Kstar, 2)
+    assert len(set(np.round(res.omega, 6))) == 10   # ten distinct modes
+
+
+def test_light_viscous_damping_matches_quadratic_eigenproblem():
+    shaft = Shaft(GEOM, Bearing(1e4, 2.0, 1.0))
+    res = complex_modes(shaft, 6)
+    N = shaft.N
+    C = np.zeros((N, N))
+    C[shaft.bearing_dofs, shaft.bearing_dofs] = 2.0
+    K = shaft.stiffness()
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-K, -C]])
+    Bm = np.block([[np.eye(N), np.zeros((N, N))], [np.zeros((N, N)), shaft.M]])
+    s = linalg.eig(A, Bm, right=False)
+    s = s[s.imag > 0]
+    s = s[np.argsort(s.imag)][:6]
+    np.testing.assert_allclose(res.omega, s.imag, rtol=5e-4)
+    zeta = -s.real / np.abs(s)
+    np.testing.assert_allclose(res.loss_factor, 2 * zeta, rtol=1e-2)
+
+
+def test_mode_tracking_keeps_identity_under_small_changes():
+    a = complex_modes(Shaft(GEOM, Bearing(1e4, 1000, 0.8)), 8)
+    b = complex_modes(Shaft(GEOM, Bearing(1e4, 1020, 0.81)), 8, start=a)
+    np.testing.assert_allclose(b.omega, a.omega, rtol=0.05)
+
+
+def test_complex_mode_shape_phase_is_not_0_or_pi():
+    def off_axis(c):
+        m = complex_modes(Shaft(GEOM, Bearing(1e4, c, 1.0), Bearing(2e4, 0.2 * c, 0.5)), 5).modes[3]
+        ph = np.mod(m.w_phase, np.pi)
+        return np.sum(np.minimum(ph, np.pi - ph) > 0.05)
+    # a normal (undamped) mode has phases 0 or π, jumping at its nodes; a
+    # complex mode has a travelling phase that takes the values in between
+    assert off_axis(0.0) == 0
+    assert off_axis(1000.0) >= 3
+
+
+def test_rigid_shaft_translation_matches_1dof_oscillator_exactly_inverted():
+    g = ShaftGeometry(youngs_modulus=210e9 * 1e4, elements=4)
+    k, c, alpha = 1e4, 200.0, 0.5
+    shaft = Shaft(g, Bearing(k, c, alpha))
+    u0 = np.zeros(shaft.N)
+    u0[0::2] = 1e-3                                    # uniform translation
+    nm = NewmarkGL(shaft.M, shaft.K_shaft, shaft.bearing_dofs, shaft.k, shaft.c, shaft.alpha,
+                   5e-5, u0=u0, history="soe")
+    rec = nm.advance(6000, record_dofs=[shaft.end_dof])
+    m_tot = g.density * g.area * g.length
+    osc = OscillatorParams(m_tot, 2 * c, 2 * k, alpha)
+    t = rec.t[999::1000]
+    ref = exact_response(osc, t, "ic", x0=1e-3)
+    np.testing.assert_allclose(rec.u[999::1000, 0], ref, atol=5e-3 * 1e-3)
+
+
+def test_newmark_gl_is_first_order_in_dt_for_fractional_bearings():
+    # rigid translation on fractional bearings against the exact inverse Laplace
+    g = ShaftGeometry(youngs_modulus=210e9 * 1e4, elements=2)
+    k, c, alpha = 1e4, 500.0, 0.6
+    shaft = Shaft(g, Bearing(k, c, alpha))
+    u0 = np.zeros(shaft.N)
+    u0[0::2] = 1e-3
+    osc = OscillatorParams(g.density * g.area * g.length, 2 * c, 2 * k, alpha)
+    t = np.array([0.05, 0.1, 0.2, 0.3])
+    ref = exact_response(osc, t, "ic", x0=1e-3)
+    errs = []
+    for dt in (4e-4, 2e-4, 1e-4):
+        nm = NewmarkGL(shaft.M, shaft.K_shaft, shaft.bearing_dofs, shaft.k, shaft.c, shaft.alpha,
+                       dt, u0=u0, history="full")
+        rec = nm.advance(int(round(0.3 / dt)), record_dofs=[0])
+        errs.append(np.max(np.abs(rec.u[np.round(t / dt).astype(int) - 1, 0] - ref)))
+    ratios = np.array(errs[:-1]) / np.array(errs[1:])
+    assert np.all((ratios > 1.7) & (ratios < 2.3)), ratios
+
+
+def test_bounded_history_matches_full_gl_over_a_long_run():
+    b = Bearing(1e4, 2000.0, 0.6)
+    runs = {}
+    for h in ("full", "soe"):
+        p = ShaftPlant(ShaftGeometry(elements=10), b, Bearing(2e4, 500.0, 0.35), history=h)
+        p.seismic_start(3e-3)
+        p.set_force(5, 10.0)
+        runs[h] = (p.advance(20000), p)
+    full, soe = runs["full"][0], runs["soe"][0]
+    bound_N = runs["soe"][1].nm.history_error_bound()
+    assert bound_N < 1e-3
+    assert np.max(np.abs(full.bearing_forces - soe.bearing_forces)) < max(bound_N, 1e-9)
+    assert np.max(np.abs(full.end_displacement - soe.end_displacement)) < 1e-9
+
+
+def test_propagator_equals_explicit_step():
+    b = Bearing(1e4, 800.0, 0.7)
+    a, e = ShaftPlant(left=b), ShaftPlant(left=b)
+    for p in (a, e):
+        p.seismic_start(2e-3)
+        p.set_force(30, 50.0, 1.0)
+        p.set_base(1e-4, -2e-4)
+    rec = a.advance(537)
+    for _ in range(537):
+        e.nm.step(e.force, e.base)
+    np.testing.assert_allclose(a.u, e.u, atol=1e-15, rtol=1e-10)
+    np.testing.assert_allclose(rec.bearing_forces[-1], e.bearing_forces(), rtol=1e-9)
+
+
+def test_parameter_change_keeps_history_and_matches_full():
+    res = []
+    for h in ("full", "soe"):
+        p = ShaftPlant(ShaftGeometry(elements=10), Bearing(1e4, 1000, 0.5), history=h)
+        p.seismic_start(3e-3)
+        p.advance(300)
+        p.set_bearing(0, alpha=0.7, c=1500.0)
+        res.append(p.advance(300).end_displacement)
+    np.testing.assert_allclose(res[0], res[1], atol=1e-10)
+
+
+def test_base_excitation_acts_on_relative_displacement():
+    # moving both bases by y with a rigid shaft: the shaft follows, forces vanish at rest
+    p = ShaftPlant(ShaftGeometry(youngs_modulus=2.1e15, elements=4), Bearing(1e4, 100, 0.5))
+    p.set_base(1e-3, 1e-3)
+    p.advance(20000)
+    assert p.end_displacement == pytest.approx(1e-3, rel=1e-2)
+
+
+def test_divergence_is_detected_and_state_rolled_back():
+    p = ShaftPlant(ShaftGeometry(elements=6))
+    p.nm.max_energy = 1e-3
+    p.set_force(3, 1e4)
+    n0 = p.nm.n
+    with pytest.raises(NumericalDivergence):
+        p.advance(100)
+    assert p.nm.n == n0 and np.all(p.u == 0)
+
+
+def test_seismic_case_1_decays_with_oscillation():
+    t, w = run_seismic_case(1)
+    assert np.sum(np.diff(np.sign(w)) != 0) >= 6
+    assert np.max(np.abs(w[t > 0.8])) < 0.05 * w[0]
+
+
+def test_seismic_case_2_returns_without_oscillating_and_literal_form_overshoots():
+    t, w = run_seismic_case(2)
+    assert w.min() > -1e-4 * w[0]              # no overshoot beyond numerical noise
+    assert w[np.searchsorted(t, 0.3)] < 0.02 * w[0]
+    _, wl = run_seismic_case(2, form="paper_literal")
+    assert wl.min() < -0.05 * w[0]             # the spurious first-step impulse
+
+
+def test_seismic_case_3_returns_slowly_without_sign_change():
+    t, w = run_seismic_case(3)
+    assert w.min() > 0
+    assert 0.1 * w[0] < w[-1] < 0.5 * w[0]     # still drifting back at T = 1 s
+    _, wl = run_seismic_case(3, form="paper_literal")
+    assert wl.min() < 0
+
+
+def test_seismic_case_4_rigid_body_plus_first_modes():
+    t, w = run_seismic_case(4)
+    b = Bearing(1e5, 50.0, 0.6)
+    modes = complex_modes(Shaft(GEOM, b, b), 4)
+    spec = np.abs(np.fft.rfft(w - w.mean()))
+    f = np.fft.rfftfreq(w.size, t[1] - t[0])
+    peak = f[np.argmax(spec[1:]) + 1]
+    fm = modes.omega[:3] / (2 * np.pi)
+    assert np.min(np.abs(fm - peak) / fm) < 0.15
+    assert np.sum(np.diff(np.sign(w)) != 0) > 20
