@@ -1,0 +1,262 @@
+"""The installed plant as a separate process, talking DDS to this one."""
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from fracdamp_ros.core.eigen import complex_modes  # noqa: E402
+from fracdamp_ros.core.oscillator import OscillatorParams, poles  # noqa: E402
+from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
+from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
+
+pytestmark = pytest.mark.ros
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="session")
+def install(tmp_path_factory):
+    """colcon build of a copy of the sources into a temporary workspace."""
+    ws = tmp_path_factory.mktemp("ws")
+    src = ws / "src" / "fracdamp_ros"
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
+        ".venv", "build", "install", "log", "runs", ".git", "__pycache__", "*.egg-info", ".pytest_cache"))
+    r = subprocess.run([shutil.which("colcon") or "colcon", "build", "--base-paths", "src"],
+                       cwd=ws, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return ws / "install"
+
+
+def test_installed_layout(install):
+    pkg = install / "fracdamp_ros"
+    for exe in ("shaft_node", "fracdamp"):
+        assert os.access(pkg / "lib" / "fracdamp_ros" / exe, os.X_OK)
+    assert (pkg / "share" / "ament_index" / "resource_index" / "packages" / "fracdamp_ros").exists()
+    assert (pkg / "share" / "fracdamp_ros" / "package.xml").exists()
+    assert (pkg / "share" / "fracdamp_ros" / "config" / "shaft.yaml").exists()
+    r = subprocess.run([str(pkg / "lib" / "fracdamp_ros" / "fracdamp"), "poles", "--json"],
+                       capture_output=True, text=True, timeout=60, env=_env(install))
+    assert json.loads(r.stdout)["omega_d"] == poles(OscillatorParams(1, 1, 1, 0.5)).omega_d
+
+
+def _env(install):
+    env = dict(os.environ)
+    site = [str(p) for p in (install / "fracdamp_ros" / "lib").glob("python*/site-packages")]
+    env["PYTHONPATH"] = os.pathsep.join(site + [env.get("PYTHONPATH", "")])
+    env["AMENT_PREFIX_PATH"] = os.pathsep.join([str(install / "fracdamp_ros"), sys.prefix])
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def start_node(install, tmp_path, *params, ns="/rig"):
+    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "shaft_node"
+    cfg = install / "fracdamp_ros" / "share" / "fracdamp_ros" / "config" / "shaft.yaml"
+    args = [str(exe), "--ros-args", "--params-file", str(cfg), "-r", f"__ns:={ns}",
+            "-p", f"mcap.directory:={tmp_path}"]
+    for p in params:
+        args += ["-p", p]
+    log = open(tmp_path / f"node{ns.replace('/', '_')}.log", "w")
+    return subprocess.Popen(args, env=_env(install), stdout=log, stderr=subprocess.STDOUT)
+
+
+@pytest.fixture(scope="module")
+def ros():
+    rclpy.init()
+    node = rclpy.create_node("fracdamp_tester")
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def spin_until(node, pred, timeout=15.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.02)
+        if pred():
+            return True
+    return False
+
+
+def call(node, srv_type, name, req=None, timeout=15.0):
+    cli = node.create_client(srv_type, name)
+    assert cli.wait_for_service(timeout_sec=timeout), f"{name} not available"
+    fut = cli.call_async(req if req is not None else srv_type.Request())
+    assert spin_until(node, fut.done, timeout)
+    node.destroy_client(cli)
+    return fut.result()
+
+
+@pytest.fixture(scope="module")
+def plant(install, tmp_path_factory, ros):
+    d = tmp_path_factory.mktemp("run")
+    proc = start_node(install, d, "end_displacement_rate:=1000.0")
+    assert spin_until(ros, lambda: ("shaft", "/rig") in ros.get_node_names_and_namespaces(), 20), \
+        "node never appeared on the graph"
+    yield proc, d
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=20)
+
+
+def test_node_on_graph_and_force_pulse_matches_offline(ros, plant):
+    samples = {}
+    qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+
+    def on_end(m):
+        samples[round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) * 1000)] = m.point.y
+    sub = ros.create_subscription(PointStamped, "/rig/end_displacement", on_end, qos)
+    pub = ros.create_publisher(WrenchStamped, "/rig/force", 10)
+    assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and len(samples) > 50)
+    msg = WrenchStamped()
+    msg.header.frame_id = "node_60"
+    msg.wrench.force.y = 20.0
+    pub.publish(msg)
+    assert spin_until(ros, lambda: any(v != 0.0 for v in samples.values()), 10)
+    k1 = min(k for k, v in samples.items() if v != 0.0)
+    assert spin_until(ros, lambda: max(samples) > k1 + 400, 10)
+    ros.destroy_subscription(sub)
+    off = ShaftPlant(ShaftGeometry(), Bearing(1e4, 50, 1.0), dt=1e-3)
+    off.set_force(60, 20.0)
+    ref = off.advance(400).end_displacement
+    got = [(j, samples[k1 + j]) for j in range(400) if (k1 + j) in samples]
+    assert len(got) > 300
+    for j, v in got:
+        assert v == pytest.approx(ref[j], rel=1e-9, abs=1e-15)
+    ros.destroy_publisher(pub)
+
+
+def test_services_answer_with_library_numbers(ros, plant):
+    r = call(ros, Trigger, "/rig/compute_poles")
+    doc = json.loads(r.message)
+    assert r.success and doc["omega_d"] == pytest.approx(poles(OscillatorParams(1, 1, 1, 0.5)).omega_d, rel=1e-14)
+    r = call(ros, Trigger, "/rig/compute_eigenmodes")
+    doc = json.loads(r.message)
+    ref = complex_modes(Shaft(ShaftGeometry(), Bearing(1e4, 50, 1.0)), 10)
+    np.testing.assert_allclose([m["omega"] for m in doc["modes"]], ref.omega, rtol=1e-9)
+    assert len(doc["modes"][0]["w_real"]) == 61
+    ends = []
+    sub = ros.create_subscription(PointStamped, "/rig/end_displacement", lambda m: ends.append(m.point.y), 100)
+    r = call(ros, Trigger, "/rig/set_initial_deflection")
+    assert r.success and json.loads(r.message)["w0"][-1] == pytest.approx(3e-3)
+    assert spin_until(ros, lambda: any(abs(e - 3e-3) < 2e-4 for e in ends), 10)
+    r = call(ros, Trigger, "/rig/reset")
+    assert r.success
+    ros.destroy_subscription(sub)
+
+
+def _set(ros, **kv):
+    req = SetParameters.Request()
+    req.parameters = [Parameter(k.replace("__", "."), value=v).to_parameter_msg() for k, v in kv.items()]
+    return call(ros, SetParameters, "/rig/shaft/set_parameters", req).results
+
+
+def test_parameter_change_takes_effect_and_bad_one_is_rejected(ros, plant):
+    eig = []
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    sub = ros.create_subscription(Float64MultiArray, "/rig/eigenmodes", lambda m: eig.append(m), qos)
+    assert spin_until(ros, lambda: len(eig) >= 1)       # latched: arrives on subscription
+    res = _set(ros, bearing_left__c=800.0, bearing_left__alpha=0.6)
+    assert all(r.successful for r in res)
+    ref = complex_modes(Shaft(ShaftGeometry(), Bearing(1e4, 800, 0.6), Bearing(1e4, 50, 1.0)), 10)
+    assert spin_until(ros, lambda: abs(eig[-1].data[0] - ref.omega[0]) < 1e-6 * ref.omega[0], 10)
+    bad = _set(ros, bearing_left__alpha=1.5)[0]
+    assert not bad.successful and bad.reason
+    ro = _set(ros, shaft__elements=10)[0]
+    assert not ro.successful and "read-only" in ro.reason.lower() or "read only" in ro.reason.lower()
+    r = json.loads(call(ros, Trigger, "/rig/compute_eigenmodes").message)
+    assert r["modes"][0]["omega"] == pytest.approx(ref.omega[0], rel=1e-9)   # unchanged by the bad one
+    ros.destroy_subscription(sub)
+    _set(ros, bearing_left__c=50.0, bearing_left__alpha=1.0)
+
+
+def test_malformed_inputs_rejected_and_plant_keeps_running(ros, plant):
+    diags = []
+    sub = ros.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.append(m), 10)
+    fpub = ros.create_publisher(WrenchStamped, "/rig/force", 10)
+    bpub = ros.create_publisher(Float64MultiArray, "/rig/base_excitation", 10)
+    assert spin_until(ros, lambda: fpub.get_subscription_count() > 0 and bpub.get_subscription_count() > 0)
+
+    def rejected():
+        for d in reversed(diags):
+            for st in d.status:
+                if st.hardware_id == "/rig/shaft":
+                    return {kv.key: kv.value for kv in st.values}
+        return None
+    assert spin_until(ros, lambda: rejected() is not None)
+    before = int(rejected()["inputs_rejected"])
+    steps_before = int(rejected()["steps"])
+    m = WrenchStamped()
+    m.wrench.force.y = float("nan")
+    fpub.publish(m)
+    m2 = WrenchStamped()
+    m2.header.frame_id = "node_999"
+    m2.wrench.force.y = 1.0
+    fpub.publish(m2)
+    bpub.publish(Float64MultiArray(data=[0.0, 0.0, 0.0]))
+    assert spin_until(ros, lambda: int(rejected()["inputs_rejected"]) >= before + 3, 10)
+    assert spin_until(ros, lambda: int(rejected()["steps"]) > steps_before + 500, 10)
+    for x in (fpub, bpub):
+        ros.destroy_publisher(x)
+    ros.destroy_subscription(sub)
+
+
+def test_sigterm_finishes_the_mcap_file(ros, plant):
+    from mcap.reader import make_reader
+    from rosbags.typesys import Stores, get_typestore
+    proc, d = plant
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=20) == 0
+    files = list(d.glob("*.mcap"))
+    assert len(files) == 1
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    with open(files[0], "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count > 1000
+        topics = {c.topic for c in summary.channels.values()}
+        assert {"/rig/end_displacement", "/rig/force", "/rig/shaft_state", "/diagnostics",
+                "/rig/eigenmodes", "/parameter_events"} <= topics
+        for schema, _, message in reader.iter_messages():
+            ts.deserialize_cdr(message.data, schema.name)
+
+
+def test_sim_time_mode_publishes_clock_faster_than_real_time(install, tmp_path, ros):
+    proc = start_node(install, tmp_path, "real_time_factor:=0.0", "mcap.enabled:=false", ns="/fast")
+    try:
+        clocks = []
+        sub = ros.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec + 1e-9 * m.clock.nanosec), 10)
+        assert spin_until(ros, lambda: len(clocks) > 0, 20)
+        t0, c0 = time.monotonic(), clocks[-1]
+        spin_until(ros, lambda: time.monotonic() - t0 > 2.0, 3.0)
+        rate = (clocks[-1] - c0) / (time.monotonic() - t0)
+        assert rate > 3.0, f"sim time ran at {rate:.2f}x real time"
+        ros.destroy_subscription(sub)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+
+
+def test_unknown_parameter_in_file_refuses_to_start(install, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("shaft:\n  ros__parameters:\n    bearing_left:\n      stiffnes: 1.0\n")
+    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "shaft_node"
+    r = subprocess.run([str(exe), "--ros-args", "--params-file", str(bad), "-p", "mcap.enabled:=false"],
+                       env=_env(install), capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2
+    assert "bearing_left.stiffnes" in r.stderr
