@@ -1,0 +1,133 @@
+"""Benchmark of the running plant (a separate process over DDS):
+late ticks, CPU share, drift of the simulation clock, and the latency from
+a `force` message to the first published response.
+
+    python bench/bench_node.py --seconds 600      # writes bench/results_node.json
+
+Needs the environment of scripts/setup.sh (installed package, ROS wheels).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def cpu_seconds(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=600.0)
+    ap.add_argument("--pulses", type=int, default=40)
+    ap.add_argument("--end-rate", type=float, default=1000.0, help="end_displacement_rate (Hz)")
+    a = ap.parse_args()
+    exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
+    cfg = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
+    tmp = tempfile.mkdtemp(prefix="fracdamp-bench-")
+    proc = subprocess.Popen([exe, "--ros-args", "--params-file", cfg, "-r", "__ns:=/bench",
+                             "-p", f"mcap.directory:={tmp}", "-p", f"end_displacement_rate:={a.end_rate}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    node = rclpy.create_node("bench_client")
+    last = {}
+    diag = {}
+    ends = []
+
+    def on_end(m):
+        ends.append((time.monotonic(), m.point.y))
+
+    def on_diag(m):
+        for st in m.status:
+            if st.hardware_id == "/bench/shaft":
+                diag.update({kv.key: kv.value for kv in st.values})
+                last["t"] = time.monotonic()
+    node.create_subscription(PointStamped, "/bench/end_displacement", on_end,
+                             QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    pub = node.create_publisher(WrenchStamped, "/bench/force", 10)
+    t_wait = time.monotonic()
+    while not diag and time.monotonic() - t_wait < 30:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    while pub.get_subscription_count() == 0 and time.monotonic() - t_wait < 30:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    if not diag:
+        sys.exit("the node did not come up")
+    late0, steps0 = int(diag["late_ticks"]), int(diag["steps"])
+    sim0 = float(diag["sim_time_s"])
+    wall0, cpu0 = time.monotonic(), cpu_seconds(proc.pid)
+    latencies = []
+    pulse_every = max(a.seconds / max(a.pulses, 1), 0.6)
+    next_pulse = wall0 + 1.0
+    sign = 1.0
+    while time.monotonic() - wall0 < a.seconds:
+        rclpy.spin_once(node, timeout_sec=0.01)
+        if time.monotonic() >= next_pulse and len(latencies) < a.pulses:
+            ends.clear()
+            msg = WrenchStamped()
+            msg.header.frame_id = "node_60"
+            msg.wrench.force.y = 50.0 * sign
+            rclpy.spin_once(node, timeout_sec=0.0)
+            prev = None
+            t_send = time.monotonic()
+            pub.publish(msg)
+            # first message after the send whose increment follows the force
+            seen = []
+            while time.monotonic() - t_send < 0.5:
+                rclpy.spin_once(node, timeout_sec=0.001)
+                seen = [e for e in ends if e[0] >= t_send]
+                if len(seen) >= 1 and len(ends) > len(seen):
+                    prev = ends[len(ends) - len(seen) - 1][1]
+                if prev is not None and any((e[1] - prev) * sign > 1e-6 for e in seen):
+                    first = next(e for e in seen if (e[1] - prev) * sign > 1e-6)
+                    latencies.append((first[0] - t_send) * 1e3)
+                    break
+            sign = -sign
+            next_pulse = time.monotonic() + pulse_every
+    wall = time.monotonic() - wall0
+    cpu = cpu_seconds(proc.pid) - cpu0
+    t_end = time.monotonic()
+    while time.monotonic() - t_end < 2.5:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    late, steps = int(diag["late_ticks"]) - late0, int(diag["steps"]) - steps0
+    ticks = steps / 10
+    drift = float(diag["sim_time_s"]) - sim0 - (last["t"] - wall0)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=30)
+    res = {"date": time.strftime("%Y-%m-%d"), "seconds": wall, "steps": steps,
+           "late_ticks": late, "late_tick_fraction": late / ticks if ticks else None,
+           "cpu_fraction_of_one_core": cpu / wall, "end_displacement_rate_hz": a.end_rate,
+           "sim_minus_wall_s": drift, "latency_ms_median": statistics.median(latencies) if latencies else None,
+           "latency_ms_p95": sorted(latencies)[int(0.95 * (len(latencies) - 1))] if latencies else None,
+           "pulses": len(latencies), "step_cost_us": float(diag["step_cost_us"]),
+           "mcap": diag.get("mcap_status")}
+    out = os.path.join(ROOT, "bench", "results_node.json")
+    with open(out, "w") as f:
+        json.dump(res, f, indent=1)
+    for k, v in res.items():
+        print(f"{k:28s} {v}")
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
