@@ -81,6 +81,9 @@ PARAMS = {
     "limits.max_moment": (1e4, "larger |torque.z| is rejected (N m)", (0.0, 1e9), False),
     "limits.max_base": (0.05, "larger |base displacement| is rejected (m)", (0.0, 1.0), False),
     "limits.max_energy": (1e6, "energy (J) above which the plant is declared divergent", (1e-6, 1e15), False),
+    "seismic.start_on_launch": (False, "start from the static deflection (the paper's seismic test)", None, True),
+    "run.duration": (0.0, "stop cleanly after this much simulated time (s); 0 = run until stopped",
+                     (0.0, 1e9), True),
     "mcap.enabled": (True, "record the run to MCAP", None, True),
     "mcap.directory": ("runs", "directory of the MCAP files", None, True),
 }
@@ -144,6 +147,9 @@ class ShaftNode(Node):
 
         if self.p["mcap.enabled"]:
             self._start_recorder()
+        if self.p["seismic.start_on_launch"] and self.plant.kind == "shaft":
+            self.plant.seismic_start(float(self.p["seismic.end_displacement"]))
+        self.finished = threading.Event()
         self._publish_poles()
         self._update_modes()
         self._thread = threading.Thread(target=self._sim_loop, name="sim", daemon=True)
@@ -349,6 +355,11 @@ class ShaftNode(Node):
         with self.lock:
             if self.paused_reason:
                 return
+            dur = self.p["run.duration"]
+            if dur > 0:
+                n = min(n, int(round((dur - self.t_base - self.plant.t) / self.dt)))
+                if n <= 0:
+                    return
             t_start = time.perf_counter()
             first = self.plant.t
             try:
@@ -365,6 +376,10 @@ class ShaftNode(Node):
             self.stats["ticks"] += 1
             steps_before = int(round(first / self.dt))  # plant steps since reset
             self._publish_steps(out, steps_before)
+            if dur > 0 and self.t_base + self.plant.t >= dur - 0.5 * self.dt:
+                self.get_logger().info(f"run.duration {dur:g} s reached: stopping")
+                self._stop.set()
+                self.finished.set()
 
     # ----------------------------------------------------------- publishing
     def _publish_steps(self, out, steps_before):
@@ -584,8 +599,9 @@ def main(args=None):
         node.start()
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
+        while not stop.is_set() and not node.finished.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
+        node._publish_diagnostics()   # final figures into the log
     except StartupError as e:
         import sys
         print(f"shaft_node: {e}", file=sys.stderr)

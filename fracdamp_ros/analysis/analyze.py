@@ -1,0 +1,378 @@
+"""Analysis of recorded runs: plots, spectra over windows, identified damped
+frequencies and decay beside the modal frequencies the run logged, and a
+summary (overshoot, settling, zero crossings, peak bearing force, rejected
+inputs, real-time statistics).
+
+Memory is bounded whatever the run length: time plots use a min/max
+envelope of ``bins`` bins, spectra use at most ``max_window_samples``
+samples per window, everything else is streamed (two passes).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import json
+import math
+import os
+
+import numpy as np
+
+from .reader import Progress, RunFile
+
+ENV_BINS = 2000
+
+
+@dataclass
+class _Envelope:
+    t0: float
+    t1: float
+    bins: int = ENV_BINS
+    lo: np.ndarray = None
+    hi: np.ndarray = None
+
+    def __post_init__(self):
+        self.lo = np.full(self.bins, np.inf)
+        self.hi = np.full(self.bins, -np.inf)
+
+    def add(self, t, v):
+        span = max(self.t1 - self.t0, 1e-12)
+        i = min(self.bins - 1, max(0, int((t - self.t0) / span * self.bins)))
+        if v < self.lo[i]:
+            self.lo[i] = v
+        if v > self.hi[i]:
+            self.hi[i] = v
+
+    def arrays(self):
+        ok = np.isfinite(self.lo)
+        t = self.t0 + (np.arange(self.bins) + 0.5) * (self.t1 - self.t0) / self.bins
+        return t[ok], self.lo[ok], self.hi[ok]
+
+
+@dataclass
+class Peak:
+    frequency_hz: float
+    amplitude: float
+    decay_rate: float          # 1/s, from the half-power bandwidth (estimate)
+    fitted_frequency_hz: float | None = None   # time-domain fit (dominant peak only)
+    fitted_decay_rate: float | None = None
+    nearest_mode: int | None = None
+    mode_frequency_hz: float | None = None
+    relative_difference: float | None = None
+
+
+def fit_damped_mode(t, x, f0, sigma0):
+    """Least-squares fit of e^{-στ}(A cos 2πfτ + B sin 2πfτ) + C + Dτ (τ = t - t_0)
+    around the spectral estimate (f0, σ0).  Returns (f, σ) or None."""
+    from scipy.optimize import least_squares
+    if x.size < 16:
+        return None
+    step = max(1, x.size // 20000)
+    tau, y = t[::step] - t[0], x[::step]
+    scale = max(np.max(np.abs(y - y.mean())), 1e-300)
+    y = y / scale
+
+    def basis(p):
+        f, sg = p
+        e = np.exp(-sg * tau)
+        return np.column_stack((e * np.cos(2 * np.pi * f * tau), e * np.sin(2 * np.pi * f * tau),
+                                np.ones_like(tau), tau))
+
+    def resid(p):
+        Bm = basis(p)
+        coef, *_ = np.linalg.lstsq(Bm, y, rcond=None)
+        return Bm @ coef - y
+    try:
+        sol = least_squares(resid, [f0, max(sigma0, 0.0)], bounds=([0.5 * f0, -1.0], [1.5 * f0, np.inf]))
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if not sol.success:
+        return None
+    return float(sol.x[0]), float(sol.x[1])
+
+
+@dataclass
+class WindowSpectrum:
+    t_start: float
+    t_end: float
+    samples: int
+    dc_fraction: float         # share of power below the lowest resolved frequency
+    peaks: list = field(default_factory=list)
+    f: np.ndarray = None
+    amp: np.ndarray = None
+
+
+def spectrum(t: np.ndarray, x: np.ndarray, max_peaks: int = 5, pad: int = 8):
+    """Amplitude spectrum (Hann window, zero padded) with interpolated peaks.
+
+    Peak frequencies come from a parabola through the log amplitudes of the
+    three highest bins; decay rates from the half-power width (σ = π Δf).
+    The mean is kept, so a non-oscillatory (drifting) term shows at 0 Hz.
+    """
+    from scipy.signal import find_peaks
+    n = x.size
+    if n < 8:
+        return np.zeros(1), np.zeros(1), [], 0.0
+    dt = float(np.median(np.diff(t)))
+    w = np.hanning(n)
+    nfft = int(2 ** math.ceil(math.log2(n * pad)))
+    nfft = min(nfft, 2 ** 23)
+    X = np.fft.rfft(x * w, nfft)
+    amp = 2 * np.abs(X) / w.sum()
+    f = np.fft.rfftfreq(nfft, dt)
+    df_res = 2.0 / (n * dt)            # Hann main-lobe half width
+    power = amp ** 2
+    dc = float(power[f < df_res].sum() / max(power.sum(), 1e-300))
+    idx, _ = find_peaks(amp, prominence=0.01 * amp.max())
+    idx = [i for i in idx if f[i] > df_res]
+    idx = sorted(idx, key=lambda i: -amp[i])[:max_peaks]
+    peaks = []
+    for i in sorted(idx):
+        a, b, c = np.log(amp[i - 1:i + 2] + 1e-300)
+        shift = 0.5 * (a - c) / (a - 2 * b + c) if (a - 2 * b + c) != 0 else 0.0
+        fp = f[i] + shift * (f[1] - f[0])
+        half = amp[i] / math.sqrt(2)
+        lo = i
+        while lo > 0 and amp[lo] > half:
+            lo -= 1
+        hi = i
+        while hi < amp.size - 1 and amp[hi] > half:
+            hi += 1
+        width = max(f[hi] - f[lo] - 1.44 / (n * dt), 0.0)   # remove the Hann window's own width
+        peaks.append(Peak(float(fp), float(amp[i]), float(math.pi * width)))
+    return f, amp, peaks, dc
+
+
+def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
+                progress: bool | None = None) -> dict:
+    """Analyse one run; returns a JSON-ready dict (plus arrays for plots)."""
+    run = RunFile(path)
+    t0, t1 = run.start_ns * 1e-9, run.end_ns * 1e-9
+    D = max(t1 - t0, 1e-9)
+    if windows is None:
+        windows = [(t0, t0 + 0.2 * D), (t1 - 0.2 * D, t1)]
+    else:  # given relative to the start of the run
+        windows = [(t0 + a, t0 + b) for a, b in windows]
+    env_w = _Envelope(t0, t1)
+    env_f = [_Envelope(t0, t1), _Envelope(t0, t1)]
+    win_t = [[] for _ in windows]
+    win_x = [[] for _ in windows]
+    state = dict(n=0, w_first=None, crossings=0, last_sign=0, peak_abs=0.0,
+                 peak_force=[0.0, 0.0], inputs=0, diag={}, modes=None, modes_updates=0)
+    bar = Progress(1, f"analyze {os.path.basename(path)} pass 1", progress)
+    bar.total = max(1, sum(run.counts.get(run.topic(s) or "", 0) for s in
+                           ("end_displacement", "bearing_forces")))
+    for name, t, msg in run.messages(["end_displacement", "bearing_forces", "eigenmodes",
+                                      "/diagnostics", "force", "base_excitation"], bar):
+        if name == "end_displacement":
+            w = msg.point.y
+            state["n"] += 1
+            if state["w_first"] is None:
+                state["w_first"] = w
+            env_w.add(t, w)
+            s = 1 if w > 0 else (-1 if w < 0 else 0)
+            if s and state["last_sign"] and s != state["last_sign"]:
+                state["crossings"] += 1
+            if s:
+                state["last_sign"] = s
+            state["peak_abs"] = max(state["peak_abs"], abs(w))
+            for k, (a, b) in enumerate(windows):
+                if a <= t <= b and len(win_t[k]) < max_window_samples:
+                    win_t[k].append(t)
+                    win_x[k].append(w)
+        elif name == "bearing_forces":
+            for j, fj in enumerate(list(msg.data)[:2]):
+                env_f[j].add(t, fj)
+                state["peak_force"][j] = max(state["peak_force"][j], abs(fj))
+        elif name == "eigenmodes":
+            nf = msg.layout.dim[1].size if len(msg.layout.dim) > 1 else 6
+            state["modes"] = np.asarray(msg.data, float).reshape(-1, nf)
+            state["modes_updates"] += 1
+        elif name == "/diagnostics":
+            for st in msg.status:
+                if st.name == "fracdamp_ros/shaft":
+                    state["diag"] = {kv.key: kv.value for kv in st.values}
+        else:
+            state["inputs"] += 1
+    bar.close()
+    if state["n"] == 0:
+        raise ValueError(f"{path}: the run has no end_displacement messages")
+    late = np.asarray(win_x[-1]) if win_x[-1] else np.asarray([state["w_first"]])
+    w_final = float(np.mean(late[-max(1, late.size // 10):]))
+    w0 = float(state["w_first"])
+    span = abs(w_final - w0)
+    # pass 2: overshoot and settling time against the final value
+    band = 0.02 * max(span, state["peak_abs"], 1e-300)
+    direction = np.sign(w_final - w0) if span > 0 else 1.0
+    over, settle = 0.0, t0
+    for _n, t, msg in run.messages(["end_displacement"]):
+        e = msg.point.y - w_final
+        over = max(over, e * direction)
+        if abs(e) > band:
+            settle = t
+    spectra = []
+    modes = state["modes"]
+    for (a, b), tt, xx in zip(windows, win_t, win_x):
+        tt, xx = np.asarray(tt), np.asarray(xx)
+        f, amp, peaks, dc = spectrum(tt, xx)
+        if peaks:
+            top = max(peaks, key=lambda p: p.amplitude)
+            fit = fit_damped_mode(tt, xx, top.frequency_hz, top.decay_rate)
+            if fit is not None:
+                top.fitted_frequency_hz, top.fitted_decay_rate = fit
+        for p in peaks:
+            if modes is not None and modes.size:
+                fid = p.fitted_frequency_hz or p.frequency_hz
+                fm = modes[:, 0] / (2 * math.pi)
+                r = int(np.argmin(np.abs(fm - fid)))
+                p.nearest_mode, p.mode_frequency_hz = r + 1, float(fm[r])
+                p.relative_difference = float((fid - fm[r]) / fm[r])
+        spectra.append(WindowSpectrum(float(a), float(b), int(tt.size), dc, peaks, f, amp))
+    diag = state["diag"]
+    logged = None
+    if modes is not None:
+        lam = modes[:, 2] + 1j * modes[:, 3]
+        logged = [{"mode": i + 1, "omega": float(m[0]), "frequency_hz": float(m[0] / 2 / math.pi),
+                   "loss_factor": float(m[1]), "decay_rate": float(np.sqrt(lam[i]).imag)}
+                  for i, m in enumerate(modes)]
+    summary = {
+        "file": path, "duration_s": D, "samples": state["n"],
+        "parameters": {k: run.params[k] for k in sorted(run.params) if k.startswith(("bearing_", "model", "shaft.", "oscillator.", "time_step", "form", "history"))},
+        "w_initial_m": w0, "w_final_m": w_final, "peak_abs_w_m": state["peak_abs"],
+        "overshoot": over / span if span > 1e-15 else None,
+        "overshoot_m": over,
+        "settling_time_s": settle - t0, "settling_band": "2% of max(|final - initial|, peak)",
+        "zero_crossings": state["crossings"],
+        "peak_bearing_force_N": state["peak_force"],
+        "inputs_recorded": state["inputs"],
+        "inputs_rejected": int(diag.get("inputs_rejected", 0)) if diag else None,
+        "late_ticks": int(diag.get("late_ticks", 0)) if diag else None,
+        "real_time_factor_measured": float(diag.get("real_time_factor_measured", "nan")) if diag else None,
+        "step_cost_us": float(diag.get("step_cost_us", "nan")) if diag else None,
+        "logged_modes": logged, "modes_updates": state["modes_updates"],
+        "windows": [{"t_start": s.t_start - t0, "t_end": s.t_end - t0, "samples": s.samples,
+                     "dc_fraction": s.dc_fraction,
+                     "peaks": [p.__dict__ for p in s.peaks]} for s in spectra],
+    }
+    arrays = {"env_w": env_w.arrays(), "env_f": [e.arrays() for e in env_f], "spectra": spectra, "t0": t0}
+    return {"summary": summary, "arrays": arrays}
+
+
+def _plot_run(res, out_dir, stem):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    s, a = res["summary"], res["arrays"]
+    t0 = a["t0"]
+    files = []
+    fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    t, lo, hi = a["env_w"]
+    ax[0].fill_between(t - t0, lo * 1e3, hi * 1e3, color="C0", lw=0.8, step="mid")
+    ax[0].plot(t - t0, 0.5 * (lo + hi) * 1e3, color="C0", lw=0.8)
+    ax[0].set_ylabel("end displacement (mm)")
+    ax[0].grid(alpha=0.3)
+    for j, (tf, lf, hf) in enumerate(a["env_f"]):
+        if tf.size:
+            ax[1].fill_between(tf - t0, lf, hf, color=f"C{j + 1}", alpha=0.6, step="mid",
+                               label=["left", "right"][j])
+    ax[1].set_ylabel("bearing force (N)")
+    ax[1].set_xlabel("run time (s)")
+    if any(tf.size for tf, _, _ in a["env_f"]):
+        ax[1].legend()
+    ax[1].grid(alpha=0.3)
+    fig.suptitle(os.path.basename(s["file"]))
+    fig.tight_layout()
+    p = os.path.join(out_dir, f"{stem}_time.png")
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    files.append(p)
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for k, sp in enumerate(a["spectra"]):
+        if sp.f is None or sp.f.size < 2:
+            continue
+        ax.semilogy(sp.f, sp.amp + 1e-300, lw=0.9, label=f"window {sp.t_start - t0:.2f}-{sp.t_end - t0:.2f} s")
+        for pk in sp.peaks:
+            ax.plot(pk.frequency_hz, pk.amplitude, "v", color=f"C{k}")
+    if s["logged_modes"]:
+        for m in s["logged_modes"][:6]:
+            ax.axvline(m["frequency_hz"], color="gray", ls=":", lw=0.8)
+    fmax = max((pk.frequency_hz for sp in a["spectra"] for pk in sp.peaks), default=10.0)
+    ax.set_xlim(0, 3 * fmax)
+    ax.set_xlabel("frequency (Hz)  (dotted: logged modal frequencies)")
+    ax.set_ylabel("|W(f)| (m)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    p = os.path.join(out_dir, f"{stem}_spectrum.png")
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    files.append(p)
+    return files
+
+
+def _plot_comparison(results, out_dir):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for k, res in enumerate(results):
+        t, lo, hi = res["arrays"]["env_w"]
+        prm = res["summary"]["parameters"]
+        lab = (f"α={prm.get('bearing_left.alpha', prm.get('oscillator.alpha'))} "
+               f"c={prm.get('bearing_left.c', prm.get('oscillator.c'))}")
+        ax.plot(t - res["arrays"]["t0"], 0.5 * (lo + hi) * 1e3, lw=0.9, label=lab)
+    ax.set_xlabel("run time (s)")
+    ax.set_ylabel("end displacement (mm)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    p = os.path.join(out_dir, "comparison.png")
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def summary_table(s: dict) -> str:
+    def fmt(x, spec="{:.4g}"):
+        return "-" if x is None else spec.format(x)
+    lines = [f"run {s['file']}",
+             f"  duration {s['duration_s']:.3f} s, {s['samples']} end-displacement samples",
+             f"  initial {s['w_initial_m']:.4e} m, final {s['w_final_m']:.4e} m, peak |w| {s['peak_abs_w_m']:.4e} m",
+             f"  overshoot {fmt(s['overshoot'])}, settling time {s['settling_time_s']:.4g} s, "
+             f"zero crossings {s['zero_crossings']}",
+             f"  peak bearing force left {s['peak_bearing_force_N'][0]:.4g} N, right {s['peak_bearing_force_N'][1]:.4g} N",
+             f"  inputs recorded {s['inputs_recorded']}, rejected {fmt(s['inputs_rejected'], '{}')}, "
+             f"late ticks {fmt(s['late_ticks'], '{}')}, measured RTF {fmt(s['real_time_factor_measured'])}"]
+    for w in s["windows"]:
+        lines.append(f"  window {w['t_start']:.3f}-{w['t_end']:.3f} s ({w['samples']} samples, "
+                     f"zero-frequency share {w['dc_fraction']:.2f}):")
+        lines.append(f"    {'f (Hz)':>10} {'decay (1/s)':>12} {'fit f (Hz)':>11} {'fit decay':>10} "
+                     f"{'mode':>5} {'f_mode (Hz)':>12} {'diff':>9}")
+        for p in w["peaks"]:
+            lines.append(f"    {p['frequency_hz']:10.4f} {p['decay_rate']:12.4g} "
+                         f"{fmt(p['fitted_frequency_hz'], '{:.4f}'):>11} {fmt(p['fitted_decay_rate'], '{:.4g}'):>10} "
+                         f"{fmt(p['nearest_mode'], '{}'):>5} "
+                         f"{fmt(p['mode_frequency_hz'], '{:.4f}'):>12} {fmt(p['relative_difference'], '{:+.2%}'):>9}")
+    if s["logged_modes"]:
+        lines.append("  logged modes: " + ", ".join(
+            f"{m['mode']}: {m['frequency_hz']:.3f} Hz (eta {m['loss_factor']:.3g}, decay {m['decay_rate']:.3g}/s)"
+            for m in s["logged_modes"][:5]))
+    return "\n".join(lines)
+
+
+def analyze(paths, out_dir: str, windows=None, progress: bool | None = None) -> dict:
+    """Analyse runs, write PNGs, ``summary.json`` and ``summary.txt`` to ``out_dir``."""
+    os.makedirs(out_dir, exist_ok=True)
+    results, files = [], []
+    for k, p in enumerate(paths):
+        res = analyze_run(p, windows, progress=progress)
+        stem = os.path.splitext(os.path.basename(p))[0]
+        files += _plot_run(res, out_dir, stem)
+        results.append(res)
+    if len(results) > 1:
+        files.append(_plot_comparison(results, out_dir))
+    summaries = [r["summary"] for r in results]
+    with open(os.path.join(out_dir, "summary.json"), "w") as f:
+        json.dump({"runs": summaries, "figures": files}, f, indent=1, default=float)
+    text = "\n\n".join(summary_table(s) for s in summaries)
+    with open(os.path.join(out_dir, "summary.txt"), "w") as f:
+        f.write(text + "\n")
+    return {"runs": summaries, "figures": files, "text": text}

@@ -1,0 +1,54 @@
+"""`fracdamp analyze` and `fracdamp replay` subcommands."""
+from __future__ import annotations
+
+
+def _windows(text):
+    out = []
+    for part in text.split(","):
+        a, b = part.split(":")
+        out.append((float(a), float(b)))
+    return out
+
+
+def cmd_analyze(a):
+    from .analyze import analyze
+    from .reader import NotAFracdampRun
+    try:
+        res = analyze(a.runs, a.out, windows=None if a.windows is None else a.windows,
+                      progress=not a.quiet)
+    except NotAFracdampRun as e:
+        raise ValueError(str(e)) from None
+    if a.json:
+        return {"runs": res["runs"], "figures": res["figures"]}
+    return res["text"] + "\n\nfigures: " + ", ".join(res["figures"])
+
+
+def cmd_replay(a):
+    from .reader import NotAFracdampRun
+    from .replay import replay
+    try:
+        n = replay(a.run, rate=a.rate, topics=a.topics or None, publish_clock=a.clock,
+                   prefix=a.prefix, progress=not a.quiet)
+    except NotAFracdampRun as e:
+        raise ValueError(str(e)) from None
+    return f"replayed {n} messages from {a.run}"
+
+
+def register(sub):
+    p = sub.add_parser("analyze", help="plots, spectra and a summary of recorded runs")
+    p.add_argument("runs", nargs="+", help="MCAP files written by shaft_node")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--windows", type=_windows, default=None,
+                   help="spectrum windows in seconds from the start of the run, e.g. 0:0.2,0.8:1.0 "
+                        "(default: first and last 20%% of the run)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_analyze)
+    p = sub.add_parser("replay", help="publish a recorded run back onto its topics")
+    p.add_argument("run")
+    p.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
+    p.add_argument("--topics", nargs="*", default=None, help="only these (full) topic names")
+    p.add_argument("--clock", action="store_true", help="also publish /clock from the log times")
+    p.add_argument("--prefix", default="", help="prepend to every topic (avoid clashing with a live plant)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_replay)

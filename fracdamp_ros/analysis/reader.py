@@ -1,0 +1,112 @@
+"""Streaming access to a recorded fracdamp run (bounded memory).
+
+Messages are decoded with the ros2 decoders of ``mcap-ros2-support`` from
+the schemas in the file, so no ROS installation is needed to analyse a run.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+
+RUN_METADATA = "fracdamp_run"
+
+
+class NotAFracdampRun(ValueError):
+    """The file is not an MCAP written by fracdamp_ros (or not MCAP at all)."""
+
+
+class Progress:
+    """A one-line progress bar on stderr (silent when not a terminal unless forced)."""
+
+    def __init__(self, total: int, label: str, enabled: bool | None = None):
+        self.total = max(int(total), 1)
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self._last = -1
+
+    def update(self, done: int) -> None:
+        if not self.enabled:
+            return
+        pct = min(100, int(100 * done / self.total))
+        if pct != self._last:
+            self._last = pct
+            bar = "#" * (pct // 4)
+            sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+class RunFile:
+    """One recorded run: metadata, summary, and message streams by topic."""
+
+    def __init__(self, path: str):
+        self.path = path
+        if not os.path.isfile(path):
+            raise NotAFracdampRun(f"{path}: no such file")
+        if os.path.getsize(path) == 0:
+            raise NotAFracdampRun(f"{path}: empty file")
+        with open(path, "rb") as f:
+            if f.read(8) != b"\x89MCAP0\r\n":
+                raise NotAFracdampRun(f"{path}: not an MCAP file")
+        try:
+            with open(path, "rb") as f:
+                reader = make_reader(f)
+                self.header = reader.get_header()
+                self.summary = reader.get_summary()
+                self.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        except (McapError, ValueError, EOFError, OSError) as e:
+            raise NotAFracdampRun(
+                f"{path}: unreadable or unfinished MCAP ({e}); if the recorder was killed, run "
+                f"`python -m fracdamp_ros.mcap_log.recover {path} FIXED.mcap` first") from None
+        if self.summary is None:
+            raise NotAFracdampRun(f"{path}: MCAP without summary (unfinished); recover it first "
+                                  f"with python -m fracdamp_ros.mcap_log.recover")
+        if RUN_METADATA not in self.metadata:
+            raise NotAFracdampRun(f"{path}: an MCAP file, but not a fracdamp run "
+                                  f"(no '{RUN_METADATA}' metadata record)")
+        self.params = {}
+        for k, v in self.metadata[RUN_METADATA].items():
+            try:
+                self.params[k] = json.loads(v)
+            except (json.JSONDecodeError, TypeError):
+                self.params[k] = v
+        st = self.summary.statistics
+        self.start_ns = st.message_start_time
+        self.end_ns = st.message_end_time
+        self.topics = {c.topic: c for c in self.summary.channels.values()}
+        self.counts = {self.summary.channels[cid].topic: n
+                       for cid, n in st.channel_message_counts.items()}
+
+    def topic(self, suffix: str):
+        """The full topic name ending in ``suffix`` (runs may be namespaced)."""
+        for t in self.topics:
+            if t == suffix or t.endswith("/" + suffix.lstrip("/")):
+                return t
+        return None
+
+    def messages(self, suffixes, progress: Progress | None = None):
+        """Yield (topic_suffix, log_time_s, ros_msg) in log-time order."""
+        from mcap_ros2.decoder import DecoderFactory
+        wanted = {}
+        for s in suffixes:
+            t = self.topic(s)
+            if t is not None:
+                wanted[t] = s
+        if not wanted:
+            return
+        total = sum(self.counts.get(t, 0) for t in wanted)
+        n = 0
+        with open(self.path, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            for _schema, channel, message, ros_msg in reader.iter_decoded_messages(topics=list(wanted)):
+                n += 1
+                if progress is not None and n % 2000 == 0:
+                    progress.update(int(progress.total * n / max(total, 1)))
+                yield wanted[channel.topic], message.log_time * 1e-9, ros_msg

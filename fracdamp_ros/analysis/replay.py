@@ -1,0 +1,74 @@
+"""Publish a recorded run back onto its topics with the original timing
+(scaled by ``rate``), for testing other nodes against a recorded run when
+`ros2 bag play` is not installed.  Latched channels (transient local in
+their offered_qos_profiles) are published latched.
+"""
+from __future__ import annotations
+
+import importlib
+import time
+
+from mcap.reader import make_reader
+
+from .reader import Progress, RunFile
+
+
+def _msg_class(schema_name: str):
+    pkg, kind, name = schema_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def replay(path: str, rate: float = 1.0, topics=None, publish_clock: bool = False,
+           prefix: str = "", progress: bool | None = None) -> int:
+    """Replay ``path``; returns the number of messages published."""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
+    if not rate > 0:
+        raise ValueError(f"rate must be positive, got {rate!r}")
+    run = RunFile(path)       # validates: a finished fracdamp run
+    rclpy.init()
+    node = rclpy.create_node("fracdamp_replay")
+    pubs = {}
+    clock_pub = None
+    if publish_clock:
+        from rosgraph_msgs.msg import Clock
+        clock_pub = node.create_publisher(Clock, "/clock", 10)
+    n = 0
+    total = sum(run.counts.values())
+    bar = Progress(total, f"replay {path}", progress)
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            t_first, wall0 = None, time.monotonic()
+            for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
+                if channel.topic == "/clock" and publish_clock:
+                    continue
+                if channel.id not in pubs:
+                    latched = "durability: 1" in channel.metadata.get("offered_qos_profiles", "")
+                    qos = QoSProfile(depth=1 if latched else 100, reliability=ReliabilityPolicy.RELIABLE,
+                                     durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                     else DurabilityPolicy.VOLATILE)
+                    cls = _msg_class(schema.name)
+                    pubs[channel.id] = (cls, node.create_publisher(cls, prefix + channel.topic, qos))
+                cls, pub = pubs[channel.id]
+                if t_first is None:
+                    t_first = message.log_time
+                due = wall0 + (message.log_time - t_first) * 1e-9 / rate
+                delay = due - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                pub.publish(deserialize_message(message.data, cls))
+                if clock_pub is not None:
+                    from rosgraph_msgs.msg import Clock
+                    c = Clock()
+                    c.clock.sec, c.clock.nanosec = divmod(message.log_time, 1_000_000_000)
+                    clock_pub.publish(c)
+                n += 1
+                if n % 1000 == 0:
+                    bar.update(n)
+    finally:
+        bar.close()
+        node.destroy_node()
+        rclpy.shutdown()
+    return n

@@ -1,0 +1,122 @@
+"""Replay analysis: identification on synthetic runs, bad files, replay over DDS."""
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+from geometry_msgs.msg import PointStamped  # noqa: E402
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
+
+from fracdamp_ros.analysis.analyze import analyze  # noqa: E402
+from fracdamp_ros.analysis.reader import NotAFracdampRun, RunFile  # noqa: E402
+from fracdamp_ros.mcap_log.recorder import Recorder  # noqa: E402
+
+
+def synthetic_run(path, f=7.3, sigma=0.3, T=10.0, rate=1000.0, alpha=1.0, offset=0.0):
+    rec = Recorder(str(path), {"model": "shaft", "bearing_left.alpha": alpha, "bearing_left.c": 50.0},
+                   "test")
+    eig = Float64MultiArray(data=[2 * math.pi * f, 0.01, (2 * math.pi * f) ** 2, 0.0, 3.0, 1e-15,
+                                  2 * math.pi * 3 * f, 0.01, (6 * math.pi * f) ** 2, 0.0, 3.0, 1e-15])
+    eig.layout.dim = [MultiArrayDimension(label="mode", size=2, stride=12),
+                      MultiArrayDimension(label="quantity", size=6, stride=6)]
+    rec.write("eigenmodes", eig, 0)
+    n = int(T * rate)
+    for i in range(1, n + 1):
+        t = i / rate
+        m = PointStamped()
+        m.point.x, m.point.y = 1.0, offset + 1e-3 * math.exp(-sigma * t) * math.sin(2 * math.pi * f * t)
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+        rec.write("end_displacement", m, int(round(t * 1e9)))
+    rec.close()
+    assert rec.dropped == 0
+    return str(path)
+
+
+def test_identifies_known_damped_frequency_within_half_percent(tmp_path):
+    f, sigma = 7.3, 0.3
+    p = synthetic_run(tmp_path / "syn.mcap", f, sigma)
+    res = analyze([p], str(tmp_path / "out"), progress=False)
+    s = res["runs"][0]
+    for w in s["windows"]:
+        top = max(w["peaks"], key=lambda q: q["amplitude"])
+        assert abs(top["frequency_hz"] / f - 1) < 5e-3
+        assert abs(top["fitted_frequency_hz"] / f - 1) < 1e-3
+        assert abs(top["fitted_decay_rate"] / sigma - 1) < 0.02
+        assert top["nearest_mode"] == 1 and abs(top["relative_difference"]) < 1e-3
+    assert abs(s["zero_crossings"] - 2 * f * 10) <= 2
+    assert all(os.path.getsize(x) > 10_000 for x in res["figures"])
+
+
+def test_comparison_of_several_runs(tmp_path):
+    a = synthetic_run(tmp_path / "a.mcap", 7.3, 0.3, T=3.0, alpha=0.6)
+    b = synthetic_run(tmp_path / "b.mcap", 5.0, 1.0, T=3.0, alpha=1.0)
+    res = analyze([a, b], str(tmp_path / "out"), progress=False)
+    assert any(x.endswith("comparison.png") for x in res["figures"])
+    doc = json.load(open(tmp_path / "out" / "summary.json"))
+    assert [r["parameters"]["bearing_left.alpha"] for r in doc["runs"]] == [0.6, 1.0]
+
+
+def test_bad_files_get_clear_messages(tmp_path):
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    text = tmp_path / "notes.mcap"
+    text.write_text("hello")
+    with pytest.raises(NotAFracdampRun, match="empty"):
+        RunFile(str(empty))
+    with pytest.raises(NotAFracdampRun, match="not an MCAP"):
+        RunFile(str(text))
+    from mcap.writer import Writer
+    other = tmp_path / "other.mcap"
+    with open(other, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="", library="another tool")
+        w.finish()
+    with pytest.raises(NotAFracdampRun, match="not a fracdamp run"):
+        RunFile(str(other))
+    good = synthetic_run(tmp_path / "g.mcap", T=1.0)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(open(good, "rb").read()[:5000])
+    with pytest.raises(NotAFracdampRun, match="recover"):
+        RunFile(str(cut))
+    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "analyze", str(other), "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True)
+    assert r.returncode == 2 and "not a fracdamp run" in r.stderr
+
+
+@pytest.mark.ros
+def test_replay_publishes_recorded_messages_with_timing(tmp_path):
+    import rclpy
+    p = synthetic_run(tmp_path / "r.mcap", T=2.0)
+    rclpy.init()
+    node = rclpy.create_node("replay_listener")
+    got = []
+    node.create_subscription(PointStamped, "/replayed/end_displacement",
+                             lambda m: got.append((time.monotonic(), m.point.y)), 3000)
+    eig = []
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    node.create_subscription(Float64MultiArray, "/replayed/eigenmodes", lambda m: eig.append(m),
+                             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    proc = subprocess.Popen([sys.executable, "-m", "fracdamp_ros.cli", "replay", p, "--rate", "2",
+                             "--prefix", "/replayed", "--quiet"], stdout=subprocess.PIPE, text=True)
+    end = time.monotonic() + 30
+    while time.monotonic() < end and proc.poll() is None:
+        rclpy.spin_once(node, timeout_sec=0.01)
+    for _ in range(50):
+        rclpy.spin_once(node, timeout_sec=0.01)
+    out = proc.stdout.read()
+    node.destroy_node()
+    rclpy.shutdown()
+    assert proc.returncode == 0 and "replayed 2001 messages" in out
+    assert len(got) > 1500 and eig
+    # 2 s recorded, replayed at 2x: about 1 s of wall time between first and last
+    span = got[-1][0] - got[0][0]
+    assert 0.7 < span < 1.6
+    ref = {round(1e-3 * math.exp(-0.3 * t) * math.sin(2 * math.pi * 7.3 * t), 15) for t in np.arange(1, 2001) / 1000}
+    assert sum(round(v, 15) in ref for _, v in got) > 0.99 * len(got)
