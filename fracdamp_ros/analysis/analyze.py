@@ -121,7 +121,10 @@ def spectrum(t: np.ndarray, x: np.ndarray, max_peaks: int = 5, pad: int = 8):
     df_res = 2.0 / (n * dt)            # Hann main-lobe half width
     power = amp ** 2
     dc = float(power[f < df_res].sum() / max(power.sum(), 1e-300))
-    idx, _ = find_peaks(amp, prominence=0.01 * amp.max())
+    above = f > df_res
+    if not np.any(above):
+        return f, amp, [], dc
+    idx, _ = find_peaks(amp, prominence=0.01 * amp[above].max())
     idx = [i for i in idx if f[i] > df_res]
     idx = sorted(idx, key=lambda i: -amp[i])[:max_peaks]
     peaks = []

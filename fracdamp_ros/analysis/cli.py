@@ -34,7 +34,18 @@ def cmd_replay(a):
     return f"replayed {n} messages from {a.run}"
 
 
+def cmd_paper(a):
+    from .paper import make_paper
+    res = make_paper(a.out, quick=a.quick, progress=not a.quiet)
+    return f"wrote {res['report']} and {len(res['files'])} files in {a.out}"
+
+
 def register(sub):
+    p = sub.add_parser("paper", help="regenerate the paper's figures and a report")
+    p.add_argument("--out", required=True)
+    p.add_argument("--quick", action="store_true", help="small, fast version (used by the tests)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_paper)
     p = sub.add_parser("analyze", help="plots, spectra and a summary of recorded runs")
     p.add_argument("runs", nargs="+", help="MCAP files written by shaft_node")
     p.add_argument("--out", required=True, help="output directory")
