@@ -38,7 +38,7 @@ def cpu_seconds(pid: int) -> float:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=600.0)
-    ap.add_argument("--pulses", type=int, default=40)
+    ap.add_argument("--pulses", type=int, default=1000, help="at most one every 3 s")
     ap.add_argument("--end-rate", type=float, default=1000.0, help="end_displacement_rate (Hz)")
     a = ap.parse_args()
     exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
@@ -47,6 +47,7 @@ def main():
     proc = subprocess.Popen([exe, "--ros-args", "--params-file", cfg, "-r", "__ns:=/bench",
                              "-p", f"mcap.directory:={tmp}", "-p", f"end_displacement_rate:={a.end_rate}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sys.setswitchinterval(5e-4)   # the spin thread stamps arrivals promptly
     rclpy.init()
     node = rclpy.create_node("bench_client")
     last = {}
@@ -55,6 +56,8 @@ def main():
 
     def on_end(m):
         ends.append((time.monotonic(), m.point.y))
+        if len(ends) > 200_000:
+            del ends[:100_000]
 
     def on_diag(m):
         for st in m.status:
@@ -65,49 +68,54 @@ def main():
                              QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     pub = node.create_publisher(WrenchStamped, "/bench/force", 10)
+    # callbacks run on their own thread, so arrival times are taken on arrival
+    import threading
+    from rclpy.executors import SingleThreadedExecutor
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    spin_thread = threading.Thread(target=ex.spin, daemon=True)
+    spin_thread.start()
     t_wait = time.monotonic()
-    while not diag and time.monotonic() - t_wait < 30:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    while pub.get_subscription_count() == 0 and time.monotonic() - t_wait < 30:
-        rclpy.spin_once(node, timeout_sec=0.05)
+    while (not diag or pub.get_subscription_count() == 0) and time.monotonic() - t_wait < 30:
+        time.sleep(0.05)
     if not diag:
         sys.exit("the node did not come up")
     late0, steps0 = int(diag["late_ticks"]), int(diag["steps"])
     sim0 = float(diag["sim_time_s"])
     wall0, cpu0 = time.monotonic(), cpu_seconds(proc.pid)
     latencies = []
-    pulse_every = max(a.seconds / max(a.pulses, 1), 0.6)
+    # 3 s apart: the previous pulse's vibration has decayed by e^-15 (bearing modes decay ~5/s)
+    pulse_every = max(a.seconds / max(a.pulses, 1), 3.0)
     next_pulse = wall0 + 1.0
     sign = 1.0
     while time.monotonic() - wall0 < a.seconds:
-        rclpy.spin_once(node, timeout_sec=0.01)
-        if time.monotonic() >= next_pulse and len(latencies) < a.pulses:
-            ends.clear()
-            msg = WrenchStamped()
-            msg.header.frame_id = "node_60"
-            msg.wrench.force.y = 50.0 * sign
-            rclpy.spin_once(node, timeout_sec=0.0)
-            prev = None
-            t_send = time.monotonic()
-            pub.publish(msg)
-            # first message after the send whose increment follows the force
-            seen = []
-            while time.monotonic() - t_send < 0.5:
-                rclpy.spin_once(node, timeout_sec=0.001)
-                seen = [e for e in ends if e[0] >= t_send]
-                if len(seen) >= 1 and len(ends) > len(seen):
-                    prev = ends[len(ends) - len(seen) - 1][1]
-                if prev is not None and any((e[1] - prev) * sign > 1e-6 for e in seen):
-                    first = next(e for e in seen if (e[1] - prev) * sign > 1e-6)
-                    latencies.append((first[0] - t_send) * 1e3)
+        time.sleep(0.01)
+        if time.monotonic() < next_pulse or len(latencies) >= a.pulses or not ends:
+            continue
+        msg = WrenchStamped()
+        msg.header.frame_id = "node_60"
+        msg.wrench.force.y = 50.0 * sign
+        k0 = len(ends)
+        prev = ends[-1][1]
+        t_send = time.monotonic()
+        pub.publish(msg)
+        # the first message after the send whose increment follows the force
+        # (a 50 N step moves the end by 10.8 µm in its first step; the
+        # residual vibration of the previous pulse, < 0.01 µm per step)
+        found = None
+        while found is None and time.monotonic() - t_send < 0.5:
+            time.sleep(0.0002)
+            for tr, v in ends[k0:]:
+                if tr >= t_send and (v - prev) * sign > 5e-6:
+                    found = tr
                     break
-            sign = -sign
-            next_pulse = time.monotonic() + pulse_every
+        if found is not None:
+            latencies.append((found - t_send) * 1e3)
+        sign = -sign
+        next_pulse = time.monotonic() + pulse_every
     wall = time.monotonic() - wall0
     cpu = cpu_seconds(proc.pid) - cpu0
-    t_end = time.monotonic()
-    while time.monotonic() - t_end < 2.5:
-        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(2.5)          # one more /diagnostics
     late, steps = int(diag["late_ticks"]) - late0, int(diag["steps"]) - steps0
     ticks = steps / 10
     drift = float(diag["sim_time_s"]) - sim0 - (last["t"] - wall0)
@@ -125,6 +133,8 @@ def main():
         json.dump(res, f, indent=1)
     for k, v in res.items():
         print(f"{k:28s} {v}")
+    ex.shutdown(timeout_sec=2.0)
+    spin_thread.join(timeout=5.0)
     node.destroy_node()
     rclpy.shutdown()
 

@@ -10,3 +10,37 @@ import sys  # noqa: E402
 
 # the PyPI ROS wheels keep their ament index under the venv prefix
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+
+import pytest  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="session")
+def install(tmp_path_factory):
+    """colcon build of a copy of the sources into a temporary workspace."""
+    ws = tmp_path_factory.mktemp("ws")
+    src = ws / "src" / "fracdamp_ros"
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
+        ".venv", "build", "install", "log", "runs", ".git", "__pycache__", "*.egg-info", ".pytest_cache"))
+    r = subprocess.run([shutil.which("colcon") or "colcon", "build", "--base-paths", "src"],
+                       cwd=ws, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return ws / "install"
+
+
+
+@pytest.fixture(scope="session")
+def ros():
+    """One rclpy context and test node for the whole session."""
+    rclpy = pytest.importorskip("rclpy")
+    rclpy.init()
+    node = rclpy.create_node("fracdamp_tester")
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()

@@ -90,17 +90,16 @@ def test_bad_files_get_clear_messages(tmp_path):
 
 
 @pytest.mark.ros
-def test_replay_publishes_recorded_messages_with_timing(tmp_path):
+def test_replay_publishes_recorded_messages_with_timing(tmp_path, ros):
     import rclpy
     p = synthetic_run(tmp_path / "r.mcap", T=2.0)
-    rclpy.init()
-    node = rclpy.create_node("replay_listener")
+    node = ros
     got = []
-    node.create_subscription(PointStamped, "/replayed/end_displacement",
+    s1 = node.create_subscription(PointStamped, "/replayed/end_displacement",
                              lambda m: got.append((time.monotonic(), m.point.y)), 3000)
     eig = []
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    node.create_subscription(Float64MultiArray, "/replayed/eigenmodes", lambda m: eig.append(m),
+    s2 = node.create_subscription(Float64MultiArray, "/replayed/eigenmodes", lambda m: eig.append(m),
                              QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                         durability=DurabilityPolicy.TRANSIENT_LOCAL))
     proc = subprocess.Popen([sys.executable, "-m", "fracdamp_ros.cli", "replay", p, "--rate", "2",
@@ -111,8 +110,8 @@ def test_replay_publishes_recorded_messages_with_timing(tmp_path):
     for _ in range(50):
         rclpy.spin_once(node, timeout_sec=0.01)
     out = proc.stdout.read()
-    node.destroy_node()
-    rclpy.shutdown()
+    node.destroy_subscription(s1)
+    node.destroy_subscription(s2)
     assert proc.returncode == 0 and "replayed 2001 messages" in out
     assert len(got) > 1500 and eig
     # 2 s recorded, replayed at 2x: about 1 s of wall time between first and last

@@ -24,22 +24,9 @@ from fracdamp_ros.core.eigen import complex_modes  # noqa: E402
 from fracdamp_ros.core.oscillator import OscillatorParams, poles  # noqa: E402
 from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
+from rosutil import _env, call, spin_until, start_node  # noqa: E402
 
 pytestmark = pytest.mark.ros
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-@pytest.fixture(scope="session")
-def install(tmp_path_factory):
-    """colcon build of a copy of the sources into a temporary workspace."""
-    ws = tmp_path_factory.mktemp("ws")
-    src = ws / "src" / "fracdamp_ros"
-    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
-        ".venv", "build", "install", "log", "runs", ".git", "__pycache__", "*.egg-info", ".pytest_cache"))
-    r = subprocess.run([shutil.which("colcon") or "colcon", "build", "--base-paths", "src"],
-                       cwd=ws, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return ws / "install"
 
 
 def test_installed_layout(install):
@@ -52,53 +39,6 @@ def test_installed_layout(install):
     r = subprocess.run([str(pkg / "lib" / "fracdamp_ros" / "fracdamp"), "poles", "--json"],
                        capture_output=True, text=True, timeout=60, env=_env(install))
     assert json.loads(r.stdout)["omega_d"] == poles(OscillatorParams(1, 1, 1, 0.5)).omega_d
-
-
-def _env(install):
-    env = dict(os.environ)
-    site = [str(p) for p in (install / "fracdamp_ros" / "lib").glob("python*/site-packages")]
-    env["PYTHONPATH"] = os.pathsep.join(site + [env.get("PYTHONPATH", "")])
-    env["AMENT_PREFIX_PATH"] = os.pathsep.join([str(install / "fracdamp_ros"), sys.prefix])
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
-def start_node(install, tmp_path, *params, ns="/rig"):
-    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "shaft_node"
-    cfg = install / "fracdamp_ros" / "share" / "fracdamp_ros" / "config" / "shaft.yaml"
-    args = [str(exe), "--ros-args", "--params-file", str(cfg), "-r", f"__ns:={ns}",
-            "-p", f"mcap.directory:={tmp_path}"]
-    for p in params:
-        args += ["-p", p]
-    log = open(tmp_path / f"node{ns.replace('/', '_')}.log", "w")
-    return subprocess.Popen(args, env=_env(install), stdout=log, stderr=subprocess.STDOUT)
-
-
-@pytest.fixture(scope="module")
-def ros():
-    rclpy.init()
-    node = rclpy.create_node("fracdamp_tester")
-    yield node
-    node.destroy_node()
-    rclpy.shutdown()
-
-
-def spin_until(node, pred, timeout=15.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.02)
-        if pred():
-            return True
-    return False
-
-
-def call(node, srv_type, name, req=None, timeout=15.0):
-    cli = node.create_client(srv_type, name)
-    assert cli.wait_for_service(timeout_sec=timeout), f"{name} not available"
-    fut = cli.call_async(req if req is not None else srv_type.Request())
-    assert spin_until(node, fut.done, timeout)
-    node.destroy_client(cli)
-    return fut.result()
 
 
 @pytest.fixture(scope="module")

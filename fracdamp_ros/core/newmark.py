@@ -313,15 +313,22 @@ class SOEPropagator:
         I = np.eye(self.dim)
         self.T = self._affine_step(I, np.zeros((self.nw, self.dim)))
         self.Bw = self._affine_step(np.zeros((self.dim, self.nw)), np.eye(self.nw))
-        # Powers for blocks of 40 and 10 steps (T^m, G_m = Σ_{i<m} T^i Bw),
-        # by doubling; 10 matches the node's 100 Hz tick at Δt = 1 ms.
-        T10 = np.linalg.matrix_power(self.T, 10)
-        G10 = self.Bw.copy()
-        for _ in range(9):
-            G10 = self.T @ G10 + self.Bw
+        # Powers for blocks of 40 and 10 steps (T^m, G_m = Σ_{i<m} T^i Bw);
+        # 10 matches the node's 100 Hz tick at Δt = 1 ms.
+        # Blocks of 2, 4, 8 keep a short advance (an input arriving between
+        # ticks) to at most three products.  Doubling: T^2m = T^m T^m,
+        # G_2m = G_m + T^m G_m.
+        pw = {1: (self.T, self.Bw)}
+        for m in (1, 2, 4):
+            Tm, Gm = pw[m]
+            pw[2 * m] = (Tm @ Tm, Gm + Tm @ Gm)
+        T8, G8 = pw[8]
+        T2, G2 = pw[2]
+        pw[10] = (T8 @ T2, G2 + T2 @ G8)        # 10 = 8 + 2
+        T10, G10 = pw[10]
         T20, G20 = T10 @ T10, G10 + T10 @ G10
-        T40, G40 = T20 @ T20, G20 + T20 @ G20
-        self.powers = {40: (T40, G40), 10: (T10, G10), 1: (self.T, self.Bw)}
+        pw[40] = (T20 @ T20, G20 + T20 @ G20)
+        self.powers = pw
         self.block = 40
         self._out_cache = {}
 
@@ -395,7 +402,7 @@ class SOEPropagator:
             Pw = P @ w
             out = np.empty((n, nr))
         done = 0
-        for m in (40, 10, 1):
+        for m in (40, 10, 8, 4, 2, 1):
             Tm, Gm = self.powers[m]
             if n - done < m:
                 continue

@@ -46,6 +46,7 @@ class ShaftPlant:
         self.history = history
         self.form = form
         self.n_modal = min(int(n_modal), self.shaft.N)
+        self.max_energy = 1e12   # J; above it the run is declared divergent
         N = self.shaft.N
         self.force = np.zeros(N)
         self.base = np.zeros(2)
@@ -56,7 +57,7 @@ class ShaftPlant:
         s = self.shaft
         self.nm = NewmarkGL(s.M, s.K_shaft, s.bearing_dofs, s.k, s.c, s.alpha, self.dt,
                             u0=u0, F0=self.force, y0=self.base, history=self.history,
-                            form=self.form)
+                            form=self.form, max_energy=self.max_energy)
 
     # -- inputs (already validated by the caller) --------------------------
     def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
@@ -144,13 +145,14 @@ class OscillatorPlant:
         self.dt, self.history, self.form = float(dt), history, form
         self.force = np.zeros(1)
         self.base = np.zeros(1)
+        self.max_energy = 1e12
         self.reset()
 
     def reset(self, x0: float = 0.0) -> None:
         p = self.params
         self.force = np.zeros(1)
         self.nm = NewmarkGL([[p.m]], [[0.0]], [0], [p.k], [p.c], [p.alpha], self.dt,
-                            u0=[x0], history=self.history, form=self.form)
+                            u0=[x0], history=self.history, form=self.form, max_energy=self.max_energy)
 
     def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
         if node != 0:

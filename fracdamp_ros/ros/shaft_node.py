@@ -38,6 +38,7 @@ from ..core.oscillator import OscillatorParams, poles
 from ..core.plant import OscillatorPlant, ShaftPlant
 from ..core.shaft import Bearing, ShaftGeometry
 from ..inputs import InputRejected, check_stamp, parse_base_excitation, parse_force
+from ..params import PARAMS, validate_changes
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -54,47 +55,6 @@ def _stamp(t: float) -> TimeMsg:
     return TimeMsg(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
 
 
-# name: (default, description, float range or None, read_only)
-PARAMS = {
-    "model": ("shaft", "plant: 'shaft' (FE shaft) or 'oscillator' (1-DOF)", None, True),
-    "shaft.length": (1.0, "shaft length L (m)", (1e-3, 100.0), True),
-    "shaft.diameter": (0.04, "shaft diameter d (m); the paper's frequencies need 0.04", (1e-4, 10.0), True),
-    "shaft.youngs_modulus": (210e9, "Young's modulus E (Pa)", (1e6, 1e13), True),
-    "shaft.density": (7900.0, "density rho (kg/m^3)", (1.0, 1e5), True),
-    "shaft.elements": (60, "number of Euler-Bernoulli elements", (1, 400), True),
-    "oscillator.m": (1.0, "oscillator mass m (kg)", (1e-9, 1e9), True),
-    "oscillator.c": (1.0, "oscillator damper c (N s^alpha/m)", (0.0, 1e9), False),
-    "oscillator.k": (1.0, "oscillator stiffness k (N/m)", (0.0, 1e12), False),
-    "oscillator.alpha": (0.5, "oscillator fractional order alpha", (0.0, 1.0), False),
-    "time_step": (1e-3, "integration step dt (s)", (1e-6, 0.1), True),
-    "real_time_factor": (1.0, "1 = wall clock; 0 = as fast as possible, publishing /clock", (0.0, 100.0), True),
-    "publish_rate": (100.0, "rate of state topics (Hz)", (0.1, 1000.0), True),
-    "end_displacement_rate": (0.0, "rate of end_displacement (Hz); 0 = publish_rate, "
-                              "1/time_step = every step", (0.0, 100000.0), True),
-    "history": ("soe", "fractional history: 'soe' (bounded) or 'full' (exact GL, grows)", None, True),
-    "form": ("caputo", "GL form: caputo | riemann_liouville | paper_literal", None, True),
-    "modal.modes": (10, "modes on the modal and eigenmodes topics", (1, 50), True),
-    "force.node": (-1, "node of a force with empty frame_id; -1 = right end", (-1, 100000), False),
-    "seismic.end_displacement": (3e-3, "imposed right-end displacement of set_initial_deflection (m)",
-                                 (-0.05, 0.05), False),
-    "limits.max_force": (1e5, "larger |force.y| is rejected (N)", (0.0, 1e9), False),
-    "limits.max_moment": (1e4, "larger |torque.z| is rejected (N m)", (0.0, 1e9), False),
-    "limits.max_base": (0.05, "larger |base displacement| is rejected (m)", (0.0, 1.0), False),
-    "limits.max_energy": (1e6, "energy (J) above which the plant is declared divergent", (1e-6, 1e15), False),
-    "seismic.start_on_launch": (False, "start from the static deflection (the paper's seismic test)", None, True),
-    "run.duration": (0.0, "stop cleanly after this much simulated time (s); 0 = run until stopped",
-                     (0.0, 1e9), True),
-    "mcap.enabled": (True, "record the run to MCAP", None, True),
-    "mcap.directory": ("runs", "directory of the MCAP files", None, True),
-}
-for _side in ("left", "right"):
-    PARAMS[f"bearing_{_side}.k"] = (1e4, f"{_side} bearing stiffness k (N/m)", (0.0, 1e12), False)
-    PARAMS[f"bearing_{_side}.c"] = (50.0, f"{_side} bearing damper c (N s^alpha/m)", (0.0, 1e9), False)
-    PARAMS[f"bearing_{_side}.alpha"] = (1.0, f"{_side} bearing fractional order alpha", (0.0, 1.0), False)
-CHOICES = {"model": ("shaft", "oscillator"), "history": ("soe", "full"),
-           "form": ("caputo", "riemann_liouville", "paper_literal")}
-
-
 class StartupError(RuntimeError):
     pass
 
@@ -105,9 +65,10 @@ class ShaftNode(Node):
         self._declare_parameters()
         self._check_overrides()
         self.p = {name: self.get_parameter(name).value for name in PARAMS}
-        for name, choices in CHOICES.items():
-            if self.p[name] not in choices:
-                raise StartupError(f"parameter {name} must be one of {choices}, got {self.p[name]!r}")
+        try:
+            validate_changes(self.p, self.p, running=False)
+        except ValueError as e:
+            raise StartupError(str(e)) from None
         self.lock = threading.RLock()
         self.dt = float(self.p["time_step"])
         self.rtf = float(self.p["real_time_factor"])
@@ -122,6 +83,8 @@ class ShaftNode(Node):
         self.modes = None
         self._last_warn = 0.0
         self._wake = threading.Event()
+        self._inputs = {}            # accepted inputs waiting for the next step
+        self._respond_next = False   # publish the first step after an input
         self._stop = threading.Event()
         self.recorder = None
 
@@ -159,6 +122,9 @@ class ShaftNode(Node):
 
     # ----------------------------------------------------------- parameters
     def _declare_parameters(self):
+        for name, value in self._parameter_overrides.items():
+            if value.type_ == Parameter.Type.NOT_SET:
+                raise StartupError(f"parameter {name} has no value in the parameter file")
         for name, (default, desc, rng, ro) in PARAMS.items():
             d = ParameterDescriptor(description=desc, read_only=ro)
             if rng is not None:
@@ -166,7 +132,10 @@ class ShaftNode(Node):
                     d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
                 else:
                     d.floating_point_range = _fr(*rng)
-            self.declare_parameter(name, default, d)
+            try:
+                self.declare_parameter(name, default, d)
+            except Exception as e:  # InvalidParameterValue/Type from an override
+                raise StartupError(f"parameter {name}: {e}") from None
 
     def _check_overrides(self):
         unknown = sorted(k for k in self._parameter_overrides if k not in PARAMS
@@ -176,33 +145,19 @@ class ShaftNode(Node):
                                f"(known: see `ros2 param describe` or the README)")
 
     def _validate_params(self, params):
-        changes = {}
-        for prm in params:
-            if prm.name not in PARAMS:
-                continue
-            if prm.name in CHOICES and prm.value not in CHOICES[prm.name]:
-                return SetParametersResult(successful=False,
-                                           reason=f"{prm.name} must be one of {CHOICES[prm.name]}")
-            changes[prm.name] = prm.value
+        changes = {prm.name: prm.value for prm in params}
         try:
-            self._trial(changes)
-        except (ValueError, ArithmeticError) as e:
+            validate_changes(self.p, changes)
+        except ValueError as e:
             return SetParametersResult(successful=False, reason=str(e))
         return SetParametersResult(successful=True)
-
-    def _trial(self, changes):
-        """Raise ValueError if the combined parameters cannot be applied."""
-        p = {**self.p, **changes}
-        for side in ("left", "right"):
-            Bearing(p[f"bearing_{side}.k"], p[f"bearing_{side}.c"], p[f"bearing_{side}.alpha"])
-        OscillatorParams(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"], p["oscillator.alpha"])
-        if self.p["model"] == "shaft" and p["force.node"] > self.p["shaft.elements"]:
-            raise ValueError(f"force.node {p['force.node']} exceeds the last node {self.p['shaft.elements']}")
 
     def _apply_params(self, params):
         changed = {prm.name: prm.value for prm in params if prm.name in PARAMS}
         with self.lock:
             self.p.update(changed)
+            if "limits.max_energy" in changed:
+                self.plant.max_energy = self.plant.nm.max_energy = float(changed["limits.max_energy"])
             if self.p["model"] == "shaft":
                 for j, side in enumerate(("left", "right")):
                     upd = {q: float(changed[f"bearing_{side}.{q}"]) for q in ("k", "c", "alpha")
@@ -223,16 +178,18 @@ class ShaftNode(Node):
     def _make_plant(self):
         p = self.p
         if p["model"] == "oscillator":
-            return OscillatorPlant(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"],
-                                   p["oscillator.alpha"], dt=self.dt, history=p["history"],
-                                   form="caputo" if p["form"] == "paper_literal" else p["form"])
+            plant = OscillatorPlant(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"],
+                                    p["oscillator.alpha"], dt=self.dt, history=p["history"],
+                                    form="caputo" if p["form"] == "paper_literal" else p["form"])
+            plant.max_energy = plant.nm.max_energy = p["limits.max_energy"]
+            return plant
         geom = ShaftGeometry(p["shaft.length"], p["shaft.diameter"], p["shaft.youngs_modulus"],
                              p["shaft.density"], p["shaft.elements"])
         b = [Bearing(p[f"bearing_{s}.k"], p[f"bearing_{s}.c"], p[f"bearing_{s}.alpha"])
              for s in ("left", "right")]
         plant = ShaftPlant(geom, b[0], b[1], dt=self.dt, history=p["history"], form=p["form"],
                            n_modal=p["modal.modes"])
-        plant.nm.max_energy = p["limits.max_energy"]
+        plant.max_energy = plant.nm.max_energy = p["limits.max_energy"]
         return plant
 
     # --------------------------------------------------------------- inputs
@@ -254,7 +211,7 @@ class ShaftNode(Node):
             return self._reject("base_excitation", e)
         self._record_input("base_excitation", msg)
         with self.lock:
-            self.plant.set_base(*y)
+            self._inputs["base"] = y      # applied by the sim thread from its next step on
         self._wake.set()
 
     def _on_force(self, msg):
@@ -274,8 +231,7 @@ class ShaftNode(Node):
             return self._reject("force", e)
         self._record_input("force", msg)
         with self.lock:
-            self.plant.set_force(f.node, f.force, f.moment)
-            self._force_pending = True
+            self._inputs[("force", f.node)] = f    # last value per node wins
         self._wake.set()
 
     def _record_input(self, topic, msg):
@@ -310,12 +266,13 @@ class ShaftNode(Node):
 
     def _loop_realtime(self):
         """Steps owed = wall time elapsed × rtf / dt since the start (no drift).
-        Wakes at every publish tick, and one step after an input arrives."""
+        Wakes at every publish tick, and when an input arrives: then it first
+        completes the elapsed steps with the old input, then takes one step
+        with the new one and publishes it (zero-order hold, lowest latency)."""
         tick = self.steps_per_pub * self.dt / self.rtf
         t0 = time.monotonic()
         done = 0
         next_wake = t0 + tick
-        self._force_pending = False
         while not self._stop.is_set():
             timeout = next_wake - time.monotonic()
             if timeout > 0:
@@ -330,14 +287,15 @@ class ShaftNode(Node):
             if now - next_wake > tick:
                 self.stats["late_ticks"] += 1
             if owed > 0:
-                self._step(owed)
+                self._step(owed)        # the time already elapsed, with the old inputs
                 done += owed
-            if woke:
-                # an input arrived: take one step with it as soon as it is due
-                next_wake = min(next_wake, t0 + (done + 1) * self.dt / self.rtf)
-            else:
-                k = math.floor((now - t0) / tick) + 1
-                next_wake = t0 + k * tick
+            if self._apply_inputs():
+                # the first step with the new input, now: the simulation may
+                # lead the wall clock by less than one step
+                self._step(1)
+                done += 1
+            k = math.floor((now - t0) / tick) + 1
+            next_wake = t0 + k * tick
             if self.plant_reset_request():
                 t0, done = time.monotonic(), 0
 
@@ -346,8 +304,23 @@ class ShaftNode(Node):
         self._restart_clock = False
         return r
 
+    def _apply_inputs(self) -> bool:
+        """Hand the inputs received since the last step to the plant."""
+        with self.lock:
+            if not self._inputs:
+                return False
+            for key, val in self._inputs.items():
+                if key == "base":
+                    self.plant.set_base(*val)
+                else:
+                    self.plant.set_force(val.node, val.force, val.moment)
+            self._inputs.clear()
+            self._respond_next = True
+            return True
+
     def _loop_fast(self):
         while not self._stop.is_set():
+            self._apply_inputs()
             self._step(self.steps_per_pub)
             time.sleep(0)  # let the executor thread take the GIL
 
@@ -385,16 +358,17 @@ class ShaftNode(Node):
     def _publish_steps(self, out, steps_before):
         idx = np.arange(1, out.t.size + 1) + steps_before
         L = self.p["shaft.length"] if self.plant.kind == "shaft" else 0.0
-        pending = getattr(self, "_force_pending", False)
-        for i in np.nonzero((idx % self.steps_per_end == 0) | pending)[0]:
-            pending = False
+        sel = idx % self.steps_per_end == 0
+        if self._respond_next:           # the first step that saw a new input
+            sel[0] = True
+            self._respond_next = False
+        for i in np.nonzero(sel)[0]:
             msg = PointStamped()
             msg.header.stamp = _stamp(out.t[i])
             msg.header.frame_id = "shaft"
             msg.point = Point(x=float(L), y=float(out.end_displacement[i]), z=0.0)
             self.pub_end.publish(msg)
             self._record_output("end_displacement", msg, out.t[i])
-        self._force_pending = False
         last = out.t[-1]
         if np.any(idx % self.steps_per_pub == 0):
             self._publish_state(last, out.bearing_forces[-1])
@@ -475,9 +449,12 @@ class ShaftNode(Node):
         self._diag_t0, self._diag_sim0 = time.monotonic(), t
         rtf = sim_dt / wall if wall > 0 else 0.0
         st = DiagnosticStatus(name="fracdamp_ros/shaft", hardware_id=self.get_fully_qualified_name())
+        new_late = s["late_ticks"] - getattr(self, "_diag_late", 0)
+        self._diag_late = s["late_ticks"]
         st.level = DiagnosticStatus.ERROR if self.paused_reason else (
-            DiagnosticStatus.WARN if s["late_ticks"] else DiagnosticStatus.OK)
-        st.message = self.paused_reason or "running"
+            DiagnosticStatus.WARN if new_late else DiagnosticStatus.OK)
+        st.message = self.paused_reason or (f"{new_late} late ticks in the last second" if new_late
+                                            else "running")
         vals = {"sim_time_s": t, "real_time_factor_measured": rtf, "late_ticks": s["late_ticks"],
                 "ticks": s["ticks"], "steps": s["steps"], "step_cost_us": s["step_cost_us"],
                 "inputs_rejected": s["rejected"], "divergences": s["divergences"],
@@ -545,6 +522,7 @@ class ShaftNode(Node):
     def _srv_reset(self, req, resp):
         with self.lock:
             self._rebase()
+            self._inputs.clear()
             self.plant.reset()
             self.paused_reason = ""
             self._restart_clock = True
@@ -559,6 +537,7 @@ class ShaftNode(Node):
         d = float(self.p["seismic.end_displacement"])
         with self.lock:
             self._rebase()
+            self._inputs.clear()
             u0 = self.plant.seismic_start(d)
             self.paused_reason = ""
             self._restart_clock = True
@@ -586,6 +565,10 @@ class ShaftNode(Node):
 
 
 def main(args=None):
+    import sys
+    # Three threads share the GIL (executor, simulation, MCAP writer); the
+    # default 5 ms switch interval would delay an input's handling by up to 5 ms.
+    sys.setswitchinterval(1e-4)
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = None
     stop = threading.Event()

@@ -1,0 +1,99 @@
+"""The plant's parameters: names, defaults, descriptions, ranges,
+read-only flags, and the validation of a change, as pure Python so that it
+can be fuzzed without ROS.  The node declares exactly these.
+"""
+from __future__ import annotations
+
+import math
+
+from .core.oscillator import OscillatorParams
+from .core.shaft import Bearing
+
+# name: (default, description, float range or None, read_only)
+PARAMS = {
+    "model": ("shaft", "plant: 'shaft' (FE shaft) or 'oscillator' (1-DOF)", None, True),
+    "shaft.length": (1.0, "shaft length L (m)", (1e-3, 100.0), True),
+    "shaft.diameter": (0.04, "shaft diameter d (m); the paper's frequencies need 0.04", (1e-4, 10.0), True),
+    "shaft.youngs_modulus": (210e9, "Young's modulus E (Pa)", (1e6, 1e13), True),
+    "shaft.density": (7900.0, "density rho (kg/m^3)", (1.0, 1e5), True),
+    "shaft.elements": (60, "number of Euler-Bernoulli elements", (1, 400), True),
+    "oscillator.m": (1.0, "oscillator mass m (kg)", (1e-9, 1e9), True),
+    "oscillator.c": (1.0, "oscillator damper c (N s^alpha/m)", (0.0, 1e9), False),
+    "oscillator.k": (1.0, "oscillator stiffness k (N/m)", (0.0, 1e12), False),
+    "oscillator.alpha": (0.5, "oscillator fractional order alpha", (0.0, 1.0), False),
+    "time_step": (1e-3, "integration step dt (s)", (1e-6, 0.1), True),
+    "real_time_factor": (1.0, "1 = wall clock; 0 = as fast as possible, publishing /clock", (0.0, 100.0), True),
+    "publish_rate": (100.0, "rate of state topics (Hz)", (0.1, 1000.0), True),
+    "end_displacement_rate": (0.0, "rate of end_displacement (Hz); 0 = publish_rate, "
+                              "1/time_step = every step", (0.0, 100000.0), True),
+    "history": ("soe", "fractional history: 'soe' (bounded) or 'full' (exact GL, grows)", None, True),
+    "form": ("caputo", "GL form: caputo | riemann_liouville | paper_literal", None, True),
+    "modal.modes": (10, "modes on the modal and eigenmodes topics", (1, 50), True),
+    "force.node": (-1, "node of a force with empty frame_id; -1 = right end", (-1, 100000), False),
+    "seismic.end_displacement": (3e-3, "imposed right-end displacement of set_initial_deflection (m)",
+                                 (-0.05, 0.05), False),
+    "limits.max_force": (1e5, "larger |force.y| is rejected (N)", (0.0, 1e9), False),
+    "limits.max_moment": (1e4, "larger |torque.z| is rejected (N m)", (0.0, 1e9), False),
+    "limits.max_base": (0.05, "larger |base displacement| is rejected (m)", (0.0, 1.0), False),
+    "limits.max_energy": (1e6, "energy (J) above which the plant is declared divergent", (1e-6, 1e15), False),
+    "seismic.start_on_launch": (False, "start from the static deflection (the paper's seismic test)", None, True),
+    "run.duration": (0.0, "stop cleanly after this much simulated time (s); 0 = run until stopped",
+                     (0.0, 1e9), True),
+    "mcap.enabled": (True, "record the run to MCAP", None, True),
+    "mcap.directory": ("runs", "directory of the MCAP files", None, True),
+}
+for _side in ("left", "right"):
+    PARAMS[f"bearing_{_side}.k"] = (1e4, f"{_side} bearing stiffness k (N/m)", (0.0, 1e12), False)
+    PARAMS[f"bearing_{_side}.c"] = (50.0, f"{_side} bearing damper c (N s^alpha/m)", (0.0, 1e9), False)
+    PARAMS[f"bearing_{_side}.alpha"] = (1.0, f"{_side} bearing fractional order alpha", (0.0, 1.0), False)
+CHOICES = {"model": ("shaft", "oscillator"), "history": ("soe", "full"),
+           "form": ("caputo", "riemann_liouville", "paper_literal")}
+
+
+def _kind(v):
+    if isinstance(v, bool):
+        return bool
+    if isinstance(v, int):
+        return int
+    if isinstance(v, float):
+        return float
+    return type(v)
+
+
+def validate_changes(current: dict, changes: dict, *, running: bool = True) -> None:
+    """Raise ValueError (naming the parameter) unless every change can be
+    applied together.  ``current`` holds every parameter's value."""
+    for name, value in changes.items():
+        if name not in PARAMS:
+            raise ValueError(f"unknown parameter {name!r}")
+        default, _desc, rng, read_only = PARAMS[name]
+        if running and read_only:
+            raise ValueError(f"parameter {name} is read-only while running")
+        want = _kind(default)
+        if want is float and _kind(value) is int:
+            value = float(value)
+        if _kind(value) is not want:
+            raise ValueError(f"parameter {name} must be of type {want.__name__}, got {value!r}")
+        if want is float and not math.isfinite(value):
+            raise ValueError(f"parameter {name} must be finite, got {value!r}")
+        if rng is not None and not rng[0] <= value <= rng[1]:
+            raise ValueError(f"parameter {name} = {value!r} outside [{rng[0]:g}, {rng[1]:g}]")
+        if name in CHOICES and value not in CHOICES[name]:
+            raise ValueError(f"parameter {name} must be one of {CHOICES[name]}, got {value!r}")
+    p = {**current, **changes}
+    try:
+        for side in ("left", "right"):
+            Bearing(p[f"bearing_{side}.k"], p[f"bearing_{side}.c"], p[f"bearing_{side}.alpha"])
+        OscillatorParams(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"], p["oscillator.alpha"])
+    except ValueError as e:
+        raise ValueError(f"invalid combination: {e}") from None
+    if p["model"] == "shaft" and p["force.node"] > p["shaft.elements"]:
+        raise ValueError(f"force.node {p['force.node']} exceeds the last node {p['shaft.elements']}")
+    n_per_pub = 1.0 / (p["publish_rate"] * p["time_step"])
+    if n_per_pub < 0.999:
+        raise ValueError(f"publish_rate {p['publish_rate']:g} Hz is faster than one step per "
+                         f"time_step {p['time_step']:g} s")
+
+
+def defaults() -> dict:
+    return {k: v[0] for k, v in PARAMS.items()}

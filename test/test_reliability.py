@@ -1,0 +1,295 @@
+"""Reliability: bad parameters (fuzzed), faults injected into the running
+plant (divergence, signals, SIGKILL, unwritable and full disks, floods).
+Fast cases run in CI; the long ones are marked ``slow``:
+
+    scripts/test.sh -m slow test/test_reliability.py
+"""
+import json
+import math
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from fracdamp_ros.params import PARAMS, defaults, validate_changes
+
+
+@settings(max_examples=500, deadline=None)
+@given(name=st.sampled_from(sorted(PARAMS) + ["bogus", "bearing_left.stiffnes"]),
+       value=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
+                       st.booleans(), st.text(max_size=8)))
+def test_fuzz_parameter_validation(name, value):
+    cur = defaults()
+    try:
+        validate_changes(cur, {name: value})
+    except ValueError as e:
+        assert str(e)       # a reason, never another exception type
+        return
+    # accepted: changeable, right type, in range, and the plant can be built
+    default, _, rng, ro = PARAMS[name]
+    assert not ro
+    assert type(value) is type(default) or (isinstance(default, float) and type(value) is int)
+    if rng is not None:
+        assert rng[0] <= value <= rng[1]
+
+
+def test_parameter_reasons_name_the_parameter():
+    cur = defaults()
+    for change, word in (({"bearing_left.alpha": 1.5}, "bearing_left.alpha"),
+                         ({"bearing_left.k": "stiff"}, "type"),
+                         ({"shaft.elements": 10}, "read-only"),
+                         ({"bearing_right.c": float("nan")}, "finite"),
+                         ({"force.node": 61}, "force.node"),
+                         ({"nope": 1.0}, "unknown")):
+        with pytest.raises(ValueError, match=word):
+            validate_changes(cur, change)
+
+
+# ---------------------------------------------------------------- the node
+rclpy = pytest.importorskip("rclpy")
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from rosutil import _env, call, spin_until, start_node  # noqa: E402
+
+
+class Diag:
+    """Latest /diagnostics values of one plant."""
+
+    def __init__(self, ros, hw):
+        self.values, self.level, self.message = {}, None, ""
+        self.sub = ros.create_subscription(DiagnosticArray, "/diagnostics", self._cb, 10)
+        self.hw = hw
+
+    def _cb(self, m):
+        for s in m.status:
+            if s.hardware_id == self.hw:
+                self.values = {kv.key: kv.value for kv in s.values}
+                lvl = s.level
+                self.level = lvl if isinstance(lvl, int) else ord(lvl)   # byte field
+                self.message = s.message
+
+
+def _wait_up(ros, ns):
+    assert spin_until(ros, lambda: ("shaft", ns) in ros.get_node_names_and_namespaces(), 20)
+
+
+def _stop(proc, sig=signal.SIGTERM):
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    return proc.wait(timeout=20)
+
+
+@pytest.mark.ros
+def test_divergence_pauses_plant_publishes_no_nan_and_reset_recovers(install, tmp_path, ros):
+    ns = "/div"
+    proc = start_node(install, tmp_path, "limits.max_energy:=0.001", "end_displacement_rate:=1000.0",
+                      "mcap.enabled:=false", ns=ns)
+    try:
+        _wait_up(ros, ns)
+        d = Diag(ros, f"{ns}/shaft")
+        ends = []
+        sub = ros.create_subscription(PointStamped, f"{ns}/end_displacement", lambda m: ends.append(m.point.y), 1000)
+        pub = ros.create_publisher(WrenchStamped, f"{ns}/force", 10)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and d.values)
+        m = WrenchStamped()
+        m.header.frame_id = "node_60"
+        m.wrench.force.y = 100.0       # static energy F²/2k ≈ 0.5 J ≫ 1 mJ
+        pub.publish(m)
+        assert spin_until(ros, lambda: d.level == 2 and "divergence" in d.message, 10), d.message
+        n_at_pause = len(ends)
+        spin_until(ros, lambda: False, 0.5)
+        assert len(ends) <= n_at_pause + 2           # paused: nothing new published
+        assert all(math.isfinite(e) for e in ends)
+        m.wrench.force.y = 0.0
+        pub.publish(m)
+        r = call(ros, Trigger, f"{ns}/reset")
+        assert r.success
+        assert spin_until(ros, lambda: len(ends) > n_at_pause + 100, 10)
+        assert spin_until(ros, lambda: d.level == 0, 5)
+        ros.destroy_subscription(sub)
+        ros.destroy_subscription(d.sub)
+        ros.destroy_publisher(pub)
+    finally:
+        assert _stop(proc) == 0
+
+
+@pytest.mark.ros
+def test_sigint_finishes_file_and_sigkill_leaves_it_recoverable(install, tmp_path, ros):
+    from mcap.reader import make_reader
+    from fracdamp_ros.mcap_log.recover import recover
+    for sig in (signal.SIGINT, signal.SIGKILL):
+        d = tmp_path / sig.name
+        d.mkdir()
+        proc = start_node(install, d, "end_displacement_rate:=1000.0", ns=f"/{sig.name.lower()}")
+        _wait_up(ros, f"/{sig.name.lower()}")
+        spin_until(ros, lambda: False, 3.0)
+        rc = _stop(proc, sig)
+        f = next(d.glob("*.mcap"))
+        if sig == signal.SIGINT:
+            assert rc == 0
+            with open(f, "rb") as fh:
+                s = make_reader(fh).get_summary()
+            assert s is not None and s.statistics.message_count > 2000
+        else:
+            fixed = d / "fixed.mcap"
+            n = recover(str(f), str(fixed))
+            assert n > 1000          # up to the last chunk flushed (≤ 1 s lost)
+            with open(fixed, "rb") as fh:
+                assert make_reader(fh).get_summary().statistics.message_count == n
+
+
+@pytest.mark.ros
+def test_unwritable_directory_and_full_disk_keep_the_plant_running(install, tmp_path, ros):
+    # a directory that cannot be created (its parent is a file)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    proc = start_node(install, tmp_path, f"mcap.directory:={blocker}/runs", ns="/nodir")
+    try:
+        _wait_up(ros, "/nodir")
+        d = Diag(ros, "/nodir/shaft")
+        assert spin_until(ros, lambda: d.values and int(d.values["steps"]) > 1500, 10)
+        assert d.values["mcap_status"].startswith("failed")
+        ros.destroy_subscription(d.sub)
+    finally:
+        assert _stop(proc) == 0
+    # a full disk: the file-size limit makes write() fail with EFBIG
+    full = tmp_path / "full"
+    full.mkdir()
+    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "shaft_node"
+    cfg = install / "fracdamp_ros" / "share" / "fracdamp_ros" / "config" / "shaft.yaml"
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+    proc = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(cfg), "-r", "__ns:=/full",
+                             "-p", f"mcap.directory:={full}", "-p", "end_displacement_rate:=1000.0"],
+                            env=_env(install), preexec_fn=limit, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        _wait_up(ros, "/full")
+        d = Diag(ros, "/full/shaft")
+        assert spin_until(ros, lambda: d.values.get("mcap_status", "").startswith("stopped"), 30), d.values
+        steps = int(d.values["steps"])
+        assert spin_until(ros, lambda: int(d.values["steps"]) > steps + 1500, 10)
+        ros.destroy_subscription(d.sub)
+    finally:
+        assert _stop(proc) == 0
+    from fracdamp_ros.mcap_log.recover import recover
+    f = next(full.glob("*.mcap"))
+    assert recover(str(f), str(tmp_path / "fixed.mcap")) > 500
+
+
+FLOOD = r"""
+import sys, time, rclpy
+from geometry_msgs.msg import WrenchStamped
+rclpy.init()
+n = rclpy.create_node("flooder")
+pub = n.create_publisher(WrenchStamped, sys.argv[1], 10)
+end = time.monotonic() + 20
+while pub.get_subscription_count() == 0 and time.monotonic() < end:
+    rclpy.spin_once(n, timeout_sec=0.05)
+t0 = time.monotonic(); k = 0
+m = WrenchStamped(); m.header.frame_id = "node_60"
+while time.monotonic() - t0 < float(sys.argv[2]):
+    k += 1
+    m.wrench.force.y = float(k % 100)
+    pub.publish(m)
+    target = t0 + k / 10000.0
+    while time.monotonic() < target:
+        pass
+m.wrench.force.y = 25.0          # the last value must win
+for _ in range(5):
+    pub.publish(m); time.sleep(0.05)
+print(k / (time.monotonic() - t0))
+"""
+
+
+def _flood(install, tmp_path, ros, seconds):
+    ns = "/flood"
+    proc = start_node(install, tmp_path, "mcap.enabled:=false", ns=ns)
+    try:
+        _wait_up(ros, ns)
+        d = Diag(ros, f"{ns}/shaft")
+        assert spin_until(ros, lambda: d.values)
+        late0 = int(d.values["late_ticks"])
+        fl = subprocess.Popen([sys.executable, "-c", FLOOD, f"{ns}/force", str(seconds)],
+                              stdout=subprocess.PIPE, text=True)
+        t0 = time.monotonic()
+        sim0 = float(d.values["sim_time_s"])
+        while fl.poll() is None:
+            rclpy.spin_once(ros, timeout_sec=0.05)
+        rate = float(fl.stdout.read().strip().splitlines()[-1])
+        assert rate > 3000, f"flood only reached {rate:.0f} msg/s"
+        spin_until(ros, lambda: False, 2.5)
+        wall = time.monotonic() - t0
+        sim = float(d.values["sim_time_s"]) - sim0
+        assert abs(sim / wall - 1.0) < 0.1, (sim, wall)
+        late = int(d.values["late_ticks"]) - late0
+        ticks = wall * 100
+        res = call(ros, Trigger, f"{ns}/compute_eigenmodes")
+        assert res.success                             # still serving
+        ends = []
+        sub = ros.create_subscription(PointStamped, f"{ns}/end_displacement", lambda m: ends.append(m.point.y), 10)
+        spin_until(ros, lambda: len(ends) > 200, 5.0)
+        # last value wins: the shaft settles toward the static deflection under 25 N
+        ros.destroy_subscription(sub)
+        ros.destroy_subscription(d.sub)
+        return {"flood_rate": rate, "late_fraction": late / ticks, "rtf": sim / wall, "w_end": ends[-1]}
+    finally:
+        assert _stop(proc) == 0
+
+
+@pytest.mark.ros
+def test_flood_short(install, tmp_path, ros):
+    r = _flood(install, tmp_path, ros, 5.0)
+    assert r["late_fraction"] < 0.05
+    from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
+    import numpy as np
+    s = Shaft(ShaftGeometry(), Bearing(1e4, 50, 1.0))
+    F = np.zeros(s.N)
+    F[s.end_dof] = 25.0
+    w_static = np.linalg.solve(s.stiffness(), F)[s.end_dof]
+    assert 0.0 < r["w_end"] < 3 * w_static
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_flood_one_minute(install, tmp_path, ros):
+    r = _flood(install, tmp_path, ros, 60.0)
+    print(json.dumps(r))
+    assert r["late_fraction"] < 0.01
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_one_hour_simulated_memory_and_step_cost(install, tmp_path, ros):
+    ns = "/hour"
+    proc = start_node(install, tmp_path, "real_time_factor:=0.0", "run.duration:=3600.0",
+                      "mcap.enabled:=false", ns=ns)
+    try:
+        _wait_up(ros, ns)
+        d = Diag(ros, f"{ns}/shaft")
+
+        def rss():
+            with open(f"/proc/{proc.pid}/status") as f:
+                return next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024
+        assert spin_until(ros, lambda: d.values and float(d.values["sim_time_s"]) > 60, 60)
+        rss0, cost0 = rss(), float(d.values["step_cost_us"])
+        rss1 = cost1 = None
+        while proc.poll() is None:
+            rclpy.spin_once(ros, timeout_sec=0.5)
+            if d.values and float(d.values["sim_time_s"]) > 3500:
+                rss1, cost1 = rss(), float(d.values["step_cost_us"])
+        print(json.dumps({"rss_start_MB": rss0, "rss_end_MB": rss1, "cost_start_us": cost0,
+                          "cost_end_us": cost1}))
+        assert rss1 - rss0 < 10
+        assert cost1 < 1.3 * cost0
+        ros.destroy_subscription(d.sub)
+    finally:
+        _stop(proc)
