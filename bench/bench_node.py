@@ -40,6 +40,8 @@ def main():
     ap.add_argument("--seconds", type=float, default=600.0)
     ap.add_argument("--pulses", type=int, default=1000, help="at most one every 3 s")
     ap.add_argument("--end-rate", type=float, default=1000.0, help="end_displacement_rate (Hz)")
+    ap.add_argument("--extra", action="store_true",
+                    help="append to results_node.json as an extra run instead of replacing it")
     a = ap.parse_args()
     exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
     cfg = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
@@ -54,8 +56,14 @@ def main():
     diag = {}
     ends = []
 
+    stamps = []
+
     def on_end(m):
-        ends.append((time.monotonic(), m.point.y))
+        now = time.monotonic()
+        ends.append((now, m.point.y))
+        st = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+        if not stamps or now - stamps[-1][0] > 1.0:
+            stamps.append((now, st))   # sparse (1 Hz) pairs for the drift
         if len(ends) > 200_000:
             del ends[:100_000]
 
@@ -80,7 +88,8 @@ def main():
         time.sleep(0.05)
     if not diag:
         sys.exit("the node did not come up")
-    late0, steps0 = int(diag["late_ticks"]), int(diag["steps"])
+    late0, steps0, ticks0 = int(diag["late_ticks"]), int(diag["steps"]), int(diag["ticks"])
+    stamps.clear()
     sim0 = float(diag["sim_time_s"])
     wall0, cpu0 = time.monotonic(), cpu_seconds(proc.pid)
     latencies = []
@@ -117,20 +126,27 @@ def main():
     cpu = cpu_seconds(proc.pid) - cpu0
     time.sleep(2.5)          # one more /diagnostics
     late, steps = int(diag["late_ticks"]) - late0, int(diag["steps"]) - steps0
-    ticks = steps / 10
-    drift = float(diag["sim_time_s"]) - sim0 - (last["t"] - wall0)
+    ticks = int(diag["ticks"]) - ticks0
+    # clock drift from end_displacement stamps (sim time) against arrival (wall)
+    drift = (stamps[-1][1] - stamps[0][1]) - (stamps[-1][0] - stamps[0][0])
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=30)
     res = {"date": time.strftime("%Y-%m-%d"), "seconds": wall, "steps": steps,
-           "late_ticks": late, "late_tick_fraction": late / ticks if ticks else None,
+           "late_ticks": late, "ticks": ticks, "late_tick_fraction": late / ticks if ticks else None,
            "cpu_fraction_of_one_core": cpu / wall, "end_displacement_rate_hz": a.end_rate,
            "sim_minus_wall_s": drift, "latency_ms_median": statistics.median(latencies) if latencies else None,
            "latency_ms_p95": sorted(latencies)[int(0.95 * (len(latencies) - 1))] if latencies else None,
            "pulses": len(latencies), "step_cost_us": float(diag["step_cost_us"]),
            "mcap": diag.get("mcap_status")}
     out = os.path.join(ROOT, "bench", "results_node.json")
+    if a.extra and os.path.exists(out):
+        main_res = json.load(open(out))
+        main_res.setdefault("extra_runs", []).append(res)
+        res_to_write = main_res
+    else:
+        res_to_write = res
     with open(out, "w") as f:
-        json.dump(res, f, indent=1)
+        json.dump(res_to_write, f, indent=1)
     for k, v in res.items():
         print(f"{k:28s} {v}")
     ex.shutdown(timeout_sec=2.0)

@@ -273,9 +273,9 @@ class SOEHistory:
 
     def push(self, z) -> None:
         # the sample leaving the window enters the exponential tail at lag K+1
+        z = np.asarray(z, dtype=float)
         self.S = self.decay * self.S + self.entry * self.W[:, -1:]
-        self.W[:, 1:] = self.W[:, :-1].copy()
-        self.W[:, 0] = z
+        self.W = np.concatenate((z[:, None], self.W[:, :-1]), axis=1)
         self._n += 1
         self.max_abs = np.maximum(self.max_abs, np.abs(z))
 

@@ -129,6 +129,7 @@ class NewmarkGL:
         Keff = self.K + a0 * self.M + a1 * (self.E * self.cbar) @ self.E.T
         self.Keff_inv = np.linalg.inv(Keff)
         self._prop = None
+        self._fast_cache = None
 
     def _init_state(self, u0, v0, F0, y0):
         N, B = self.N, self.B
@@ -231,8 +232,10 @@ class NewmarkGL:
         rec = None if record_dofs is None else np.asarray(record_dofs, dtype=int)
         saved = self._snapshot()
         try:
-            if self.history_kind == "soe":
+            if self.history_kind == "soe" and n > 3:
                 out = self._propagator().advance(self, n, F, y, rec)
+            elif self.history_kind == "soe":
+                out = self._loop(n, F, y, rec, self._fast_soe_step)   # cheaper than T X
             else:
                 out = self._loop(n, F, y, rec)
             self._check()
@@ -241,18 +244,47 @@ class NewmarkGL:
             raise
         return out
 
-    def _loop(self, n, F, y, rec):
+    def _loop(self, n, F, y, rec, stepper=None):
+        stepper = stepper or self.step
         t0 = self.n
         us = np.empty((n, 0 if rec is None else rec.size))
         fs = np.empty((n, self.B))
         for i in range(n):
-            self.step(F, y)
+            stepper(F, y)
             if rec is not None:
                 us[i] = self.u[rec]
                 fs[i] = self.support_forces()
         if rec is None:
             return None
         return StepRecord((t0 + 1 + np.arange(n)) * self.dt, us, fs)
+
+    def _fast_soe_step(self, F, y):
+        """One SOE step, as :meth:`step` but with the solve folded into
+        precomputed products (u1 = K⁻¹F + K⁻¹M p + K⁻¹E s): for the short
+        advances of the node, where a product with the full propagator
+        would cost more.  Equal to :meth:`step` to rounding (tested)."""
+        fc = self._fast_cache
+        if fc is None or fc[0] is not self.Keff_inv:
+            fc = self._fast_cache = (self.Keff_inv, self.Keff_inv @ self.M,
+                                     self.Keff_inv[:, self.dofs].copy(), None, None)
+        Kinv, KM, Kd, F_key, KF = fc
+        if F_key is None or not np.array_equal(F_key, F):
+            KF = Kinv @ F
+            self._fast_cache = fc = (Kinv, KM, Kd, F.copy(), KF)
+        a0, a1, a2, a3, a4, a5 = self._a
+        h, d = self.hist, self.dofs
+        u, v, a = self.u, self.v, self.a
+        H = u[d] - self.yprev - self.offset + (h.g_win * h.W).sum(1) + (h.w_soe * h.S).sum(1)
+        dy = y - self.yprev
+        sd = (self.k * y + self.cbar * (a1 * u[d] + a4 * v[d] + a5 * a[d])
+              - self.c * self.dta * (H - dy))
+        u1 = KF + KM @ (a0 * u + a2 * v + a3 * a) + Kd @ sd
+        acc1 = a0 * (u1 - u) - a2 * v - a3 * a
+        v1 = v + self.dt * ((1 - GAMMA) * a + GAMMA * acc1)
+        self.fd = self.c * self.dta * (self.dt * v1[d] - dy + H)
+        h.push(u1[d] - y - self.offset)
+        self.u, self.v, self.a, self.yprev = u1, v1, acc1, y.copy()
+        self.n += 1
 
     # --------------------------------------------------------------- outputs
     def support_forces(self) -> np.ndarray:

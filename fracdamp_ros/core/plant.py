@@ -33,7 +33,36 @@ class Advance:
     bearing_forces: np.ndarray  # (n, B)
 
 
-class ShaftPlant:
+class _Plant:
+    """What the node needs of a plant: state, outputs and history figures."""
+
+    nm: NewmarkGL
+
+    @property
+    def t(self) -> float:
+        return self.nm.t
+
+    @property
+    def u(self) -> np.ndarray:
+        return self.nm.u
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.nm.v
+
+    def bearing_forces(self) -> np.ndarray:
+        return self.nm.support_forces()
+
+    def clear_forces(self) -> None:
+        self.force = np.zeros_like(self.force)
+
+    def history_info(self) -> dict:
+        h = self.nm.hist
+        return {"kind": self.nm.history_kind, "size_per_bearing": int(h.size),
+                "bytes": int(h.nbytes()), "error_bound_N": self.nm.history_error_bound()}
+
+
+class ShaftPlant(_Plant):
     """The FE shaft on two fractional bearings, stepped by Newmark–GL."""
 
     kind = "shaft"
@@ -67,8 +96,6 @@ class ShaftPlant:
         f[dw], f[dth] = force, moment
         self.force = f
 
-    def clear_forces(self) -> None:
-        self.force = np.zeros(self.shaft.N)
 
     def set_base(self, y_left: float, y_right: float) -> None:
         self.base = np.array([y_left, y_right], dtype=float)
@@ -100,24 +127,11 @@ class ShaftPlant:
         return u0
 
     # -- state ---------------------------------------------------------------
-    @property
-    def t(self) -> float:
-        return self.nm.t
-
-    @property
-    def u(self) -> np.ndarray:
-        return self.nm.u
-
-    @property
-    def v(self) -> np.ndarray:
-        return self.nm.v
 
     @property
     def end_displacement(self) -> float:
         return float(self.nm.u[self.shaft.end_dof])
 
-    def bearing_forces(self) -> np.ndarray:
-        return self.nm.support_forces()
 
     def modal(self):
         """Modal displacement q, velocity q̇ and energy of the first n_modal
@@ -127,13 +141,9 @@ class ShaftPlant:
         q, qd = P @ self.nm.u, P @ self.nm.v
         return q, qd, 0.5 * (qd**2 + lam0[:self.n_modal] * q**2)
 
-    def history_info(self) -> dict:
-        h = self.nm.hist
-        return {"kind": self.nm.history_kind, "size_per_bearing": int(h.size),
-                "bytes": int(h.nbytes()), "error_bound_N": self.nm.history_error_bound()}
 
 
-class OscillatorPlant:
+class OscillatorPlant(_Plant):
     """The 1-DOF oscillator m x'' + c D^α x + k x = F as a plant; its
     'end displacement' is x, its 'bearing force' k x + c D^α x."""
 
@@ -159,8 +169,6 @@ class OscillatorPlant:
             raise ValueError("the oscillator has one node, node_0")
         self.force = np.array([force], dtype=float)
 
-    def clear_forces(self) -> None:
-        self.force = np.zeros(1)
 
     def set_base(self, y_left: float, y_right: float = 0.0) -> None:
         self.base = np.array([y_left], dtype=float)
@@ -177,29 +185,12 @@ class OscillatorPlant:
         rec = self.nm.advance(n, self.force, self.base, record_dofs=[0])
         return Advance(rec.t, rec.u[:, 0], rec.support_force)
 
-    @property
-    def t(self) -> float:
-        return self.nm.t
-
-    @property
-    def u(self):
-        return self.nm.u
-
-    @property
-    def v(self):
-        return self.nm.v
 
     @property
     def end_displacement(self) -> float:
         return float(self.nm.u[0])
 
-    def bearing_forces(self) -> np.ndarray:
-        return self.nm.support_forces()
 
-    def history_info(self) -> dict:
-        h = self.nm.hist
-        return {"kind": self.nm.history_kind, "size_per_bearing": int(h.size),
-                "bytes": int(h.nbytes()), "error_bound_N": self.nm.history_error_bound()}
 
 
 def run_seismic_case(case: int, *, elements: int = 60, diameter: float = 0.04, t_end: float = 1.0,

@@ -13,8 +13,9 @@ header stamps.
 ``write`` only enqueues (bounded queue, drops counted, never blocks);
 a writer thread serialises and writes.  A full disk or an unwritable
 directory stops the logging with a clear status, never the simulation.
-Each chunk is flushed to disk when complete: after SIGKILL, every complete
-chunk is recoverable (``fracdamp_ros.mcap_log.recover``).
+Chunks are 256 KiB and the file is flushed every second: after SIGKILL
+every complete chunk on disk is recoverable (``fracdamp_ros.mcap_log.recover``),
+so at most the last chunk (about a second at 1 kHz) is lost.
 """
 from __future__ import annotations
 
@@ -122,21 +123,32 @@ class Recorder:
     def _run(self):
         last_flush = time.monotonic()
         while True:
-            item = self._q.get()
-            if item is None:
-                break
-            if self.error:
-                continue
-            topic, msg, t = item
+            batch = [self._q.get()]
+            while True:              # drain what is queued, then write it in one go
+                try:
+                    batch.append(self._q.get_nowait())
+                except queue.Empty:
+                    break
+            for item in batch:
+                if item is None:
+                    return
+                if self.error:
+                    continue
+                topic, msg, t = item
+                try:
+                    ch = self._channel(topic, msg)
+                    self._w.add_message(ch, log_time=t, data=exact_cdr(msg), publish_time=t)
+                    self.written += 1
+                except OSError as e:      # disk full, I/O error: stop logging only
+                    self.error = f"{e} (file readable up to its last complete chunk)"
             try:
-                ch = self._channel(topic, msg)
-                self._w.add_message(ch, log_time=t, data=exact_cdr(msg), publish_time=t)
-                self.written += 1
-                if time.monotonic() - last_flush > 1.0:
+                if time.monotonic() - last_flush > 1.0 and not self.error:
                     self._f.flush()
                     last_flush = time.monotonic()
-            except OSError as e:      # disk full, I/O error: stop logging only
+            except OSError as e:
                 self.error = f"{e} (file readable up to its last complete chunk)"
+            # yield the interpreter to the real-time threads between batches
+            time.sleep(0.005)
 
     def close(self) -> None:
         """Drain the queue and finish the file (summary, statistics, indexes)."""

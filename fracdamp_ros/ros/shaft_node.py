@@ -269,6 +269,8 @@ class ShaftNode(Node):
         Wakes at every publish tick, and when an input arrives: then it first
         completes the elapsed steps with the old input, then takes one step
         with the new one and publishes it (zero-order hold, lowest latency)."""
+        # (waking every step for a 1 kHz end_displacement was measured: 74 % of a
+        # core and more late ticks; steps are published in bursts of a tick)
         tick = self.steps_per_pub * self.dt / self.rtf
         t0 = time.monotonic()
         done = 0

@@ -1,0 +1,119 @@
+"""Render the benchmark results (bench/results_*.json) into the README's
+performance section (between the bench markers) and plot step cost
+against run length.  Never edit that README section by hand.
+
+    python bench/report.py
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+START, END = "<!-- bench:start -->", "<!-- bench:end -->"
+
+
+def _load(name):
+    p = os.path.join(HERE, f"results_{name}.json")
+    return json.load(open(p)) if os.path.exists(p) else None
+
+
+def plot_step_cost(core):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    marks = sorted(int(m) for m in core["soe_step_cost"])
+    soe = [core["soe_step_cost"][str(m)]["us_per_step"] for m in marks]
+    full = [core["full_step_cost"][str(m)]["us_per_step"] for m in marks]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.loglog(marks, full, "o-", label="full GL history")
+    ax.loglog(marks, soe, "s-", label="bounded (SOE) history")
+    ax.axhline(1000, color="gray", ls=":", label="real time (Δt = 1 ms)")
+    ax.set_xlabel("step number")
+    ax.set_ylabel("cost per step (µs)")
+    ax.set_title("60-element shaft, Δt = 1 ms")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    fig.tight_layout()
+    path = os.path.join(HERE, "step_cost.png")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return "bench/step_cost.png"
+
+
+def render() -> str:
+    core, node, peers = _load("core"), _load("node"), _load("peers")
+    L = []
+    if core:
+        m = core["machine"]
+        L += [f"Measured {core['date']} on {m['platform']} ({m['cpus']} CPUs), Python {m['python']}, "
+              f"numpy {m['numpy']}, scipy {m['scipy']}; {core['shaft']}; medians of 7.", ""]
+        L += ["| run length (steps) | bounded (SOE) µs/step | SOE bytes | full GL µs/step | full GL bytes |",
+              "|---:|---:|---:|---:|---:|"]
+        for mk in sorted(core["soe_step_cost"], key=int):
+            s, f = core["soe_step_cost"][mk], core["full_step_cost"][mk]
+            L.append(f"| {int(mk):,} | {s['us_per_step']:.2f} | {s['history_bytes']:,} | "
+                     f"{f['us_per_step']:.1f} | {f['history_bytes']:,} |")
+        e = core["history_error"]
+        L += ["", f"* Bounded history: step 10⁶ costs {core['soe_cost_ratio_1e6_vs_1e3']:.2f}× step 10³ "
+              f"(full GL: {core['full_cost_ratio_1e6_vs_1e3']:.1f}×); "
+              f"{1000 / core['soe_step_cost']['1000000']['us_per_step']:.0f}× faster than real time in bulk; "
+              f"a 10-step (100 Hz) tick costs {core['soe_tick_10_steps_us']:.0f} µs.",
+              f"* Bounded vs full GL over {e['steps']:,} steps: largest bearing-force difference "
+              f"{e['max_bearing_force_diff_N']:.1e} N (stated bound {e['stated_bound_N']:.1e} N), end "
+              f"displacement {e['max_end_disp_diff_m']:.1e} m.",
+              "* 10 complex modes (ms): " + ", ".join(
+                  f"α={r['alpha']:g} c={r['c']:g}: {r['ms']:.1f}" for r in core["eigen_10_modes"]) + "; "
+              f"backward error ≤ {max(r['max_backward_error'] for r in core['eigen_10_modes']):.0e}.",
+              "", f"![step cost]({plot_step_cost(core)})", ""]
+    if node:
+        L += [f"Node (`bench/bench_node.py`, {node['date']}, {node['seconds']:.0f} s real time, "
+              f"end_displacement at {node['end_displacement_rate_hz']:g} Hz, MCAP on): "
+              f"{node['late_ticks']} late ticks of {node.get('ticks', node['steps'] // 10):,} "
+              f"({100 * node['late_tick_fraction']:.3f} %), {100 * node['cpu_fraction_of_one_core']:.0f} % "
+              f"of one core, simulation clock − wall clock {1e3 * node['sim_minus_wall_s']:+.1f} ms at the end, "
+              f"force → first published response median {node['latency_ms_median']:.1f} ms "
+              f"(p95 {node['latency_ms_p95']:.1f} ms, {node['pulses']} pulses).", ""]
+        for extra in node.get("extra_runs", []):
+            L += [f"* same, end_displacement at {extra['end_displacement_rate_hz']:g} Hz, "
+                  f"{extra['seconds']:.0f} s: latency median {extra['latency_ms_median']:.1f} ms "
+                  f"(p95 {extra['latency_ms_p95']:.1f}), {100 * extra['cpu_fraction_of_one_core']:.0f} % of a core."]
+        L.append("")
+    if peers:
+        r = peers.get("ross", {})
+        if "omega_n_ross" in r:
+            d = max(abs(x) for x in r["omega_undamped_rel_diff"])
+            L += [f"Against ROSS {r['ross_version']} (same 60-element Euler–Bernoulli shaft, viscous bearings "
+                  f"k = 1e4, c = 50): undamped frequencies agree to {d:.1e} relative (first 10); modal analysis "
+                  f"{r['modal_time_ours_s'] * 1e3:.1f} ms (ours, complex modes) vs "
+                  f"{r['modal_time_ross_s'] * 1e3:.1f} ms (ROSS); time response "
+                  f"{r['ours_us_per_step_incl_build']:.1f} µs/step (ours, incl. set-up) vs "
+                  f"{r['ross_us_per_step']:.1f} µs/step (ROSS, {r['time_response_steps']} steps).", ""]
+        pc = peers.get("pycaputo", {})
+        if "rows" in pc:
+            eq = pc["wall_s_at_target"]
+            L += [f"Against pycaputo {pc['pycaputo_version']} (oscillator m = c = k = 1, α = ½, x0 = 1, "
+                  f"0–20 s, max error vs exact inverse Laplace): wall time at error "
+                  f"{pc['target_error']:g}: " + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in eq.items()) + ".",
+                  "", "| solver | dt | max error | wall (ms) |", "|---|---:|---:|---:|"]
+            L += [f"| {row['solver']} | {row['dt']:g} | {row['max_error']:.2e} | {row['wall_s'] * 1e3:.1f} |"
+                  for row in pc["rows"]]
+            L.append("")
+    return "\n".join(L)
+
+
+def main():
+    text = render()
+    readme = os.path.join(ROOT, "README.md")
+    s = open(readme).read()
+    new = re.sub(re.escape(START) + ".*?" + re.escape(END), START + "\n" + text + "\n" + END, s, flags=re.S)
+    if new == s and START not in s:
+        raise SystemExit("README has no bench markers")
+    open(readme, "w").write(new)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The whole benchmark suite, then the README's performance section.
+#   bench/run_all.sh            (about 15 min: the node runs 10 min in real time)
+#   NODE_SECONDS=60 bench/run_all.sh   (a shorter node run)
+set -eo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+. "$ROOT/scripts/setup.sh"
+cd "$ROOT"
+python bench/bench_core.py
+python bench/bench_node.py --seconds "${NODE_SECONDS:-600}"
+python bench/bench_node.py --seconds 60 --end-rate 100 --extra
+bench/run_peers.sh
+python bench/report.py
