@@ -46,27 +46,35 @@ def vs_ross():
     le = g.length / g.elements
     shaft = [rs.ShaftElement(L=le, idl=0.0, odl=g.diameter, material=steel, shear_effects=False,
                              rotary_inertia=False, gyroscopic=False) for _ in range(g.elements)]
-    bearings = [rs.BearingElement(n=0, kxx=k, cxx=c, scale_factor=0.5),
-                rs.BearingElement(n=g.elements, kxx=k, cxx=c, scale_factor=0.5)]
+    bearings = [rs.BearingElement(n=0, kxx=k, cxx=c),
+                rs.BearingElement(n=g.elements, kxx=k, cxx=c)]
     rotor = rs.Rotor(shaft_elements=shaft, bearing_elements=bearings)
+    undamped = rs.Rotor(shaft_elements=shaft, bearing_elements=[
+        rs.BearingElement(n=0, kxx=k, cxx=0.0), rs.BearingElement(n=g.elements, kxx=k, cxx=0.0)])
     nm = 10
-    modal = rotor.run_modal(speed=0.0, num_modes=2 * nm + 4)
-    wn_ross = np.sort(np.asarray(modal.wn))
-    wd_ross = np.sort(np.asarray(modal.wd))
-    # ROSS has two planes (x, y): each of our planar modes appears twice
-    wn_pairs = wn_ross[::2][:nm]
-    wd_pairs = wd_ross[::2][:nm]
     shaft_ours = Shaft(g, Bearing(k, c, 1.0))
     lam0, _ = shaft_ours.undamped_modes()
+    w_ours = np.sqrt(lam0[:nm])
     ours = complex_modes(shaft_ours, nm)
-    t_modal_ross = _median_time(lambda: rotor.run_modal(speed=0.0, num_modes=2 * nm + 4), 3)
+
+    def nearest(values, targets):
+        # ROSS has 6 dofs a node (two bending planes, axial, torsion): pick, for
+        # each of our planar bending modes, the nearest ROSS frequency
+        v = np.sort(np.asarray(values))
+        return np.array([v[np.argmin(np.abs(v - x))] for x in targets])
+    wn_pairs = nearest(undamped.run_modal(speed=0.0, num_modes=6 * nm).wn, w_ours)
+    modal = rotor.run_modal(speed=0.0, num_modes=6 * nm)
+    wd_pairs = nearest(modal.wd, ours.omega)
+    # fresh objects each time: both sides assemble and solve (ROSS caches results)
+    t_modal_ross = _median_time(lambda: rs.Rotor(shaft_elements=shaft, bearing_elements=bearings)
+                                .run_modal(speed=0.0, num_modes=4 * nm), 3)
     t_modal_ours = _median_time(lambda: complex_modes(Shaft(g, Bearing(k, c, 1.0)), nm), 5)
     # time response: impulse-like force at the right end, 1 ms steps
     n_steps = 2000
     t = np.arange(n_steps) * 1e-3
     ndof = rotor.ndof
     F = np.zeros((n_steps, ndof))
-    dof_y_end = 4 * g.elements + 1          # ROSS node dofs: x, y, α, β
+    dof_y_end = rotor.number_dof * g.elements + 1     # y of the last node
     F[:, dof_y_end] = 10.0
     res = {}
     try:
@@ -87,10 +95,10 @@ def vs_ross():
         p.advance(n_steps)
     tours = _median_time(ours_run, 5)
     res.update({
-        "ross_version": rs.__version__,
-        "omega_undamped_ours": np.sqrt(lam0[:nm]).tolist(),
+        "ross_version": rs.__version__, "ross_dofs": int(rotor.ndof), "ours_dofs": int(shaft_ours.N),
+        "omega_undamped_ours": w_ours.tolist(),
         "omega_n_ross": wn_pairs.tolist(),
-        "omega_undamped_rel_diff": (np.sqrt(lam0[:nm]) / wn_pairs - 1).tolist(),
+        "omega_undamped_rel_diff": (w_ours / wn_pairs - 1).tolist(),
         "omega_r_ours_complex": ours.omega.tolist(),
         "omega_d_ross": wd_pairs.tolist(),
         "modal_time_ross_s": t_modal_ross, "modal_time_ours_s": t_modal_ours,
@@ -104,6 +112,7 @@ def vs_pycaputo():
     from functools import partial
     import pycaputo
     from pycaputo.controller import make_fixed_controller
+    from pycaputo.derivatives import CaputoDerivative
     from pycaputo.fode import caputo
     from pycaputo.stepping import evolve
     m, c, k, T = 1.0, 1.0, 1.0, 20.0
@@ -116,7 +125,7 @@ def vs_pycaputo():
         return np.array([y[1], y[2], y[3], (-c * y[1] - k * y[0]) / m])
 
     def run_pycaputo(dt):
-        st = caputo.PECE(derivative_order=(0.5,) * 4,
+        st = caputo.PECE(ds=(CaputoDerivative(0.5),) * 4,
                          control=make_fixed_controller(dt, tstart=0.0, tfinal=T),
                          source=rhs, y0=(np.array([1.0, 0.0, 0.0, 0.0]),), corrector_iterations=1)
         ts, xs = [0.0], [1.0]
@@ -131,7 +140,7 @@ def vs_pycaputo():
         return np.interp(t_chk, r.t, r.x)
 
     rows = []
-    for name, fn, dts in (("pycaputo PECE", run_pycaputo, (0.1, 0.05, 0.025, 0.0125)),
+    for name, fn, dts in (("pycaputo PECE", run_pycaputo, (0.1, 0.05, 0.025, 0.0125, 0.00625)),
                           ("fracdamp Newmark-GL (SOE)", run_ours, (0.02, 0.01, 5e-3, 2.5e-3, 1.25e-3, 6.25e-4))):
         for dt in dts:
             x = fn(dt)
@@ -147,7 +156,8 @@ def vs_pycaputo():
         times = np.log([r["wall_s"] for r in rr])
         if errs.min() <= math.log(target) <= errs.max():
             eq[name] = float(np.exp(np.interp(math.log(target), errs, times)))
-    return {"pycaputo_version": getattr(pycaputo, "__version__", "unknown"), "rows": rows,
+    from importlib.metadata import version
+    return {"pycaputo_version": version("pycaputo"), "rows": rows,
             "target_error": target, "wall_s_at_target": eq}
 
 

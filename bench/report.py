@@ -90,7 +90,9 @@ def render() -> str:
                   f"{r['modal_time_ours_s'] * 1e3:.1f} ms (ours, complex modes) vs "
                   f"{r['modal_time_ross_s'] * 1e3:.1f} ms (ROSS); time response "
                   f"{r['ours_us_per_step_incl_build']:.1f} µs/step (ours, incl. set-up) vs "
-                  f"{r['ross_us_per_step']:.1f} µs/step (ROSS, {r['time_response_steps']} steps).", ""]
+                  f"{r['ross_us_per_step']:.1f} µs/step (ROSS Newmark, {r['time_response_steps']} steps; ROSS models "
+                  f"{r.get('ross_dofs', '?')} dofs — two bending planes, axial, torsion — against our "
+                  f"{r.get('ours_dofs', '?')}).", ""]
         pc = peers.get("pycaputo", {})
         if "rows" in pc:
             eq = pc["wall_s_at_target"]

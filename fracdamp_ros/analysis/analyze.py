@@ -171,12 +171,14 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
             if state["w_first"] is None:
                 state["w_first"] = w
             env_w.add(t, w)
-            s = 1 if w > 0 else (-1 if w < 0 else 0)
+            state["peak_abs"] = max(state["peak_abs"], abs(w))
+            # a crossing counts only between samples above the rounding level
+            # (1e-6 of the running peak), not the noise around a settled zero
+            s = 0 if abs(w) <= 1e-6 * state["peak_abs"] else (1 if w > 0 else -1)
             if s and state["last_sign"] and s != state["last_sign"]:
                 state["crossings"] += 1
             if s:
                 state["last_sign"] = s
-            state["peak_abs"] = max(state["peak_abs"], abs(w))
             for k, (a, b) in enumerate(windows):
                 if a <= t <= b and len(win_t[k]) < max_window_samples:
                     win_t[k].append(t)
@@ -213,9 +215,12 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
             settle = t
     spectra = []
     modes = state["modes"]
+    floor = 1e-6 * max(state["peak_abs"], 1e-300)   # ~ the integrator's rounding level
     for (a, b), tt, xx in zip(windows, win_t, win_x):
         tt, xx = np.asarray(tt), np.asarray(xx)
         f, amp, peaks, dc = spectrum(tt, xx)
+        if xx.size and np.max(np.abs(xx - xx.mean())) < floor:
+            peaks = []          # nothing left but rounding: no peaks to report
         if peaks:
             top = max(peaks, key=lambda p: p.amplitude)
             fit = fit_damped_mode(tt, xx, top.frequency_hz, top.decay_rate)
@@ -248,7 +253,7 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
         "inputs_recorded": state["inputs"],
         "inputs_rejected": int(diag.get("inputs_rejected", 0)) if diag else None,
         "late_ticks": int(diag.get("late_ticks", 0)) if diag else None,
-        "real_time_factor_measured": float(diag.get("real_time_factor_measured", "nan")) if diag else None,
+        "real_time_factor_measured": float(diag.get("real_time_factor_run", diag.get("real_time_factor_measured", "nan"))) if diag else None,
         "step_cost_us": float(diag.get("step_cost_us", "nan")) if diag else None,
         "logged_modes": logged, "modes_updates": state["modes_updates"],
         "windows": [{"t_start": s.t_start - t0, "t_end": s.t_end - t0, "samples": s.samples,

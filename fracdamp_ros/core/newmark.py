@@ -318,6 +318,26 @@ class NewmarkGL:
         self.u, self.v, self.a, self.fd, self.yprev, self.n, hs = s
         self.hist.restore(hs)
 
+    def adopt_propagator(self, other: "NewmarkGL | None") -> None:
+        """Reuse the SOE propagator of another integrator of the same system
+        (a reset: same matrices and parameters, new state), instead of
+        rebuilding it.  T and Bw do not depend on the state."""
+        if (other is None or other._prop is None or self.history_kind != "soe"
+                or other.history_kind != "soe" or other.form != self.form or other.dt != self.dt
+                or not (np.array_equal(other.M, self.M) and np.array_equal(other.K_struct, self.K_struct)
+                        and np.array_equal(other.dofs, self.dofs) and np.array_equal(other.k, self.k)
+                        and np.array_equal(other.c, self.c) and np.array_equal(other.alpha, self.alpha))
+                or other._history_opts != self._history_opts):
+            return
+        self._prop = other._prop
+        self._prop.nm = self
+
+    def prepare(self) -> None:
+        """Build what ``advance`` needs now (the SOE propagator), so that the
+        first call after a start or a parameter change does not pay for it."""
+        if self.history_kind == "soe":
+            self._propagator()
+
     def _propagator(self):
         if self._prop is None:
             self._prop = SOEPropagator(self)

@@ -84,9 +84,11 @@ class ShaftPlant(_Plant):
 
     def _make_integrator(self, u0):
         s = self.shaft
+        old = getattr(self, "nm", None)
         self.nm = NewmarkGL(s.M, s.K_shaft, s.bearing_dofs, s.k, s.c, s.alpha, self.dt,
                             u0=u0, F0=self.force, y0=self.base, history=self.history,
                             form=self.form, max_energy=self.max_energy)
+        self.nm.adopt_propagator(old)
 
     # -- inputs (already validated by the caller) --------------------------
     def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
@@ -161,8 +163,10 @@ class OscillatorPlant(_Plant):
     def reset(self, x0: float = 0.0) -> None:
         p = self.params
         self.force = np.zeros(1)
+        old = getattr(self, "nm", None)
         self.nm = NewmarkGL([[p.m]], [[0.0]], [0], [p.k], [p.c], [p.alpha], self.dt,
                             u0=[x0], history=self.history, form=self.form, max_energy=self.max_energy)
+        self.nm.adopt_propagator(old)
 
     def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
         if node != 0:

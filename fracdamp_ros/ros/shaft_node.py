@@ -80,6 +80,7 @@ class ShaftNode(Node):
                           step_cost_us=0.0, rejected_reasons={})
         self.paused_reason = ""
         self.t_base = 0.0   # run time = t_base + plant time; never goes back on reset
+        self._t_start = time.monotonic()
         self.modes = None
         self._last_warn = 0.0
         self._wake = threading.Event()
@@ -113,6 +114,7 @@ class ShaftNode(Node):
         if self.p["seismic.start_on_launch"] and self.plant.kind == "shaft":
             self.plant.seismic_start(float(self.p["seismic.end_displacement"]))
         self.finished = threading.Event()
+        self.plant.nm.prepare()          # before the clock starts: no first-tick stall
         self._publish_poles()
         self._update_modes()
         self._thread = threading.Thread(target=self._sim_loop, name="sim", daemon=True)
@@ -169,6 +171,7 @@ class ShaftNode(Node):
                        if f"oscillator.{q}" in changed}
                 if upd:
                     self.plant.set_params(**upd)
+            self.plant.nm.prepare()
         if any(k.startswith(("bearing_", "oscillator.")) for k in changed):
             self._publish_poles()
             self._update_modes()
@@ -247,6 +250,7 @@ class ShaftNode(Node):
         self.t_base += self.plant.t
 
     def start(self):
+        self._t_start = time.monotonic()
         self._thread.start()
 
     def stop(self):
@@ -372,7 +376,12 @@ class ShaftNode(Node):
             self.pub_end.publish(msg)
             self._record_output("end_displacement", msg, out.t[i])
         last = out.t[-1]
-        if np.any(idx % self.steps_per_pub == 0):
+        pub_steps = np.nonzero(idx % self.steps_per_pub == 0)[0]
+        # bearing forces are known at every step: one message per publish
+        # period even when a late tick catches up several periods at once
+        for i in pub_steps[:-1]:
+            self._publish_forces(out.t[i], out.bearing_forces[i])
+        if pub_steps.size:
             self._publish_state(last, out.bearing_forces[-1])
         if self.pub_clock is not None:
             c = Clock()
@@ -400,10 +409,7 @@ class ShaftNode(Node):
         js.velocity = v.tolist()
         self.pub_state.publish(js)
         self._record_output("shaft_state", js, t)
-        fm = Float64MultiArray(data=[float(f) for f in forces])
-        fm.layout.dim = [MultiArrayDimension(label="bearing", size=len(forces), stride=len(forces))]
-        self.pub_forces.publish(fm)
-        self._record_output("bearing_forces", fm, t)
+        self._publish_forces(t, forces)
         if self.plant.kind == "shaft" and self.modes is not None:
             q, qd, e = self.plant.modal()
             nm = q.size
@@ -416,6 +422,12 @@ class ShaftNode(Node):
             self._record_output("modal", mm, t)
             if self.stats["ticks"] % 10 == 0:
                 self._publish_markers(st)
+
+    def _publish_forces(self, t, forces):
+        fm = Float64MultiArray(data=[float(f) for f in forces])
+        fm.layout.dim = [MultiArrayDimension(label="bearing", size=len(forces), stride=len(forces))]
+        self.pub_forces.publish(fm)
+        self._record_output("bearing_forces", fm, t)
 
     def _publish_markers(self, st):
         g = self.plant.shaft.geom
@@ -457,7 +469,10 @@ class ShaftNode(Node):
             DiagnosticStatus.WARN if new_late else DiagnosticStatus.OK)
         st.message = self.paused_reason or (f"{new_late} late ticks in the last second" if new_late
                                             else "running")
-        vals = {"sim_time_s": t, "real_time_factor_measured": rtf, "late_ticks": s["late_ticks"],
+        run_wall = time.monotonic() - self._t_start
+        vals = {"sim_time_s": t, "real_time_factor_measured": rtf,
+                "real_time_factor_run": t / run_wall if run_wall > 0 else 0.0,
+                "late_ticks": s["late_ticks"],
                 "ticks": s["ticks"], "steps": s["steps"], "step_cost_us": s["step_cost_us"],
                 "inputs_rejected": s["rejected"], "divergences": s["divergences"],
                 "history_kind": hist["kind"], "history_size_per_bearing": hist["size_per_bearing"],
