@@ -35,11 +35,36 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def sim_time_mode(exe, cfg, tmp, seconds):
+    """Run the node as fast as it can (publishing /clock, MCAP on) and read
+    the real-time factor it reached from its last /diagnostics."""
+    proc = subprocess.Popen([exe, "--ros-args", "--params-file", cfg, "-r", "__ns:=/benchfast",
+                             "-p", f"mcap.directory:={tmp}", "-p", "real_time_factor:=0.0",
+                             "-p", f"run.duration:={1e6}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(seconds)
+    cpu = cpu_seconds(proc.pid)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=60)
+    import glob
+    from mcap_ros2.reader import read_ros2_messages
+    f = max(glob.glob(os.path.join(tmp, "*.mcap")), key=os.path.getmtime)
+    last = None
+    for m in read_ros2_messages(f, topics=["/diagnostics"]):
+        for st in m.ros_msg.status:
+            if st.hardware_id == "/benchfast/shaft":
+                last = {kv.key: kv.value for kv in st.values}
+    return {"seconds": seconds, "real_time_factor": float(last["real_time_factor_run"]),
+            "sim_time_s": float(last["sim_time_s"]), "cpu_s": cpu, "mcap": last["mcap_status"]}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=600.0)
     ap.add_argument("--pulses", type=int, default=1000, help="at most one every 3 s")
     ap.add_argument("--end-rate", type=float, default=1000.0, help="end_displacement_rate (Hz)")
+    ap.add_argument("--fast-seconds", type=float, default=20.0,
+                    help="then run in sim-time mode (real_time_factor 0) this long; 0 = skip")
     ap.add_argument("--extra", action="store_true",
                     help="append to results_node.json as an extra run instead of replacing it")
     a = ap.parse_args()
@@ -138,6 +163,8 @@ def main():
            "latency_ms_p95": sorted(latencies)[int(0.95 * (len(latencies) - 1))] if latencies else None,
            "pulses": len(latencies), "step_cost_us": float(diag["step_cost_us"]),
            "mcap": diag.get("mcap_status")}
+    if a.fast_seconds > 0:
+        res["sim_time_mode"] = sim_time_mode(exe, cfg, tmp, a.fast_seconds)
     out = os.path.join(ROOT, "bench", "results_node.json")
     if a.extra and os.path.exists(out):
         main_res = json.load(open(out))

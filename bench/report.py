@@ -76,6 +76,11 @@ def render() -> str:
               f"of one core, simulation clock − wall clock {1e3 * node['sim_minus_wall_s']:+.1f} ms at the end, "
               f"force → first published response median {node['latency_ms_median']:.1f} ms "
               f"(p95 {node['latency_ms_p95']:.1f} ms, {node['pulses']} pulses).", ""]
+        fast = node.get("sim_time_mode") or next(
+            (e["sim_time_mode"] for e in node.get("extra_runs", []) if "sim_time_mode" in e), None)
+        if fast:
+            L += [f"* sim-time mode (`real_time_factor: 0`, publishing /clock, all topics and MCAP on): "
+                  f"{fast['real_time_factor']:.1f}× real time over {fast['seconds']:.0f} s."]
         for extra in node.get("extra_runs", []):
             L += [f"* same, end_displacement at {extra['end_displacement_rate_hz']:g} Hz, "
                   f"{extra['seconds']:.0f} s: latency median {extra['latency_ms_median']:.1f} ms "
@@ -108,6 +113,9 @@ def render() -> str:
 
 def main():
     text = render()
+    merged = {n: _load(n) for n in ("core", "node", "peers")}
+    with open(os.path.join(HERE, "results.json"), "w") as f:
+        json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")
     s = open(readme).read()
     new = re.sub(re.escape(START) + ".*?" + re.escape(END), START + "\n" + text + "\n" + END, s, flags=re.S)

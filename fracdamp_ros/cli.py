@@ -213,6 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    import signal
+    if hasattr(signal, "SIGPIPE"):      # `fracdamp ... | head` ends quietly
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     ap = build_parser()
     a = ap.parse_args(argv)
     try:

@@ -248,6 +248,7 @@ def _flood(install, tmp_path, ros, seconds):
 @pytest.mark.ros
 def test_flood_short(install, tmp_path, ros):
     r = _flood(install, tmp_path, ros, 5.0)
+    print("FIGURES flood_5s", json.dumps(r))
     assert r["late_fraction"] < 0.05
     from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
     import numpy as np
@@ -262,7 +263,7 @@ def test_flood_short(install, tmp_path, ros):
 @pytest.mark.ros
 def test_flood_one_minute(install, tmp_path, ros):
     r = _flood(install, tmp_path, ros, 60.0)
-    print(json.dumps(r))
+    print("FIGURES flood_60s", json.dumps(r))
     assert r["late_fraction"] < 0.01
 
 
@@ -279,15 +280,20 @@ def test_one_hour_simulated_memory_and_step_cost(install, tmp_path, ros):
         def rss():
             with open(f"/proc/{proc.pid}/status") as f:
                 return next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024
+        t_wall0 = time.monotonic()
         assert spin_until(ros, lambda: d.values and float(d.values["sim_time_s"]) > 60, 60)
         rss0, cost0 = rss(), float(d.values["step_cost_us"])
         rss1 = cost1 = None
         while proc.poll() is None:
             rclpy.spin_once(ros, timeout_sec=0.5)
             if d.values and float(d.values["sim_time_s"]) > 3500:
-                rss1, cost1 = rss(), float(d.values["step_cost_us"])
-        print(json.dumps({"rss_start_MB": rss0, "rss_end_MB": rss1, "cost_start_us": cost0,
-                          "cost_end_us": cost1}))
+                try:
+                    rss1, cost1 = rss(), float(d.values["step_cost_us"])
+                except (FileNotFoundError, StopIteration):
+                    break       # the node finished its hour and exited
+        print("FIGURES hour", json.dumps({"rss_start_MB": rss0, "rss_end_MB": rss1,
+                                          "cost_start_us": cost0, "cost_end_us": cost1,
+                                          "wall_s": time.monotonic() - t_wall0}))
         assert rss1 - rss0 < 10
         assert cost1 < 1.3 * cost0
         ros.destroy_subscription(d.sub)
