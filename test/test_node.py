@@ -200,3 +200,68 @@ def test_unknown_parameter_in_file_refuses_to_start(install, tmp_path):
                        env=_env(install), capture_output=True, text=True, timeout=30)
     assert r.returncode == 2
     assert "bearing_left.stiffnes" in r.stderr
+
+
+def test_modal_markers_and_state_topics(ros, install, tmp_path):
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import MarkerArray
+    proc = start_node(install, tmp_path, "mcap.enabled:=false", ns="/topics")
+    try:
+        got = {}
+        subs = [ros.create_subscription(Float64MultiArray, "/topics/modal", lambda m: got.__setitem__("modal", m), 10),
+                ros.create_subscription(MarkerArray, "/topics/markers", lambda m: got.__setitem__("markers", m), 10),
+                ros.create_subscription(JointState, "/topics/shaft_state", lambda m: got.__setitem__("state", m), 10),
+                ros.create_subscription(Float64MultiArray, "/topics/bearing_forces",
+                                        lambda m: got.__setitem__("forces", m), 10)]
+        assert spin_until(ros, lambda: len(got) == 4, 20), sorted(got)
+        modal = got["modal"]
+        assert modal.layout.dim[0].label == "mode" and modal.layout.dim[0].size == 10
+        assert modal.layout.dim[1].label.startswith("quantity:omega,loss_factor,q,q_dot,energy")
+        rows = np.asarray(modal.data).reshape(10, 5)
+        ref = complex_modes(Shaft(ShaftGeometry(), Bearing(1e4, 50, 1.0)), 10)
+        np.testing.assert_allclose(rows[:, 0], ref.omega, rtol=1e-9)
+        line = got["markers"].markers[0]
+        assert len(line.points) == 61 and line.header.frame_id == "shaft"
+        st = got["state"]
+        assert st.name[:2] == ["w_0", "theta_0"] and len(st.position) == 122 == len(st.velocity)
+        assert len(got["forces"].data) == 2
+        for s in subs:
+            ros.destroy_subscription(s)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20) == 0
+
+
+def test_oscillator_model_as_the_plant(ros, install, tmp_path):
+    from fracdamp_ros.core.plant import OscillatorPlant
+    proc = start_node(install, tmp_path, "model:=oscillator", "oscillator.alpha:=0.6",
+                      "end_displacement_rate:=1000.0", "mcap.enabled:=false", ns="/osc")
+    try:
+        samples = {}
+        sub = ros.create_subscription(
+            PointStamped, "/osc/end_displacement",
+            lambda m: samples.__setitem__(round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) * 1000),
+                                          m.point.y), QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE))
+        pub = ros.create_publisher(WrenchStamped, "/osc/force", 10)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and len(samples) > 20, 20)
+        msg = WrenchStamped()
+        msg.header.frame_id = "node_0"
+        msg.wrench.force.y = 2.0
+        pub.publish(msg)
+        assert spin_until(ros, lambda: any(v != 0 for v in samples.values()), 10)
+        k1 = min(k for k, v in samples.items() if v != 0)
+        assert spin_until(ros, lambda: max(samples) > k1 + 300, 10)
+        off = OscillatorPlant(1.0, 1.0, 1.0, 0.6, dt=1e-3)
+        off.set_force(0, 2.0)
+        ref = off.advance(300).end_displacement
+        got = [(j, samples[k1 + j]) for j in range(300) if k1 + j in samples]
+        assert len(got) > 250
+        for j, v in got:
+            assert v == pytest.approx(ref[j], rel=1e-9, abs=1e-15)
+        r = json.loads(call(ros, Trigger, "/osc/compute_eigenmodes").message)
+        assert "error" in r                       # a 1-DOF plant has poles, not shaft modes
+        ros.destroy_subscription(sub)
+        ros.destroy_publisher(pub)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20) == 0
