@@ -273,9 +273,10 @@ class ShaftNode(Node):
         Wakes at every publish tick, and when an input arrives: then it first
         completes the elapsed steps with the old input, then takes one step
         with the new one and publishes it (zero-order hold, lowest latency)."""
-        # (waking every step for a 1 kHz end_displacement was measured: 74 % of a
-        # core and more late ticks; steps are published in bursts of a tick)
-        tick = self.steps_per_pub * self.dt / self.rtf
+        # A fast end_displacement is published in bursts of a tick.  Ticks of
+        # 5 steps keep those bursts (and the latency they add) short; waking
+        # every step was measured at 74 % of a core.
+        tick = min(self.steps_per_pub, max(self.steps_per_end, 5)) * self.dt / self.rtf
         t0 = time.monotonic()
         done = 0
         next_wake = t0 + tick
