@@ -114,6 +114,7 @@ def main():
     if not diag:
         sys.exit("the node did not come up")
     late0, steps0, ticks0 = int(diag["late_ticks"]), int(diag["steps"]), int(diag["ticks"])
+    wakes0 = int(diag.get("late_wakes", 0))
     stamps.clear()
     sim0 = float(diag["sim_time_s"])
     wall0, cpu0 = time.monotonic(), cpu_seconds(proc.pid)
@@ -157,7 +158,9 @@ def main():
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=30)
     res = {"date": time.strftime("%Y-%m-%d"), "seconds": wall, "steps": steps,
-           "late_ticks": late, "ticks": ticks, "late_tick_fraction": late / ticks if ticks else None,
+           "late_ticks": late, "publish_periods": int(wall * 100), "ticks": ticks,
+           "late_tick_fraction": late / (wall * 100),
+           "late_wakes": int(diag.get("late_wakes", 0)) - wakes0,
            "cpu_fraction_of_one_core": cpu / wall, "end_displacement_rate_hz": a.end_rate,
            "sim_minus_wall_s": drift, "latency_ms_median": statistics.median(latencies) if latencies else None,
            "latency_ms_p95": sorted(latencies)[int(0.95 * (len(latencies) - 1))] if latencies else None,

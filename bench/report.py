@@ -71,8 +71,10 @@ def render() -> str:
     if node:
         L += [f"Node (`bench/bench_node.py`, {node['date']}, {node['seconds']:.0f} s real time, "
               f"end_displacement at {node['end_displacement_rate_hz']:g} Hz, MCAP on): "
-              f"{node['late_ticks']} late ticks of {node.get('ticks', node['steps'] // 10):,} "
-              f"({100 * node['late_tick_fraction']:.3f} %), {100 * node['cpu_fraction_of_one_core']:.0f} % "
+              f"{node['late_ticks']} late ticks (a 10 ms publish period missed) of "
+              f"{node.get('publish_periods', node['steps'] // 10):,} ({100 * node['late_tick_fraction']:.3f} %; "
+              f"{node.get('late_wakes', 0)} of {node.get('ticks', 0):,} wakes more than a 5 ms wake period late), "
+              f"{100 * node['cpu_fraction_of_one_core']:.0f} % "
               f"of one core, simulation clock − wall clock {1e3 * node['sim_minus_wall_s']:+.1f} ms at the end, "
               f"force → first published response median {node['latency_ms_median']:.1f} ms "
               f"(p95 {node['latency_ms_p95']:.1f} ms, {node['pulses']} pulses).", ""]

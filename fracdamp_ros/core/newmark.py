@@ -376,6 +376,8 @@ class SOEPropagator:
             pw[2 * m] = (Tm @ Tm, Gm + Tm @ Gm)
         T8, G8 = pw[8]
         T2, G2 = pw[2]
+        T4, G4 = pw[4]
+        pw[5] = (T4 @ self.T, G4 + T4 @ self.Bw)   # the node's 5-step wake
         pw[10] = (T8 @ T2, G2 + T2 @ G8)        # 10 = 8 + 2
         T10, G10 = pw[10]
         T20, G20 = T10 @ T10, G10 + T10 @ G10
@@ -454,7 +456,7 @@ class SOEPropagator:
             Pw = P @ w
             out = np.empty((n, nr))
         done = 0
-        for m in (40, 10, 8, 4, 2, 1):
+        for m in (40, 10, 8, 5, 4, 2, 1):
             Tm, Gm = self.powers[m]
             if n - done < m:
                 continue

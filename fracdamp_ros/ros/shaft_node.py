@@ -76,7 +76,7 @@ class ShaftNode(Node):
         edr = self.p["end_displacement_rate"]
         self.steps_per_end = self.steps_per_pub if edr <= 0 else max(1, int(round(1.0 / (edr * self.dt))))
         self.plant = self._make_plant()
-        self.stats = dict(rejected=0, late_ticks=0, ticks=0, steps=0, divergences=0,
+        self.stats = dict(rejected=0, late_ticks=0, late_wakes=0, ticks=0, steps=0, divergences=0,
                           step_cost_us=0.0, rejected_reasons={})
         self.paused_reason = ""
         self.t_base = 0.0   # run time = t_base + plant time; never goes back on reset
@@ -225,7 +225,7 @@ class ShaftNode(Node):
             st = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
             now = self.get_clock().now().nanoseconds * 1e-9
             if st != 0.0 and abs(st - now) > 3600.0:
-                check_stamp(st, self.plant.t)
+                check_stamp(st, self.t_base + self.plant.t)   # far from both clocks
             f = parse_force(msg.header.frame_id, w.force.y, w.torque.z, default_node=default,
                             n_nodes=n_nodes, max_force=self.p["limits.max_force"],
                             max_moment=self.p["limits.max_moment"],
@@ -277,6 +277,7 @@ class ShaftNode(Node):
         # 5 steps keep those bursts (and the latency they add) short; waking
         # every step was measured at 74 % of a core.
         tick = min(self.steps_per_pub, max(self.steps_per_end, 5)) * self.dt / self.rtf
+        pub_period = self.steps_per_pub * self.dt / self.rtf
         t0 = time.monotonic()
         done = 0
         next_wake = t0 + tick
@@ -291,8 +292,11 @@ class ShaftNode(Node):
                 break
             now = time.monotonic()
             owed = int((now - t0) * self.rtf / self.dt + 1e-9) - done
-            if now - next_wake > tick:
+            late = now - next_wake
+            if late > pub_period:          # a publish period missed: a late tick
                 self.stats["late_ticks"] += 1
+            if late > tick:                # woken more than one wake period late
+                self.stats["late_wakes"] += 1
             if owed > 0:
                 self._step(owed)        # the time already elapsed, with the old inputs
                 done += owed
@@ -473,7 +477,7 @@ class ShaftNode(Node):
         run_wall = time.monotonic() - self._t_start
         vals = {"sim_time_s": t, "real_time_factor_measured": rtf,
                 "real_time_factor_run": t / run_wall if run_wall > 0 else 0.0,
-                "late_ticks": s["late_ticks"],
+                "late_ticks": s["late_ticks"], "late_wakes": s["late_wakes"],
                 "ticks": s["ticks"], "steps": s["steps"], "step_cost_us": s["step_cost_us"],
                 "inputs_rejected": s["rejected"], "divergences": s["divergences"],
                 "history_kind": hist["kind"], "history_size_per_bearing": hist["size_per_bearing"],
@@ -541,7 +545,10 @@ class ShaftNode(Node):
         with self.lock:
             self._rebase()
             self._inputs.clear()
-            self.plant.reset()
+            if self.p["seismic.start_on_launch"] and self.plant.kind == "shaft":
+                self.plant.seismic_start(float(self.p["seismic.end_displacement"]))  # the launch state
+            else:
+                self.plant.reset()
             self.paused_reason = ""
             self._restart_clock = True
             t = self.plant.t
