@@ -87,20 +87,22 @@ class _Secular:
     def __init__(self, lam0, U):
         self.lam0 = lam0
         self.U = U           # (N, 2): row i = u_i
+        # the three distinct products u_i0², u_i0 u_i1, u_i1² of the 2×2 sums
+        self.P = np.column_stack((U[:, 0] ** 2, U[:, 0] * U[:, 1], U[:, 1] ** 2))
 
     def f(self, lam, d, r):
-        """δ det(I + D G) with the λ0_r pole removed (δ = λ0_r - λ)."""
-        U, lam0 = self.U, self.lam0
-        delta = lam0 - lam
-        delta[r] = 1.0
-        inv = 1.0 / delta
-        inv[r] = 0.0
-        G = (U.T * inv) @ U                       # 2×2, mode r excluded
-        A = np.eye(2) + d[:, None] * G
-        ur = U[r]
-        adjA = np.array([[A[1, 1], -A[0, 1]], [-A[1, 0], A[0, 0]]])
-        detA = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-        return detA * (lam0[r] - lam) + ur @ adjA @ (d * ur)
+        """δ det(I + D G) with the λ0_r pole removed (δ = λ0_r - λ),
+        G = Σ_{i≠r} u_i u_iᵀ/(λ0_i - λ).  By the matrix determinant lemma
+        δ det(A + D u_r u_rᵀ/δ) = δ det A + u_rᵀ adj(A) D u_r, A = I + D G."""
+        delta = self.lam0 - lam
+        delta[r] = np.inf                         # excludes mode r from G
+        g00, g01, g11 = (1.0 / delta) @ self.P
+        a00, a01 = 1.0 + d[0] * g00, d[0] * g01
+        a10, a11 = d[1] * g01, 1.0 + d[1] * g11
+        u0, u1 = self.U[r]
+        du0, du1 = d[0] * u0, d[1] * u1
+        adj = u0 * (a11 * du0 - a01 * du1) + u1 * (-a10 * du0 + a00 * du1)
+        return (a00 * a11 - a01 * a10) * (self.lam0[r] - lam) + adj
 
     def root(self, lam_start, d, r, tol=1e-14, maxit=60):
         x0 = lam_start
