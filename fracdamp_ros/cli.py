@@ -67,8 +67,14 @@ def cmd_poles(a):
 def cmd_response(a):
     from .core.oscillator import OscillatorParams, response
     p = OscillatorParams(a.m, a.c, a.k, a.alpha)
+    force = None
+    if a.excitation == "force":
+        if not a.force_file:
+            raise ValueError("--excitation force needs --force-file (one sample per line, t = 0, dt, ...)")
+        force = np.loadtxt(a.force_file, ndmin=1)
+        a.t_end = (force.size - 1) * a.dt
     r = response(p, a.excitation, x0=a.x0, v0=a.v0, dt=a.dt, t_end=a.t_end, scheme=a.scheme,
-                 form=a.form, history=a.history)
+                 form=a.form, history=a.history, force=force)
     if a.json:
         return {"m": p.m, "c": p.c, "k": p.k, "alpha": p.alpha, "excitation": a.excitation,
                 "scheme": r.scheme, "form": r.form, "order": r.order, "dt": a.dt,
@@ -170,7 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("response", help="time response of the 1-DOF oscillator")
     _add_osc(p)
-    p.add_argument("--excitation", choices=["ic", "impulse", "step"], default="ic")
+    p.add_argument("--excitation", choices=["ic", "impulse", "step", "force"], default="ic")
+    p.add_argument("--force-file", default=None,
+                   help="with --excitation force: samples F(n dt), one per line (N)")
     p.add_argument("--x0", type=_finite("x0"), default=0.0)
     p.add_argument("--v0", type=_finite("v0"), default=0.0)
     p.add_argument("--dt", type=_finite("dt"), default=1e-3)

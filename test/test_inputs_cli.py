@@ -101,3 +101,18 @@ def test_cli_bad_input_names_the_argument(args, name):
     r = _cli(*args)
     assert r.returncode == 2
     assert name in r.stderr
+
+
+def test_cli_response_to_a_sampled_force_matches_the_api(tmp_path):
+    from fracdamp_ros.core.oscillator import response
+    f = np.sin(np.arange(2001) * 1e-3 * 3.0)
+    path = tmp_path / "force.txt"
+    np.savetxt(path, f)
+    r = _cli("response", "--alpha", "0.7", "--excitation", "force", "--force-file", str(path),
+             "--dt", "1e-3", "--json")
+    assert r.returncode == 0, r.stderr
+    x = np.array(json.loads(r.stdout)["x"])
+    ref = response(OscillatorParams(1, 1, 1, 0.7), "force", dt=1e-3, t_end=2.0, force=f)
+    np.testing.assert_allclose(x, ref.x, rtol=1e-12, atol=1e-15)
+    bad = _cli("response", "--excitation", "force")
+    assert bad.returncode == 2 and "--force-file" in bad.stderr
