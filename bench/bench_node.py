@@ -116,7 +116,6 @@ def main():
     late0, steps0, ticks0 = int(diag["late_ticks"]), int(diag["steps"]), int(diag["ticks"])
     wakes0 = int(diag.get("late_wakes", 0))
     stamps.clear()
-    sim0 = float(diag["sim_time_s"])
     wall0, cpu0 = time.monotonic(), cpu_seconds(proc.pid)
     latencies = []
     # 3 s apart: the previous pulse's vibration has decayed by e^-15 (bearing modes decay ~5/s)

@@ -109,8 +109,6 @@ def vs_ross():
 
 
 def vs_pycaputo():
-    from functools import partial
-    import pycaputo
     from pycaputo.controller import make_fixed_controller
     from pycaputo.derivatives import CaputoDerivative
     from pycaputo.fode import caputo

@@ -76,10 +76,12 @@ def parse_force(frame_id: str, force_y, torque_z, *, default_node: int, n_nodes:
                       _finite("torque.z", torque_z, max_moment))
 
 
-def check_stamp(stamp_s: float, now_s: float, tolerance_s: float = 3600.0) -> None:
-    """Reject stamps far from the plant clock (a zero stamp means 'now')."""
+def check_stamp(stamp_s: float, clocks, tolerance_s: float = 3600.0) -> None:
+    """Reject a stamp more than ``tolerance_s`` from every one of ``clocks``
+    (e.g. the node's ROS clock and the plant's run time: users stamp with
+    either); a zero stamp means 'now'."""
     if stamp_s == 0.0:
         return
-    if not math.isfinite(stamp_s) or abs(stamp_s - now_s) > tolerance_s:
-        raise InputRejected(f"header.stamp {stamp_s:.3f} s is more than {tolerance_s:g} s "
-                            f"from the plant clock {now_s:.3f} s")
+    if not math.isfinite(stamp_s) or all(abs(stamp_s - c) > tolerance_s for c in clocks):
+        raise InputRejected(f"header.stamp {stamp_s:.3f} s is more than {tolerance_s:g} s from "
+                            f"the plant clocks ({', '.join(f'{c:.3f}' for c in clocks)} s)")

@@ -1,10 +1,14 @@
 """Helpers for the tests that start the installed plant as a separate process."""
 import os
+import signal
 import subprocess
 import sys
 import time
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -47,3 +51,54 @@ def call(node, srv_type, name, req=None, timeout=15.0):
     return fut.result()
 
 
+
+
+class Diag:
+    """Latest /diagnostics values of one plant."""
+
+    def __init__(self, ros, hw):
+        self.values, self.level, self.message = {}, None, ""
+        self.sub = ros.create_subscription(DiagnosticArray, "/diagnostics", self._cb, 10)
+        self.hw = hw
+
+    def _cb(self, m):
+        for s in m.status:
+            if s.hardware_id == self.hw:
+                self.values = {kv.key: kv.value for kv in s.values}
+                lvl = s.level
+                self.level = lvl if isinstance(lvl, int) else ord(lvl)   # byte field
+                self.message = s.message
+
+
+def _wait_up(ros, ns):
+    assert spin_until(ros, lambda: ("shaft", ns) in ros.get_node_names_and_namespaces(), 20)
+
+
+def _stop(proc, sig=signal.SIGTERM):
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    return proc.wait(timeout=20)
+
+
+def step_response(ros, ns, frame_id, force, n):
+    """Send a held force to the plant in ``ns`` and return its end
+    displacement at each of the n steps from the first one that saw it, as
+    (j, value) for every sample received (keyed by the stamps, in ms)."""
+    samples = {}
+
+    def on_end(m):
+        samples[round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) * 1000)] = m.point.y
+    sub = ros.create_subscription(PointStamped, f"{ns}/end_displacement", on_end,
+                                  QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE))
+    pub = ros.create_publisher(WrenchStamped, f"{ns}/force", 10)
+    assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and len(samples) > 20, 20)
+    msg = WrenchStamped()
+    msg.header.frame_id = frame_id
+    msg.wrench.force.y = force
+    pub.publish(msg)
+    assert spin_until(ros, lambda: any(v != 0.0 for v in samples.values()), 10)
+    k1 = min(k for k, v in samples.items() if v != 0.0)
+    assert spin_until(ros, lambda: max(samples) > k1 + n, 10)
+    ros.destroy_subscription(sub)
+    ros.destroy_publisher(pub)
+    return [(j, samples[k1 + j]) for j in range(n) if (k1 + j) in samples]

@@ -20,7 +20,7 @@ from fracdamp_ros.mcap_log.recorder import Recorder  # noqa: E402
 
 def synthetic_run(path, f=7.3, sigma=0.3, T=10.0, rate=1000.0, alpha=1.0, offset=0.0):
     rec = Recorder(str(path), {"model": "shaft", "bearing_left.alpha": alpha, "bearing_left.c": 50.0},
-                   "test")
+                   "test", latched_topics={"/eigenmodes"})   # as the node's latched publisher
     eig = Float64MultiArray(data=[2 * math.pi * f, 0.01, (2 * math.pi * f) ** 2, 0.0, 3.0, 1e-15,
                                   2 * math.pi * 3 * f, 0.01, (6 * math.pi * f) ** 2, 0.0, 3.0, 1e-15])
     eig.layout.dim = [MultiArrayDimension(label="mode", size=2, stride=12),

@@ -1,5 +1,4 @@
 """GL operators against closed forms, Mittag-Leffler and convergence order."""
-import math
 
 import numpy as np
 import pytest

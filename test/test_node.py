@@ -1,10 +1,8 @@
 """The installed plant as a separate process, talking DDS to this one."""
 import json
 import os
-import shutil
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -14,7 +12,6 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
@@ -24,7 +21,7 @@ from fracdamp_ros.core.eigen import complex_modes  # noqa: E402
 from fracdamp_ros.core.oscillator import OscillatorParams, poles  # noqa: E402
 from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
-from rosutil import _env, call, spin_until, start_node  # noqa: E402
+from rosutil import Diag, _env, call, spin_until, start_node, step_response  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -54,30 +51,13 @@ def plant(install, tmp_path_factory, ros):
 
 
 def test_node_on_graph_and_force_pulse_matches_offline(ros, plant):
-    samples = {}
-    qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
-
-    def on_end(m):
-        samples[round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) * 1000)] = m.point.y
-    sub = ros.create_subscription(PointStamped, "/rig/end_displacement", on_end, qos)
-    pub = ros.create_publisher(WrenchStamped, "/rig/force", 10)
-    assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and len(samples) > 50)
-    msg = WrenchStamped()
-    msg.header.frame_id = "node_60"
-    msg.wrench.force.y = 20.0
-    pub.publish(msg)
-    assert spin_until(ros, lambda: any(v != 0.0 for v in samples.values()), 10)
-    k1 = min(k for k, v in samples.items() if v != 0.0)
-    assert spin_until(ros, lambda: max(samples) > k1 + 400, 10)
-    ros.destroy_subscription(sub)
+    got = step_response(ros, "/rig", "node_60", 20.0, 400)
     off = ShaftPlant(ShaftGeometry(), Bearing(1e4, 50, 1.0), dt=1e-3)
     off.set_force(60, 20.0)
     ref = off.advance(400).end_displacement
-    got = [(j, samples[k1 + j]) for j in range(400) if (k1 + j) in samples]
     assert len(got) > 300
     for j, v in got:
         assert v == pytest.approx(ref[j], rel=1e-9, abs=1e-15)
-    ros.destroy_publisher(pub)
 
 
 def test_services_answer_with_library_numbers(ros, plant):
@@ -126,21 +106,13 @@ def test_parameter_change_takes_effect_and_bad_one_is_rejected(ros, plant):
 
 
 def test_malformed_inputs_rejected_and_plant_keeps_running(ros, plant):
-    diags = []
-    sub = ros.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.append(m), 10)
+    d = Diag(ros, "/rig/shaft")
     fpub = ros.create_publisher(WrenchStamped, "/rig/force", 10)
     bpub = ros.create_publisher(Float64MultiArray, "/rig/base_excitation", 10)
     assert spin_until(ros, lambda: fpub.get_subscription_count() > 0 and bpub.get_subscription_count() > 0)
-
-    def rejected():
-        for d in reversed(diags):
-            for st in d.status:
-                if st.hardware_id == "/rig/shaft":
-                    return {kv.key: kv.value for kv in st.values}
-        return None
-    assert spin_until(ros, lambda: rejected() is not None)
-    before = int(rejected()["inputs_rejected"])
-    steps_before = int(rejected()["steps"])
+    assert spin_until(ros, lambda: d.values)
+    before = int(d.values["inputs_rejected"])
+    steps_before = int(d.values["steps"])
     m = WrenchStamped()
     m.wrench.force.y = float("nan")
     fpub.publish(m)
@@ -149,11 +121,11 @@ def test_malformed_inputs_rejected_and_plant_keeps_running(ros, plant):
     m2.wrench.force.y = 1.0
     fpub.publish(m2)
     bpub.publish(Float64MultiArray(data=[0.0, 0.0, 0.0]))
-    assert spin_until(ros, lambda: int(rejected()["inputs_rejected"]) >= before + 3, 10)
-    assert spin_until(ros, lambda: int(rejected()["steps"]) > steps_before + 500, 10)
+    assert spin_until(ros, lambda: int(d.values["inputs_rejected"]) >= before + 3, 10)
+    assert spin_until(ros, lambda: int(d.values["steps"]) > steps_before + 500, 10)
     for x in (fpub, bpub):
         ros.destroy_publisher(x)
-    ros.destroy_subscription(sub)
+    ros.destroy_subscription(d.sub)
 
 
 def test_sigterm_finishes_the_mcap_file(ros, plant):
@@ -237,31 +209,15 @@ def test_oscillator_model_as_the_plant(ros, install, tmp_path):
     proc = start_node(install, tmp_path, "model:=oscillator", "oscillator.alpha:=0.6",
                       "end_displacement_rate:=1000.0", "mcap.enabled:=false", ns="/osc")
     try:
-        samples = {}
-        sub = ros.create_subscription(
-            PointStamped, "/osc/end_displacement",
-            lambda m: samples.__setitem__(round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) * 1000),
-                                          m.point.y), QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE))
-        pub = ros.create_publisher(WrenchStamped, "/osc/force", 10)
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and len(samples) > 20, 20)
-        msg = WrenchStamped()
-        msg.header.frame_id = "node_0"
-        msg.wrench.force.y = 2.0
-        pub.publish(msg)
-        assert spin_until(ros, lambda: any(v != 0 for v in samples.values()), 10)
-        k1 = min(k for k, v in samples.items() if v != 0)
-        assert spin_until(ros, lambda: max(samples) > k1 + 300, 10)
+        got = step_response(ros, "/osc", "node_0", 2.0, 300)
         off = OscillatorPlant(1.0, 1.0, 1.0, 0.6, dt=1e-3)
         off.set_force(0, 2.0)
         ref = off.advance(300).end_displacement
-        got = [(j, samples[k1 + j]) for j in range(300) if k1 + j in samples]
         assert len(got) > 250
         for j, v in got:
             assert v == pytest.approx(ref[j], rel=1e-9, abs=1e-15)
         r = json.loads(call(ros, Trigger, "/osc/compute_eigenmodes").message)
         assert "error" in r                       # a 1-DOF plant has poles, not shaft modes
-        ros.destroy_subscription(sub)
-        ros.destroy_publisher(pub)
     finally:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=20) == 0

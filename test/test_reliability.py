@@ -6,7 +6,6 @@ Fast cases run in CI; the long ones are marked ``slow``:
 """
 import json
 import math
-import os
 import resource
 import signal
 import subprocess
@@ -52,38 +51,10 @@ def test_parameter_reasons_name_the_parameter():
 
 # ---------------------------------------------------------------- the node
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from rosutil import _env, call, spin_until, start_node  # noqa: E402
-
-
-class Diag:
-    """Latest /diagnostics values of one plant."""
-
-    def __init__(self, ros, hw):
-        self.values, self.level, self.message = {}, None, ""
-        self.sub = ros.create_subscription(DiagnosticArray, "/diagnostics", self._cb, 10)
-        self.hw = hw
-
-    def _cb(self, m):
-        for s in m.status:
-            if s.hardware_id == self.hw:
-                self.values = {kv.key: kv.value for kv in s.values}
-                lvl = s.level
-                self.level = lvl if isinstance(lvl, int) else ord(lvl)   # byte field
-                self.message = s.message
-
-
-def _wait_up(ros, ns):
-    assert spin_until(ros, lambda: ("shaft", ns) in ros.get_node_names_and_namespaces(), 20)
-
-
-def _stop(proc, sig=signal.SIGTERM):
-    if proc.poll() is None:
-        proc.send_signal(sig)
-    return proc.wait(timeout=20)
+from rosutil import Diag, _env, _stop, _wait_up, call, spin_until, start_node  # noqa: E402
 
 
 @pytest.mark.ros

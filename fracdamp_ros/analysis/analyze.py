@@ -160,9 +160,8 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
     win_x = [[] for _ in windows]
     state = dict(n=0, w_first=None, crossings=0, last_sign=0, peak_abs=0.0,
                  peak_force=[0.0, 0.0], inputs=0, diag={}, modes=None, modes_updates=0)
-    bar = Progress(1, f"analyze {os.path.basename(path)} pass 1", progress)
-    bar.total = max(1, sum(run.counts.get(run.topic(s) or "", 0) for s in
-                           ("end_displacement", "bearing_forces")))
+    total = sum(run.counts.get(run.topic(s) or "", 0) for s in ("end_displacement", "bearing_forces"))
+    bar = Progress(total, f"analyze {os.path.basename(path)} pass 1", progress)
     for name, t, msg in run.messages(["end_displacement", "bearing_forces", "eigenmodes",
                                       "/diagnostics", "force", "base_excitation"], bar):
         if name == "end_displacement":

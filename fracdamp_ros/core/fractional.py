@@ -176,8 +176,6 @@ class FullGLHistory:
     reference against which the bounded history is measured.
     """
 
-    kind = "full"
-
     def __init__(self, alphas, z0):
         self.alphas = np.array(alphas, dtype=float)
         B = self.alphas.size
@@ -195,9 +193,6 @@ class FullGLHistory:
         n = self._n
         zr = self._z[:, n - 1::-1] if n > 0 else self._z[:, :0]
         return np.einsum("bj,bj->b", self._g[:, 1:n + 1], zr)
-
-    def newest(self) -> np.ndarray:
-        return self._z[:, self._n - 1].copy()
 
     def snapshot(self):
         return self._n   # samples past n are simply overwritten later
@@ -229,8 +224,6 @@ class SOEHistory:
     ``lagged()`` is at most ``rel_error · max|z|`` (since Σ_{j≥1}|g[j]| = 1).
     """
 
-    kind = "soe"
-
     def __init__(self, alphas, z0, window: int = 16, max_lag: int = 10**9,
                  node_spacing: float = 0.45):
         self.alphas = np.array(alphas, dtype=float)
@@ -259,11 +252,20 @@ class SOEHistory:
         self._refresh_weights()
 
     def lagged(self) -> np.ndarray:
-        return (np.einsum("bj,bj->b", self.g_win, self.W)
-                + np.einsum("bl,bl->b", self.w_soe, self.S))
+        return self.lagged_of(self.W, self.S)
 
-    def newest(self) -> np.ndarray:
-        return self.W[:, 0].copy()
+    def lagged_of(self, W, S):
+        """Σ_j g[j] z[n-j] of a window W (B, K, ...) and tail S (B, L, ...):
+        also for stacks of states (trailing axes), as the propagator needs."""
+        ex = (slice(None), slice(None)) + (None,) * (W.ndim - 2)
+        return (self.g_win[ex] * W).sum(1) + (self.w_soe[ex] * S).sum(1)
+
+    def shifted(self, W, S, z):
+        """(W, S) one step later with the new sample z (B, ...): the sample
+        leaving the window enters the exponential tail at lag K+1."""
+        ex = (None, slice(None)) + (None,) * (W.ndim - 2)
+        S1 = self.decay[ex] * S + self.entry[ex] * W[:, -1:]
+        return np.concatenate((z[:, None], W[:, :-1]), axis=1), S1
 
     def snapshot(self):
         return (self.W.copy(), self.S.copy(), self._n, self.max_abs.copy())
@@ -272,10 +274,8 @@ class SOEHistory:
         self.W, self.S, self._n, self.max_abs = snap
 
     def push(self, z) -> None:
-        # the sample leaving the window enters the exponential tail at lag K+1
         z = np.asarray(z, dtype=float)
-        self.S = self.decay * self.S + self.entry * self.W[:, -1:]
-        self.W = np.concatenate((z[:, None], self.W[:, :-1]), axis=1)
+        self.W, self.S = self.shifted(self.W, self.S, z)
         self._n += 1
         self.max_abs = np.maximum(self.max_abs, np.abs(z))
 
@@ -293,14 +293,6 @@ class SOEHistory:
 
     def nbytes(self) -> int:
         return self.W.nbytes + self.S.nbytes
-
-
-def make_history(kind: str, alphas, z0, **opts):
-    if kind == "full":
-        return FullGLHistory(alphas, z0)
-    if kind == "soe":
-        return SOEHistory(alphas, z0, **opts)
-    raise ValueError(f"history must be 'full' or 'soe', got {kind!r}")
 
 
 # ---------------------------------------------------------------------------

@@ -128,8 +128,11 @@ class NewmarkGL:
         a0, a1 = self._a[0], self._a[1]
         Keff = self.K + a0 * self.M + a1 * (self.E * self.cbar) @ self.E.T
         self.Keff_inv = np.linalg.inv(Keff)
+        # the solve of a step, folded into products: u1 = K⁻¹F + K⁻¹M p + K⁻¹E s
+        self.KM = self.Keff_inv @ self.M
+        self.KE = self.Keff_inv @ self.E
+        self._KF = (None, None)          # (F, K⁻¹F) of the last held force
         self._prop = None
-        self._fast_cache = None
 
     def _init_state(self, u0, v0, F0, y0):
         N, B = self.N, self.B
@@ -137,7 +140,6 @@ class NewmarkGL:
         v = np.zeros(N) if v0 is None else np.array(v0, dtype=float).reshape(N)
         F = np.zeros(N) if F0 is None else np.array(F0, dtype=float).reshape(N)
         y = np.zeros(B) if y0 is None else np.array(y0, dtype=float).reshape(B)
-        self._initial = (u.copy(), v.copy(), F.copy(), y.copy())
         z0 = u[self.dofs] - y
         self.offset = z0.copy() if self.form == "caputo" else np.zeros(B)
         hist_z0 = z0 if self.form == "riemann_liouville" else np.zeros(B)
@@ -160,12 +162,6 @@ class NewmarkGL:
             # discrete RL at t=0 (the continuous one is singular, z0 t^-α/Γ(1-α))
             fd = np.where(viscous, fd, self.c * self.dta * z0)
         return fd
-
-    def reset(self, u0=None, v0=None, F0=None, y0=None):
-        """Back to a (given or the original) initial state, history cleared."""
-        u, v, F, y = self._initial
-        self._init_state(u if u0 is None else u0, v if v0 is None else v0,
-                         F if F0 is None else F0, y if y0 is None else y0)
 
     def set_support(self, j: int, *, k=None, c=None, alpha=None):
         """Change a support's parameters between steps; the history is kept."""
@@ -192,15 +188,23 @@ class NewmarkGL:
         a0, a1, a2, a3, a4, a5 = self._a
         col = (slice(None),) + (None,) * (u.ndim - 1)
         d = self.dofs
-        rhs = (F + self.E @ (self.k[col] * y)
-               + self.M @ (a0 * u + a2 * v + a3 * a)
-               + self.E @ (self.cbar[col] * (a1 * u[d] + a4 * v[d] + a5 * a[d])
-                           - self.c[col] * self.dta[col] * (H - (y - yprev))))
-        u1 = self.Keff_inv @ rhs
+        s_supp = (self.k[col] * y + self.cbar[col] * (a1 * u[d] + a4 * v[d] + a5 * a[d])
+                  - self.c[col] * self.dta[col] * (H - (y - yprev)))
+        u1 = self._solve_force(F) + self.KM @ (a0 * u + a2 * v + a3 * a) + self.KE @ s_supp
         acc1 = a0 * (u1 - u) - a2 * v - a3 * a
         v1 = v + self.dt * ((1 - GAMMA) * a + GAMMA * acc1)
         fd1 = self.c[col] * self.dta[col] * (self.dt * v1[d] - (y - yprev) + H)
         return u1, v1, acc1, fd1
+
+    def _solve_force(self, F):
+        """K⁻¹F, reused while a single force vector is held."""
+        if F.ndim > 1:
+            return self.Keff_inv @ F
+        last, KF = self._KF
+        if last is None or not np.array_equal(last, F):
+            KF = self.Keff_inv @ F
+            self._KF = (F.copy(), KF)
+        return KF
 
     def _newest(self, u, yprev):
         """z_n - offset, the 'z_n' term of (22), taken from the state."""
@@ -211,12 +215,15 @@ class NewmarkGL:
         """Advance one step with force F_{n+1} (N,) and base y_{n+1} (B,)."""
         F = np.zeros(self.N) if F is None else np.asarray(F, dtype=float)
         y = self.yprev if y is None else np.asarray(y, dtype=float)
+        self._step(F, y)
+        self._check()
+
+    def _step(self, F, y):
         H = self._newest(self.u, self.yprev) + self.hist.lagged()
         u1, v1, a1, fd1 = self._newmark(self.u, self.v, self.a, self.yprev, F, y, H)
         self.hist.push(u1[self.dofs] - y - self.offset)
         self.u, self.v, self.a, self.fd, self.yprev = u1, v1, a1, fd1, y.copy()
         self.n += 1
-        self._check()
 
     def advance(self, n: int, F=None, y=None, record_dofs=None):
         """Advance ``n`` steps with F and y held (zero-order hold).
@@ -232,10 +239,10 @@ class NewmarkGL:
         rec = None if record_dofs is None else np.asarray(record_dofs, dtype=int)
         saved = self._snapshot()
         try:
+            # a few explicit steps (35 µs each) cost less than one product with
+            # the 604-dimensional propagator (105 µs)
             if self.history_kind == "soe" and n > 3:
-                out = self._propagator().advance(self, n, F, y, rec)
-            elif self.history_kind == "soe":
-                out = self._loop(n, F, y, rec, self._fast_soe_step)   # cheaper than T X
+                out = self._propagator().advance(n, F, y, rec)
             else:
                 out = self._loop(n, F, y, rec)
             self._check()
@@ -244,47 +251,18 @@ class NewmarkGL:
             raise
         return out
 
-    def _loop(self, n, F, y, rec, stepper=None):
-        stepper = stepper or self.step
+    def _loop(self, n, F, y, rec):
         t0 = self.n
         us = np.empty((n, 0 if rec is None else rec.size))
         fs = np.empty((n, self.B))
         for i in range(n):
-            stepper(F, y)
+            self._step(F, y)
             if rec is not None:
                 us[i] = self.u[rec]
                 fs[i] = self.support_forces()
         if rec is None:
             return None
         return StepRecord((t0 + 1 + np.arange(n)) * self.dt, us, fs)
-
-    def _fast_soe_step(self, F, y):
-        """One SOE step, as :meth:`step` but with the solve folded into
-        precomputed products (u1 = K⁻¹F + K⁻¹M p + K⁻¹E s): for the short
-        advances of the node, where a product with the full propagator
-        would cost more.  Equal to :meth:`step` to rounding (tested)."""
-        fc = self._fast_cache
-        if fc is None or fc[0] is not self.Keff_inv:
-            fc = self._fast_cache = (self.Keff_inv, self.Keff_inv @ self.M,
-                                     self.Keff_inv[:, self.dofs].copy(), None, None)
-        Kinv, KM, Kd, F_key, KF = fc
-        if F_key is None or not np.array_equal(F_key, F):
-            KF = Kinv @ F
-            self._fast_cache = fc = (Kinv, KM, Kd, F.copy(), KF)
-        a0, a1, a2, a3, a4, a5 = self._a
-        h, d = self.hist, self.dofs
-        u, v, a = self.u, self.v, self.a
-        H = u[d] - self.yprev - self.offset + (h.g_win * h.W).sum(1) + (h.w_soe * h.S).sum(1)
-        dy = y - self.yprev
-        sd = (self.k * y + self.cbar * (a1 * u[d] + a4 * v[d] + a5 * a[d])
-              - self.c * self.dta * (H - dy))
-        u1 = KF + KM @ (a0 * u + a2 * v + a3 * a) + Kd @ sd
-        acc1 = a0 * (u1 - u) - a2 * v - a3 * a
-        v1 = v + self.dt * ((1 - GAMMA) * a + GAMMA * acc1)
-        self.fd = self.c * self.dta * (self.dt * v1[d] - dy + H)
-        h.push(u1[d] - y - self.offset)
-        self.u, self.v, self.a, self.yprev = u1, v1, acc1, y.copy()
-        self.n += 1
 
     # --------------------------------------------------------------- outputs
     def support_forces(self) -> np.ndarray:
@@ -318,19 +296,17 @@ class NewmarkGL:
         self.u, self.v, self.a, self.fd, self.yprev, self.n, hs = s
         self.hist.restore(hs)
 
+    def _system_key(self):
+        """What T and Bw depend on: the system and its parameters, not the state."""
+        return (self.history_kind, self.form, self.dt, sorted(self._history_opts.items()),
+                *(x.tobytes() for x in (self.M, self.K_struct, self.dofs, self.k, self.c, self.alpha)))
+
     def adopt_propagator(self, other: "NewmarkGL | None") -> None:
         """Reuse the SOE propagator of another integrator of the same system
-        (a reset: same matrices and parameters, new state), instead of
-        rebuilding it.  T and Bw do not depend on the state."""
-        if (other is None or other._prop is None or self.history_kind != "soe"
-                or other.history_kind != "soe" or other.form != self.form or other.dt != self.dt
-                or not (np.array_equal(other.M, self.M) and np.array_equal(other.K_struct, self.K_struct)
-                        and np.array_equal(other.dofs, self.dofs) and np.array_equal(other.k, self.k)
-                        and np.array_equal(other.c, self.c) and np.array_equal(other.alpha, self.alpha))
-                or other._history_opts != self._history_opts):
-            return
-        self._prop = other._prop
-        self._prop.nm = self
+        (a reset: new state), instead of rebuilding it."""
+        if other is not None and other._prop is not None and other._system_key() == self._system_key():
+            self._prop = other._prop
+            self._prop.nm = self
 
     def prepare(self) -> None:
         """Build what ``advance`` needs now (the SOE propagator), so that the
@@ -353,7 +329,9 @@ class SOEPropagator:
     ``advance`` then applies T^m per block of m steps.
     """
 
-    def __init__(self, nm: NewmarkGL, block: int = 10):
+    BLOCKS = (40, 10, 8, 5, 4, 2, 1)   # 10: the 100 Hz tick; 5: the fast wake; 8..1: the rest
+
+    def __init__(self, nm: NewmarkGL):
         self.nm = nm
         h = nm.hist
         N, B, K, L = nm.N, nm.B, h.W.shape[1], h.S.shape[1]
@@ -365,25 +343,17 @@ class SOEPropagator:
         I = np.eye(self.dim)
         self.T = self._affine_step(I, np.zeros((self.nw, self.dim)))
         self.Bw = self._affine_step(np.zeros((self.dim, self.nw)), np.eye(self.nw))
-        # Powers for blocks of 40 and 10 steps (T^m, G_m = Σ_{i<m} T^i Bw);
-        # 10 matches the node's 100 Hz tick at Δt = 1 ms.
-        # Blocks of 2, 4, 8 keep a short advance (an input arriving between
-        # ticks) to at most three products.  Doubling: T^2m = T^m T^m,
-        # G_2m = G_m + T^m G_m.
+        # (T^m, G_m = Σ_{i<m} T^i Bw) for every block size, by composition:
+        # m = a + b steps (b first) is (T^a T^b, G_a + T^a G_b).
         pw = {1: (self.T, self.Bw)}
-        for m in (1, 2, 4):
-            Tm, Gm = pw[m]
-            pw[2 * m] = (Tm @ Tm, Gm + Tm @ Gm)
-        T8, G8 = pw[8]
-        T2, G2 = pw[2]
-        T4, G4 = pw[4]
-        pw[5] = (T4 @ self.T, G4 + T4 @ self.Bw)   # the node's 5-step wake
-        pw[10] = (T8 @ T2, G2 + T2 @ G8)        # 10 = 8 + 2
-        T10, G10 = pw[10]
-        T20, G20 = T10 @ T10, G10 + T10 @ G10
-        pw[40] = (T20 @ T20, G20 + T20 @ G20)
+
+        def compose(a, b):
+            (Ta, Ga), (Tb, Gb) = pw[a], pw[b]
+            pw[a + b] = (Ta @ Tb, Ga + Ta @ Gb)
+        for a, b in ((1, 1), (2, 2), (4, 1), (4, 4), (8, 2), (10, 10), (20, 20)):
+            compose(a, b)
         self.powers = pw
-        self.block = 40
+        self.block = max(self.BLOCKS)
         self._out_cache = {}
 
     def _split(self, X):
@@ -398,20 +368,18 @@ class SOEPropagator:
         S = S.reshape(B, self.L, ncol)
         F, y, off = w[:nm.N], w[nm.N:nm.N + B], w[nm.N + B:]
         h = nm.hist
-        lagged = (np.einsum("bj,bjc->bc", h.g_win, W)
-                  + np.einsum("bl,blc->bc", h.w_soe, S))
-        H = u[nm.dofs] - yprev - off + lagged
+        H = u[nm.dofs] - yprev - off + h.lagged_of(W, S)
         u1, v1, a1, fd1 = nm._newmark(u, v, a, yprev, F, y, H)
-        z1 = u1[nm.dofs] - y - off
-        S1 = h.decay[None, :, None] * S + h.entry[None, :, None] * W[:, -1:, :]
-        W1 = np.concatenate((z1[:, None, :], W[:, :-1, :]), axis=1)
+        W1, S1 = h.shifted(W, S, u1[nm.dofs] - y - off)
         return np.vstack((u1, v1, a1, y, fd1, W1.reshape(-1, ncol), S1.reshape(-1, ncol)))
 
-    def pack(self, nm):
+    def pack(self):
+        nm = self.nm
         h = nm.hist
         return np.concatenate((nm.u, nm.v, nm.a, nm.yprev, nm.fd, h.W.ravel(), h.S.ravel()))
 
-    def unpack(self, nm, X, n_steps, zmax):
+    def unpack(self, X, n_steps, zmax):
+        nm = self.nm
         u, v, a, yprev, fd, W, S = self._split(X)
         nm.u, nm.v, nm.a, nm.yprev, nm.fd = u.copy(), v.copy(), a.copy(), yprev.copy(), fd.copy()
         h = nm.hist
@@ -445,9 +413,10 @@ class SOEPropagator:
             self._out_cache[key] = (np.vstack(O), np.vstack(P), R.shape[0])
         return self._out_cache[key]
 
-    def advance(self, nm, n, F, y, rec):
+    def advance(self, n, F, y, rec):
+        nm = self.nm
         w = np.concatenate((F, y, nm.offset))
-        X = self.pack(nm)
+        X = self.pack()
         B, K = nm.B, self.K
         W0 = self.edges[5]
         zmax = np.zeros(B)
@@ -456,7 +425,7 @@ class SOEPropagator:
             Pw = P @ w
             out = np.empty((n, nr))
         done = 0
-        for m in (40, 10, 8, 5, 4, 2, 1):
+        for m in self.BLOCKS:
             Tm, Gm = self.powers[m]
             if n - done < m:
                 continue
@@ -471,7 +440,7 @@ class SOEPropagator:
                 win = X[W0:W0 + B * K].reshape(B, K)
                 zmax = np.maximum(zmax, np.abs(win if m > 1 else win[:, :1]).max(axis=1))
         t0 = nm.n
-        self.unpack(nm, X, n, zmax)
+        self.unpack(X, n, zmax)
         if rec is None:
             return None
         r = len(rec)

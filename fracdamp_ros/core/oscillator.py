@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy import integrate
 
-from .fractional import check_alpha, make_history, gl_coefficients
+from .fractional import check_alpha, gl_coefficients
 from .newmark import NewmarkGL
 
 SCHEMES = ("newmark", "euler")

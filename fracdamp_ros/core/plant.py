@@ -6,8 +6,7 @@ exposes its state without copying any history.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,9 +33,43 @@ class Advance:
 
 
 class _Plant:
-    """What the node needs of a plant: state, outputs and history figures."""
+    """What the node needs of a plant: inputs, stepping, state, outputs.
+
+    Subclasses set ``nm`` (through :meth:`_set_integrator`), ``force``,
+    ``base`` and ``end_dof``.
+    """
 
     nm: NewmarkGL
+    end_dof: int
+
+    def __init__(self, dt, history, form, max_energy):
+        self.dt, self.history, self.form = float(dt), history, form
+        self._max_energy = float(max_energy)
+
+    def _set_integrator(self, nm: NewmarkGL) -> None:
+        """Install a new integrator, reusing the old one's propagator when the
+        system is unchanged, and build what its first advance needs."""
+        nm.adopt_propagator(getattr(self, "nm", None))
+        nm.prepare()
+        self.nm = nm
+
+    @property
+    def max_energy(self) -> float:
+        """Energy (J) above which the run is declared divergent."""
+        return self._max_energy
+
+    @max_energy.setter
+    def max_energy(self, value: float) -> None:
+        self._max_energy = self.nm.max_energy = float(value)
+
+    def advance(self, n: int) -> Advance:
+        rec = self.nm.advance(n, self.force, self.base, record_dofs=[self.end_dof])
+        return Advance(rec.t, rec.u[:, 0], rec.support_force)
+
+    @property
+    def n_steps(self) -> int:
+        """Steps since the last reset."""
+        return self.nm.n
 
     @property
     def t(self) -> float:
@@ -50,11 +83,12 @@ class _Plant:
     def v(self) -> np.ndarray:
         return self.nm.v
 
+    @property
+    def end_displacement(self) -> float:
+        return float(self.nm.u[self.end_dof])
+
     def bearing_forces(self) -> np.ndarray:
         return self.nm.support_forces()
-
-    def clear_forces(self) -> None:
-        self.force = np.zeros_like(self.force)
 
     def history_info(self) -> dict:
         h = self.nm.hist
@@ -69,26 +103,19 @@ class ShaftPlant(_Plant):
 
     def __init__(self, geom: ShaftGeometry = ShaftGeometry(), left: Bearing = Bearing(),
                  right: Bearing | None = None, dt: float = 1e-3, history: str = "soe",
-                 form: str = "caputo", n_modal: int = 10):
+                 form: str = "caputo", n_modal: int = 10, max_energy: float = 1e12):
+        super().__init__(dt, history, form, max_energy)
         self.shaft = Shaft(geom, left, right)
-        self.dt = float(dt)
-        self.history = history
-        self.form = form
+        self.end_dof = self.shaft.end_dof
         self.n_modal = min(int(n_modal), self.shaft.N)
-        self.max_energy = 1e12   # J; above it the run is declared divergent
-        N = self.shaft.N
-        self.force = np.zeros(N)
-        self.base = np.zeros(2)
-        self._u0 = np.zeros(N)
-        self._make_integrator(self._u0)
+        self._modal_basis = (None, None)
+        self.reset()
 
     def _make_integrator(self, u0):
         s = self.shaft
-        old = getattr(self, "nm", None)
-        self.nm = NewmarkGL(s.M, s.K_shaft, s.bearing_dofs, s.k, s.c, s.alpha, self.dt,
-                            u0=u0, F0=self.force, y0=self.base, history=self.history,
-                            form=self.form, max_energy=self.max_energy)
-        self.nm.adopt_propagator(old)
+        self._set_integrator(NewmarkGL(s.M, s.K_shaft, s.bearing_dofs, s.k, s.c, s.alpha, self.dt,
+                                       u0=u0, F0=self.force, y0=self.base, history=self.history,
+                                       form=self.form, max_energy=self.max_energy))
 
     # -- inputs (already validated by the caller) --------------------------
     def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
@@ -98,28 +125,23 @@ class ShaftPlant(_Plant):
         f[dw], f[dth] = force, moment
         self.force = f
 
-
     def set_base(self, y_left: float, y_right: float) -> None:
         self.base = np.array([y_left, y_right], dtype=float)
 
     # -- parameters --------------------------------------------------------
     def set_bearing(self, j: int, **changes) -> None:
-        """Change k, c and/or α of bearing j (0 left, 1 right); history kept."""
-        Bearing(**{**self.shaft.bearings[j].__dict__, **changes})  # validate first
+        """Change k, c and/or α of bearing j (0 left, 1 right); history kept.
+        Invalid values raise before anything changes (``with_bearing``)."""
         self.shaft = self.shaft.with_bearing(j, **changes)
         self.nm.set_support(j, **changes)
+        self.nm.prepare()
 
     # -- stepping ------------------------------------------------------------
-    def advance(self, n: int) -> Advance:
-        rec = self.nm.advance(n, self.force, self.base, record_dofs=[self.shaft.end_dof])
-        return Advance(rec.t, rec.u[:, 0], rec.support_force)
-
     def reset(self, u0=None) -> None:
         """Back to rest (or to ``u0``) with the history cleared; inputs zeroed."""
         self.force = np.zeros(self.shaft.N)
         self.base = np.zeros(2)
-        self._u0 = np.zeros(self.shaft.N) if u0 is None else np.asarray(u0, dtype=float)
-        self._make_integrator(self._u0)
+        self._make_integrator(np.zeros(self.shaft.N) if u0 is None else np.asarray(u0, dtype=float))
 
     def seismic_start(self, end_displacement: float = 3e-3) -> np.ndarray:
         """Static deflection under ``end_displacement`` at the right end, then
@@ -129,20 +151,16 @@ class ShaftPlant(_Plant):
         return u0
 
     # -- state ---------------------------------------------------------------
-
-    @property
-    def end_displacement(self) -> float:
-        return float(self.nm.u[self.shaft.end_dof])
-
-
     def modal(self):
         """Modal displacement q, velocity q̇ and energy of the first n_modal
         mass-normalised undamped modes: q = Φᵀ M u, E = ½(q̇² + ω² q²)."""
         lam0, Phi = self.shaft.undamped_modes()
-        P = Phi[:, :self.n_modal].T @ self.shaft.M
+        key, P = self._modal_basis
+        if key is not Phi:                      # the basis changes only with k
+            P = Phi[:, :self.n_modal].T @ self.shaft.M
+            self._modal_basis = (Phi, P)
         q, qd = P @ self.nm.u, P @ self.nm.v
         return q, qd, 0.5 * (qd**2 + lam0[:self.n_modal] * q**2)
-
 
 
 class OscillatorPlant(_Plant):
@@ -150,29 +168,27 @@ class OscillatorPlant(_Plant):
     'end displacement' is x, its 'bearing force' k x + c D^α x."""
 
     kind = "oscillator"
+    end_dof = 0
 
-    def __init__(self, m=1.0, c=1.0, k=1.0, alpha=0.5, dt=1e-3, history="soe", form="caputo"):
+    def __init__(self, m=1.0, c=1.0, k=1.0, alpha=0.5, dt=1e-3, history="soe", form="caputo",
+                 max_energy=1e12):
         from .oscillator import OscillatorParams
+        super().__init__(dt, history, form, max_energy)
         self.params = OscillatorParams(m, c, k, alpha)
-        self.dt, self.history, self.form = float(dt), history, form
-        self.force = np.zeros(1)
         self.base = np.zeros(1)
-        self.max_energy = 1e12
         self.reset()
 
     def reset(self, x0: float = 0.0) -> None:
         p = self.params
         self.force = np.zeros(1)
-        old = getattr(self, "nm", None)
-        self.nm = NewmarkGL([[p.m]], [[0.0]], [0], [p.k], [p.c], [p.alpha], self.dt,
-                            u0=[x0], history=self.history, form=self.form, max_energy=self.max_energy)
-        self.nm.adopt_propagator(old)
+        self._set_integrator(NewmarkGL([[p.m]], [[0.0]], [0], [p.k], [p.c], [p.alpha], self.dt,
+                                       u0=[x0], history=self.history, form=self.form,
+                                       max_energy=self.max_energy))
 
     def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
         if node != 0:
             raise ValueError("the oscillator has one node, node_0")
         self.force = np.array([force], dtype=float)
-
 
     def set_base(self, y_left: float, y_right: float = 0.0) -> None:
         self.base = np.array([y_left], dtype=float)
@@ -184,17 +200,7 @@ class OscillatorPlant(_Plant):
             raise ValueError("oscillator.m cannot change while running")
         self.params = new
         self.nm.set_support(0, k=new.k, c=new.c, alpha=new.alpha)
-
-    def advance(self, n: int) -> Advance:
-        rec = self.nm.advance(n, self.force, self.base, record_dofs=[0])
-        return Advance(rec.t, rec.u[:, 0], rec.support_force)
-
-
-    @property
-    def end_displacement(self) -> float:
-        return float(self.nm.u[0])
-
-
+        self.nm.prepare()
 
 
 def run_seismic_case(case: int, *, elements: int = 60, diameter: float = 0.04, t_end: float = 1.0,

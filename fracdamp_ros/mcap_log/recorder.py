@@ -42,13 +42,12 @@ def qos_yaml(reliability: int = 1, durability: int = 2, depth: int = 10, history
             f"  avoid_ros_namespace_conventions: false")
 
 
-LATCHED_TOPICS = {"eigenmodes", "poles"}
-
 
 class Recorder:
     def __init__(self, path: str, run_params: dict, version: str, chunk_size: int = 256 * 1024,
-                 queue_size: int = 20000, namespace: str = "/"):
+                 queue_size: int = 20000, namespace: str = "/", latched_topics=()):
         self.path = path
+        self.latched = set(latched_topics)   # full names of transient-local publishers
         self.ns = namespace.rstrip("/")
         self.dropped = 0
         self.written = 0
@@ -69,12 +68,13 @@ class Recorder:
         self._thread.start()
 
     @classmethod
-    def for_node(cls, node, directory: str, params: dict, version: str):
+    def for_node(cls, node, directory: str, params: dict, version: str, latched_topics=()):
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         path = os.path.join(directory, f"fracdamp_{stamp}_{os.getpid()}.mcap")
         try:
             os.makedirs(directory, exist_ok=True)
-            return cls(path, params, version, namespace=node.get_namespace())
+            return cls(path, params, version, namespace=node.get_namespace(),
+                       latched_topics=latched_topics)
         except OSError as e:
             node.get_logger().error(f"MCAP logging disabled: cannot write {path}: {e}")
             return _Disabled(f"failed: {e}")
@@ -113,10 +113,10 @@ class Recorder:
             if sid is None:
                 sid = self._w.register_schema(tname, "ros2msg", full_definition(tname).encode())
                 self._schemas[tname] = sid
-            latched = topic in LATCHED_TOPICS
+            full = self._full_topic(topic)
+            latched = full in self.latched
             qos = qos_yaml(durability=1 if latched else 2, depth=1 if latched else 10)
-            ch = self._w.register_channel(self._full_topic(topic), "cdr", sid,
-                                          {"offered_qos_profiles": qos})
+            ch = self._w.register_channel(full, "cdr", sid, {"offered_qos_profiles": qos})
             self._channels[topic] = ch
         return ch
 

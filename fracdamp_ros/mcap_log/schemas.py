@@ -36,16 +36,14 @@ def _msg_file(pkg: str, name: str) -> str:
 
 
 def _deps(pkg: str, text: str):
+    """(package, name) of every non-primitive field type in a .msg text
+    (constants are always of primitive types, so they drop out too)."""
     out = []
     for line in text.splitlines():
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
-        ftype = line.split()[0]
-        if "=" in line.split()[1] if len(line.split()) > 1 else False:
-            continue  # constant
-        base = re.sub(r"\[.*\]$", "", ftype)
-        base = re.sub(r"<=\d+$", "", base)
+        base = re.sub(r"<=\d+$", "", re.sub(r"\[.*\]$", "", line.split()[0]))
         if base in MSG_PRIMITIVES or base.startswith(("string<", "wstring<")):
             continue
         if "/" in base:

@@ -8,6 +8,7 @@ parameters.  Both share the plant under one lock.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import signal
@@ -27,7 +28,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, WrenchStamped, Point, Vector3, Pose, Quaternion
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String, ColorRGBA
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, ColorRGBA
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -77,7 +78,7 @@ class ShaftNode(Node):
         self.steps_per_end = self.steps_per_pub if edr <= 0 else max(1, int(round(1.0 / (edr * self.dt))))
         self.plant = self._make_plant()
         self.stats = dict(rejected=0, late_ticks=0, late_wakes=0, ticks=0, steps=0, divergences=0,
-                          step_cost_us=0.0, rejected_reasons={})
+                          step_cost_us=0.0)
         self.paused_reason = ""
         self.t_base = 0.0   # run time = t_base + plant time; never goes back on reset
         self._t_start = time.monotonic()
@@ -87,6 +88,13 @@ class ShaftNode(Node):
         self._inputs = {}            # accepted inputs waiting for the next step
         self._respond_next = False   # publish the first step after an input
         self._stop = threading.Event()
+        self._restart_clock = False  # set by reset services: the sim loop restarts its clock
+        self._diag_t0, self._diag_sim0, self._diag_late = time.monotonic(), 0.0, 0
+        if self.plant.kind == "shaft":
+            self._joint_names = [f"{q}_{i}" for i in range(self.plant.shaft.geom.elements + 1)
+                                 for q in ("w", "theta")]
+        else:
+            self._joint_names = ["x"]
         self.recorder = None
 
         self.pub_end = self.create_publisher(PointStamped, "end_displacement", 10)
@@ -114,7 +122,6 @@ class ShaftNode(Node):
         if self.p["seismic.start_on_launch"] and self.plant.kind == "shaft":
             self.plant.seismic_start(float(self.p["seismic.end_displacement"]))
         self.finished = threading.Event()
-        self.plant.nm.prepare()          # before the clock starts: no first-tick stall
         self._publish_poles()
         self._update_modes()
         self._thread = threading.Thread(target=self._sim_loop, name="sim", daemon=True)
@@ -159,7 +166,7 @@ class ShaftNode(Node):
         with self.lock:
             self.p.update(changed)
             if "limits.max_energy" in changed:
-                self.plant.max_energy = self.plant.nm.max_energy = float(changed["limits.max_energy"])
+                self.plant.max_energy = changed["limits.max_energy"]
             if self.p["model"] == "shaft":
                 for j, side in enumerate(("left", "right")):
                     upd = {q: float(changed[f"bearing_{side}.{q}"]) for q in ("k", "c", "alpha")
@@ -171,7 +178,6 @@ class ShaftNode(Node):
                        if f"oscillator.{q}" in changed}
                 if upd:
                     self.plant.set_params(**upd)
-            self.plant.nm.prepare()
         if any(k.startswith(("bearing_", "oscillator.")) for k in changed):
             self._publish_poles()
             self._update_modes()
@@ -181,26 +187,21 @@ class ShaftNode(Node):
     def _make_plant(self):
         p = self.p
         if p["model"] == "oscillator":
-            plant = OscillatorPlant(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"],
-                                    p["oscillator.alpha"], dt=self.dt, history=p["history"],
-                                    form="caputo" if p["form"] == "paper_literal" else p["form"])
-            plant.max_energy = plant.nm.max_energy = p["limits.max_energy"]
-            return plant
+            return OscillatorPlant(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"],
+                                   p["oscillator.alpha"], dt=self.dt, history=p["history"],
+                                   form="caputo" if p["form"] == "paper_literal" else p["form"],
+                                   max_energy=p["limits.max_energy"])
         geom = ShaftGeometry(p["shaft.length"], p["shaft.diameter"], p["shaft.youngs_modulus"],
                              p["shaft.density"], p["shaft.elements"])
         b = [Bearing(p[f"bearing_{s}.k"], p[f"bearing_{s}.c"], p[f"bearing_{s}.alpha"])
              for s in ("left", "right")]
-        plant = ShaftPlant(geom, b[0], b[1], dt=self.dt, history=p["history"], form=p["form"],
-                           n_modal=p["modal.modes"])
-        plant.max_energy = plant.nm.max_energy = p["limits.max_energy"]
-        return plant
+        return ShaftPlant(geom, b[0], b[1], dt=self.dt, history=p["history"], form=p["form"],
+                          n_modal=p["modal.modes"], max_energy=p["limits.max_energy"])
 
     # --------------------------------------------------------------- inputs
     def _reject(self, what, err):
         with self.lock:
             self.stats["rejected"] += 1
-            key = str(err).split(" ")[0]
-            self.stats["rejected_reasons"][key] = self.stats["rejected_reasons"].get(key, 0) + 1
         now = time.monotonic()
         if now - self._last_warn > 2.0:   # throttled
             self._last_warn = now
@@ -222,10 +223,8 @@ class ShaftNode(Node):
         default = self.p["force.node"] if self.p["force.node"] >= 0 else n_nodes - 1
         w = msg.wrench
         try:
-            st = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            now = self.get_clock().now().nanoseconds * 1e-9
-            if st != 0.0 and abs(st - now) > 3600.0:
-                check_stamp(st, self.t_base + self.plant.t)   # far from both clocks
+            check_stamp(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+                        (self.get_clock().now().nanoseconds * 1e-9, self.t_base + self.plant.t))
             f = parse_force(msg.header.frame_id, w.force.y, w.torque.z, default_node=default,
                             n_nodes=n_nodes, max_force=self.p["limits.max_force"],
                             max_moment=self.p["limits.max_moment"],
@@ -284,10 +283,8 @@ class ShaftNode(Node):
         while not self._stop.is_set():
             timeout = next_wake - time.monotonic()
             if timeout > 0:
-                woke = self._wake.wait(timeout)
+                self._wake.wait(timeout)     # a tick, or an input (_apply_inputs below)
                 self._wake.clear()
-            else:
-                woke = False
             if self._stop.is_set():
                 break
             now = time.monotonic()
@@ -307,13 +304,9 @@ class ShaftNode(Node):
                 done += 1
             k = math.floor((now - t0) / tick) + 1
             next_wake = t0 + k * tick
-            if self.plant_reset_request():
+            if self._restart_clock:
+                self._restart_clock = False
                 t0, done = time.monotonic(), 0
-
-    def plant_reset_request(self) -> bool:
-        r = getattr(self, "_restart_clock", False)
-        self._restart_clock = False
-        return r
 
     def _apply_inputs(self) -> bool:
         """Hand the inputs received since the last step to the plant."""
@@ -345,10 +338,10 @@ class ShaftNode(Node):
                 if n <= 0:
                     return
             t_start = time.perf_counter()
-            first = self.plant.t
+            steps_before = self.plant.n_steps
             try:
                 out = self.plant.advance(n)
-                out = type(out)(out.t + self.t_base, out.end_displacement, out.bearing_forces)
+                out = dataclasses.replace(out, t=out.t + self.t_base)    # run time
             except NumericalDivergence as e:
                 self.stats["divergences"] += 1
                 self.paused_reason = f"numerical divergence: {e}; plant paused, call reset"
@@ -358,7 +351,6 @@ class ShaftNode(Node):
             self.stats["step_cost_us"] = 0.9 * self.stats["step_cost_us"] + 0.1 * cost if self.stats["steps"] else cost
             self.stats["steps"] += n
             self.stats["ticks"] += 1
-            steps_before = int(round(first / self.dt))  # plant steps since reset
             self._publish_steps(out, steps_before)
             if dur > 0 and self.t_base + self.plant.t >= dur - 0.5 * self.dt:
                 self.get_logger().info(f"run.duration {dur:g} s reached: stopping")
@@ -383,11 +375,12 @@ class ShaftNode(Node):
         last = out.t[-1]
         pub_steps = np.nonzero(idx % self.steps_per_pub == 0)[0]
         # bearing forces are known at every step: one message per publish
-        # period even when a late tick catches up several periods at once
-        for i in pub_steps[:-1]:
+        # period even when a late tick catches up several periods at once;
+        # the rest of the state only at the end of the advance
+        for i in pub_steps:
             self._publish_forces(out.t[i], out.bearing_forces[i])
         if pub_steps.size:
-            self._publish_state(last, out.bearing_forces[-1])
+            self._publish_state(last)
         if self.pub_clock is not None:
             c = Clock()
             c.clock = _stamp(last)
@@ -397,24 +390,15 @@ class ShaftNode(Node):
         if self.recorder is not None:
             self.recorder.write(topic, msg, int(round(t * 1e9)))
 
-    def _publish_state(self, t, forces):
+    def _publish_state(self, t):
         st = _stamp(t)
-        u, v = self.plant.u, self.plant.v
-        js = JointState()
+        js = JointState(name=self._joint_names)
         js.header.stamp = st
         js.header.frame_id = "shaft"
-        if self.plant.kind == "shaft":
-            n = u.size // 2
-            if not hasattr(self, "_joint_names"):
-                self._joint_names = [f"{q}_{i}" for i in range(n) for q in ("w", "theta")]
-            js.name = self._joint_names
-        else:
-            js.name = ["x"]
-        js.position = u.tolist()
-        js.velocity = v.tolist()
+        js.position = self.plant.u.tolist()
+        js.velocity = self.plant.v.tolist()
         self.pub_state.publish(js)
         self._record_output("shaft_state", js, t)
-        self._publish_forces(t, forces)
         if self.plant.kind == "shaft" and self.modes is not None:
             q, qd, e = self.plant.modal()
             nm = q.size
@@ -463,12 +447,12 @@ class ShaftNode(Node):
             s = dict(self.stats)
             hist = self.plant.history_info()
             t = self.t_base + self.plant.t
-        wall = time.monotonic() - getattr(self, "_diag_t0", time.monotonic())
-        sim_dt = t - getattr(self, "_diag_sim0", t)
+        wall = time.monotonic() - self._diag_t0
+        sim_dt = t - self._diag_sim0
         self._diag_t0, self._diag_sim0 = time.monotonic(), t
         rtf = sim_dt / wall if wall > 0 else 0.0
         st = DiagnosticStatus(name="fracdamp_ros/shaft", hardware_id=self.get_fully_qualified_name())
-        new_late = s["late_ticks"] - getattr(self, "_diag_late", 0)
+        new_late = s["late_ticks"] - self._diag_late
         self._diag_late = s["late_ticks"]
         st.level = DiagnosticStatus.ERROR if self.paused_reason else (
             DiagnosticStatus.WARN if new_late else DiagnosticStatus.OK)
@@ -536,8 +520,7 @@ class ShaftNode(Node):
         if self.plant.kind != "shaft":
             resp.success, resp.message = False, json.dumps({"error": "model is oscillator: use compute_poles"})
             return resp
-        self._update_modes()
-        resp.success = True
+        resp.success = True      # kept current by every bearing change (_apply_params)
         resp.message = json.dumps(self.modes.as_dict(shapes=True))
         return resp
 
@@ -578,7 +561,10 @@ class ShaftNode(Node):
         except ImportError as e:
             self.get_logger().error(f"MCAP logging unavailable: {e}")
             return
-        self.recorder = Recorder.for_node(self, self.p["mcap.directory"], dict(self.p), __version__)
+        latched = {pub.topic_name for pub in self.publishers
+                   if pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL}
+        self.recorder = Recorder.for_node(self, self.p["mcap.directory"], dict(self.p), __version__,
+                                          latched_topics=latched)
         if self.recorder.path:
             self.get_logger().info(f"recording to {self.recorder.path}")
 
