@@ -1,5 +1,5 @@
 # The 1-DOF fractional oscillator of the paper's section 2 (m = c = k = 1).
-shaft:
+/**/shaft:
   ros__parameters:
     model: oscillator
     oscillator:

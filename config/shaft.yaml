@@ -1,7 +1,7 @@
 # The paper's shaft (Zarraga et al. 2019, section 3): L = 1 m, d = 0.04 m,
 # E = 210 GPa, rho = 7900 kg/m^3, 60 elements, k = 1e4 N/m, c = 50 N s^a/m.
 # ros2 run fracdamp_ros shaft_node --ros-args --params-file config/shaft.yaml
-shaft:
+/**/shaft:
   ros__parameters:
     model: shaft
     shaft:

@@ -14,7 +14,8 @@ import re
 DEFAULT_MAX_FORCE = 1e5      # N
 DEFAULT_MAX_MOMENT = 1e4     # N m
 DEFAULT_MAX_BASE = 0.05      # m
-_FRAME = re.compile(r"^node_(\d{1,6})$")
+# ASCII digits only, nothing after them (not even a newline): fullmatch, not $
+_FRAME = re.compile(r"node_([0-9]{1,6})")
 
 
 class InputRejected(ValueError):
@@ -64,7 +65,7 @@ def parse_force(frame_id: str, force_y, torque_z, *, default_node: int, n_nodes:
     if frame_id == "":
         node = default_node
     else:
-        m = _FRAME.match(frame_id)
+        m = _FRAME.fullmatch(frame_id)
         if m is None:
             raise InputRejected(f"frame_id {frame_id!r} is not of the form node_<i>")
         node = int(m.group(1))

@@ -5,11 +5,19 @@ can be fuzzed without ROS.  The node declares exactly these.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from .core.oscillator import OscillatorParams
 from .core.shaft import Bearing
 
-# name: (default, description, float range or None, read_only)
+
+class Param(NamedTuple):
+    default: object          # its type is the parameter's type (an int is accepted for a float)
+    description: str
+    range: tuple | None      # (low, high), inclusive
+    read_only: bool          # fixed once the node runs
+
+
 PARAMS = {
     "model": ("shaft", "plant: 'shaft' (FE shaft) or 'oscillator' (1-DOF)", None, True),
     "shaft.length": (1.0, "shaft length L (m)", (1e-3, 100.0), True),
@@ -41,11 +49,18 @@ PARAMS = {
                      (0.0, 1e9), True),
     "mcap.enabled": (True, "record the run to MCAP", None, True),
     "mcap.directory": ("runs", "directory of the MCAP files", None, True),
+    "mcap.max_duration": (0.0, "start a new numbered file after this much plant time (s); 0 = no limit",
+                          (0.0, 1e9), True),
+    "mcap.max_size_mb": (0.0, "start a new numbered file when a file reaches this size (MB); "
+                         "0 = no limit", (0.0, 1e7), True),
+    "clock.publish": (True, "with real_time_factor 0: publish /clock (one clock source per domain); "
+                      "false with use_sim_time: follow an external /clock", None, True),
 }
 for _side in ("left", "right"):
     PARAMS[f"bearing_{_side}.k"] = (1e4, f"{_side} bearing stiffness k (N/m)", (0.0, 1e12), False)
     PARAMS[f"bearing_{_side}.c"] = (50.0, f"{_side} bearing damper c (N s^alpha/m)", (0.0, 1e9), False)
     PARAMS[f"bearing_{_side}.alpha"] = (1.0, f"{_side} bearing fractional order alpha", (0.0, 1.0), False)
+PARAMS = {name: Param(*spec) for name, spec in PARAMS.items()}
 CHOICES = {"model": ("shaft", "oscillator"), "history": ("soe", "full"),
            "form": ("caputo", "riemann_liouville", "paper_literal")}
 

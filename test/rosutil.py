@@ -1,4 +1,5 @@
 """Helpers for the tests that start the installed plant as a separate process."""
+import contextlib
 import os
 import signal
 import subprocess
@@ -22,11 +23,13 @@ def _env(install):
     return env
 
 
-def start_node(install, tmp_path, *params, ns="/rig"):
+def start_node(install, tmp_path, *params, ns="/rig", params_files=()):
     exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "shaft_node"
     cfg = install / "fracdamp_ros" / "share" / "fracdamp_ros" / "config" / "shaft.yaml"
-    args = [str(exe), "--ros-args", "--params-file", str(cfg), "-r", f"__ns:={ns}",
-            "-p", f"mcap.directory:={tmp_path}"]
+    args = [str(exe), "--ros-args", "--params-file", str(cfg)]
+    for f in params_files:
+        args += ["--params-file", str(f)]
+    args += ["-r", f"__ns:={ns}", "-p", f"mcap.directory:={tmp_path}"]
     for p in params:
         args += ["-p", p]
     log = open(tmp_path / f"node{ns.replace('/', '_')}.log", "w")
@@ -102,3 +105,17 @@ def step_response(ros, ns, frame_id, force, n):
     ros.destroy_subscription(sub)
     ros.destroy_publisher(pub)
     return [(j, samples[k1 + j]) for j in range(n) if (k1 + j) in samples]
+
+
+@contextlib.contextmanager
+def running_node(install, tmp_path, ros, *params, ns="/rig", stop_signal=signal.SIGTERM,
+                 expect_rc=0, params_files=()):
+    """The installed plant in ``ns``, up on the graph; stopped on exit (its
+    exit code checked against ``expect_rc``)."""
+    proc = start_node(install, tmp_path, *params, ns=ns, params_files=params_files)
+    try:
+        _wait_up(ros, ns)
+        yield proc
+    finally:
+        rc = _stop(proc, stop_signal)
+    assert rc == expect_rc, f"{ns}: exit code {rc}; log: {tmp_path}"

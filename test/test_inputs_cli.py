@@ -1,6 +1,7 @@
 """Input validation (with a fuzz test) and the fracdamp command line."""
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -18,7 +19,8 @@ def test_force_frames_and_limits():
     f = parse_force("node_7", 3.0, -1.0, default_node=60, n_nodes=61)
     assert (f.node, f.force, f.moment) == (7, 3.0, -1.0)
     assert parse_force("", 1.0, 0.0, default_node=60, n_nodes=61).node == 60
-    for bad in ("node_61", "node_-1", "node_x", "base", "node_1 ", "NODE_1"):
+    for bad in ("node_61", "node_-1", "node_x", "base", "node_1 ", "NODE_1",
+                "node_\u0663", "node_\uff15", "node_5\n", "node_\u00b2"):   # Arabic-Indic 3, fullwidth 5, newline, superscript 2
         with pytest.raises(InputRejected):
             parse_force(bad, 1.0, 0.0, default_node=60, n_nodes=61)
     for val in (math.nan, math.inf, 1e9):
@@ -44,6 +46,8 @@ def test_fuzz_force_conversion_accepts_only_applicable_inputs(frame, fy, mz, ext
     except InputRejected:
         return
     assert 0 <= f.node < 11 and math.isfinite(f.force) and math.isfinite(f.moment)
+    # only the empty frame or exactly "node_" + ASCII digits naming that node
+    assert frame == "" or re.fullmatch(f"node_0*{f.node}" if f.node else "node_0+", frame, re.ASCII)
     assert abs(f.force) <= 1e5 and abs(f.moment) <= 1e4
     assert all(math.isfinite(x) for x in extra)
 

@@ -146,3 +146,31 @@ def test_unwritable_directory_is_reported_not_raised(tmp_path):
         pytest.skip("running as a user who can write anywhere")
     r = Recorder.for_node(FakeNode(), str(d), {}, "t")
     assert r.path is None and "failed" in r.status()
+
+
+def test_split_by_size_gives_finished_self_contained_pieces(tmp_path):
+    from fracdamp_ros.analysis.reader import open_run
+    from rosbags.highlevel import AnyReader
+    rec = Recorder(str(tmp_path / "run.mcap"), {"model": "shaft"}, "test", chunk_size=4096,
+                   latched_topics={"/eigenmodes"}, max_size_bytes=60_000)
+    eig = Float64MultiArray(data=[1.0, 2.0, 3.0])
+    rec.write("eigenmodes", eig, 0)
+    msgs = _messages(1500)
+    for i, (topic, msg) in enumerate(msgs):
+        rec.write(topic, msg, 1_000_000 * (i + 1))
+    rec.close()
+    assert rec.error is None and rec.dropped == 0
+    assert len(rec.paths) >= 3
+    assert all(p.endswith(f"_{i}.mcap") for i, p in enumerate(rec.paths))
+    counts = []
+    for p in rec.paths:
+        got = list(read_ros2_messages(p))
+        assert got[0].channel.topic == "/eigenmodes" and list(got[0].ros_msg.data) == [1.0, 2.0, 3.0]
+        counts.append(len(got))
+        with AnyReader([__import__("pathlib").Path(p)]) as ar:
+            assert sum(1 for _ in ar.messages()) == len(got)
+    # every message once, plus one repeat of the latched one per later piece
+    assert sum(counts) == len(msgs) + 1 + (len(rec.paths) - 1)
+    run = open_run(rec.paths[-1])
+    assert len([m for _n, _t, m in run.messages(["eigenmodes"])]) == 1
+    assert len([m for _n, _t, m in run.messages(["end_displacement"])]) == 1500

@@ -127,6 +127,7 @@ def test_unwritable_directory_and_full_disk_keep_the_plant_running(install, tmp_
         d = Diag(ros, "/nodir/shaft")
         assert spin_until(ros, lambda: d.values and int(d.values["steps"]) > 1500, 10)
         assert d.values["mcap_status"].startswith("failed")
+        assert d.level == 1 and "MCAP recording could not start" in d.message, (d.level, d.message)
         ros.destroy_subscription(d.sub)
     finally:
         assert _stop(proc) == 0
@@ -148,6 +149,7 @@ def test_unwritable_directory_and_full_disk_keep_the_plant_running(install, tmp_
         assert spin_until(ros, lambda: d.values.get("mcap_status", "").startswith("stopped"), 30), d.values
         steps = int(d.values["steps"])
         assert spin_until(ros, lambda: int(d.values["steps"]) > steps + 1500, 10)
+        assert d.level == 1 and "MCAP recording stopped" in d.message, (d.level, d.message)
         ros.destroy_subscription(d.sub)
     finally:
         assert _stop(proc) == 0

@@ -26,6 +26,26 @@ def test_soft_bearings_give_free_free_frequencies():
     np.testing.assert_allclose(w[2:6], _beam_omega(FREE_FREE), rtol=5e-6)  # 60-element mesh error
 
 
+@pytest.mark.parametrize("left,right,rigid", [
+    (Bearing(0, 0, 1.0), Bearing(0, 0, 1.0), 2),        # free-free
+    (Bearing(0, 50, 0.5), Bearing(0, 50, 1.0), 2),      # dampers only: nothing holds it at ω = 0
+    (Bearing(0, 50, 1.0), Bearing(1e4, 50, 1.0), 1),    # one spring: rocking about it is free
+    (Bearing(0, 50, 0.0), Bearing(0, 50, 0.0), 0),      # α = 0: the dampers are springs c
+])
+def test_rigid_body_modes_are_finite_and_flagged(left, right, rigid):
+    import json
+    shaft = Shaft(GEOM, left, right)
+    res = complex_modes(shaft, 6)
+    json.dumps(res.as_dict(), allow_nan=False)           # raises on NaN/Inf
+    assert [m.rigid_body for m in res.modes] == [True] * rigid + [False] * (6 - rigid)
+    assert all(m.omega == 0.0 and m.loss_factor == 0.0 and m.residual < 1e-13 for m in res.modes[:rigid])
+    if left.k == right.k == 0 and left.alpha > 0:
+        np.testing.assert_allclose(res.omega[2:6], _beam_omega(FREE_FREE), rtol=2e-3)  # dampers ~ 1e-3 shift
+    if left.alpha == right.alpha == 0:                  # equals the springs-only shaft with k = c
+        ref = complex_modes(Shaft(GEOM, Bearing(50, 0, 1.0)), 6)
+        np.testing.assert_allclose(res.omega, ref.omega, rtol=1e-10)
+
+
 def test_stiff_bearings_give_pinned_pinned_frequencies():
     lam, _ = Shaft(GEOM, Bearing(1e13, 0, 1)).undamped_modes()
     np.testing.assert_allclose(np.sqrt(lam[:4]), _beam_omega(np.pi * np.arange(1, 5)), rtol=1e-5)

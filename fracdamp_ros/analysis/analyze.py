@@ -16,7 +16,7 @@ import os
 
 import numpy as np
 
-from .reader import Progress, RunFile
+from .reader import Progress, open_run
 
 ENV_BINS = 2000
 
@@ -147,7 +147,7 @@ def spectrum(t: np.ndarray, x: np.ndarray, max_peaks: int = 5, pad: int = 8):
 def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
                 progress: bool | None = None) -> dict:
     """Analyse one run; returns a JSON-ready dict (plus arrays for plots)."""
-    run = RunFile(path)
+    run = open_run(path)
     t0, t1 = run.start_ns * 1e-9, run.end_ns * 1e-9
     D = max(t1 - t0, 1e-9)
     if windows is None:
@@ -192,7 +192,8 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
             state["modes_updates"] += 1
         elif name == "/diagnostics":
             for st in msg.status:
-                if st.name == "fracdamp_ros/shaft":
+                # "fracdamp_ros/shaft" (format 1), "fracdamp_ros/<ns>/shaft" since
+                if st.name.startswith("fracdamp_ros/"):
                     state["diag"] = {kv.key: kv.value for kv in st.values}
         else:
             state["inputs"] += 1

@@ -110,3 +110,67 @@ class RunFile:
                 if progress is not None and n % 2000 == 0:
                     progress.update(int(progress.total * n / max(total, 1)))
                 yield wanted[channel.topic], message.log_time * 1e-9, ros_msg
+
+
+class PiecedRun:
+    """The numbered pieces of one split run (same ``run_id``), read as one
+    run: parameters of the first piece, times and counts over all pieces,
+    messages in order.  The latched messages a piece repeats at its start
+    (so that it stands alone) are given once, not again per piece."""
+
+    def __init__(self, pieces):
+        self.pieces = sorted(pieces, key=lambda r: int(r.params.get("piece", 0)))
+        first = self.pieces[0]
+        self.path = first.path
+        self.paths = [p.path for p in self.pieces]
+        self.params, self.metadata, self.header = first.params, first.metadata, first.header
+        self.start_ns = min(p.start_ns for p in self.pieces)
+        self.end_ns = max(p.end_ns for p in self.pieces)
+        self.topics = {t: c for p in self.pieces for t, c in p.topics.items()}
+        self.counts = {}
+        for p in self.pieces:
+            for t, n in p.counts.items():
+                self.counts[t] = self.counts.get(t, 0) + n
+        self._latched = {t for p in self.pieces for t, c in p.topics.items()
+                         if "durability: 1" in c.metadata.get("offered_qos_profiles", "")}
+
+    topic = RunFile.topic
+
+    def messages(self, suffixes, progress: Progress | None = None):
+        last = {}
+        for p in self.pieces:
+            for name, t, msg in p.messages(suffixes, progress):
+                full = p.topic(name)
+                if full in self._latched:
+                    key = repr(msg)
+                    if last.get(full) == key:
+                        continue               # a piece's repeat of a latched message
+                    last[full] = key
+                yield name, t, msg
+
+
+def open_run(path: str):
+    """A recorded run from any one of its files: a :class:`RunFile`, or, for
+    a piece of a split run, a :class:`PiecedRun` of every piece with the
+    same ``run_id`` in the same directory."""
+    run = RunFile(path)
+    run_id = run.params.get("run_id")
+    if not run_id or "piece" not in run.params:
+        return run
+    folder = os.path.dirname(os.path.abspath(path))
+    suffix = f"_{run.params['piece']}.mcap"
+    if not os.path.basename(path).endswith(suffix):
+        return run                     # renamed: the siblings cannot be told apart
+    stem = os.path.basename(path)[:-len(suffix)]
+    pieces = []
+    for name in sorted(os.listdir(folder)):
+        if not (name.startswith(stem + "_") and name.endswith(".mcap")):
+            continue
+        full = os.path.join(folder, name)
+        try:
+            other = run if os.path.samefile(full, path) else RunFile(full)
+        except NotAFracdampRun:
+            continue
+        if other.params.get("run_id") == run_id:
+            pieces.append(other)
+    return PiecedRun(pieces)

@@ -10,7 +10,7 @@ import time
 
 from mcap.reader import make_reader
 
-from .reader import Progress, RunFile
+from .reader import Progress, open_run
 
 
 def _msg_class(schema_name: str):
@@ -26,7 +26,7 @@ def replay(path: str, rate: float = 1.0, topics=None, publish_clock: bool = Fals
     from rclpy.serialization import deserialize_message
     if not rate > 0:
         raise ValueError(f"rate must be positive, got {rate!r}")
-    run = RunFile(path)       # validates: a finished fracdamp run
+    run = open_run(path)       # validates: a finished fracdamp run
     rclpy.init()
     node = rclpy.create_node("fracdamp_replay")
     pubs = {}
@@ -37,36 +37,42 @@ def replay(path: str, rate: float = 1.0, topics=None, publish_clock: bool = Fals
     n = 0
     total = sum(run.counts.values())
     bar = Progress(total, f"replay {path}", progress)
+    last_latched = {}
     try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            t_first, wall0 = None, time.monotonic()
-            for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=True):
-                if channel.topic == "/clock" and publish_clock:
-                    continue
-                if channel.id not in pubs:
+        t_first, wall0 = None, time.monotonic()
+        for piece in getattr(run, "paths", [path]):      # the pieces of a split run, in order
+            with open(piece, "rb") as f:
+                for schema, channel, message in make_reader(f).iter_messages(topics=topics,
+                                                                              log_time_order=True):
+                    if channel.topic == "/clock" and publish_clock:
+                        continue
                     latched = "durability: 1" in channel.metadata.get("offered_qos_profiles", "")
-                    qos = QoSProfile(depth=1 if latched else 100, reliability=ReliabilityPolicy.RELIABLE,
-                                     durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                                     else DurabilityPolicy.VOLATILE)
-                    cls = _msg_class(schema.name)
-                    pubs[channel.id] = (cls, node.create_publisher(cls, prefix + channel.topic, qos))
-                cls, pub = pubs[channel.id]
-                if t_first is None:
-                    t_first = message.log_time
-                due = wall0 + (message.log_time - t_first) * 1e-9 / rate
-                delay = due - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                pub.publish(deserialize_message(message.data, cls))
-                if clock_pub is not None:
-                    from rosgraph_msgs.msg import Clock
-                    c = Clock()
-                    c.clock.sec, c.clock.nanosec = divmod(message.log_time, 1_000_000_000)
-                    clock_pub.publish(c)
-                n += 1
-                if n % 1000 == 0:
-                    bar.update(n)
+                    if latched:
+                        if last_latched.get(channel.topic) == message.data:
+                            continue           # a piece's repeat of the latched message
+                        last_latched[channel.topic] = message.data
+                    if channel.topic not in pubs:
+                        qos = QoSProfile(depth=1 if latched else 100, reliability=ReliabilityPolicy.RELIABLE,
+                                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                         else DurabilityPolicy.VOLATILE)
+                        cls = _msg_class(schema.name)
+                        pubs[channel.topic] = (cls, node.create_publisher(cls, prefix + channel.topic, qos))
+                    cls, pub = pubs[channel.topic]
+                    if t_first is None:
+                        t_first = message.log_time
+                    due = wall0 + (message.log_time - t_first) * 1e-9 / rate
+                    delay = due - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                    pub.publish(deserialize_message(message.data, cls))
+                    if clock_pub is not None:
+                        from rosgraph_msgs.msg import Clock
+                        c = Clock()
+                        c.clock.sec, c.clock.nanosec = divmod(message.log_time, 1_000_000_000)
+                        clock_pub.publish(c)
+                    n += 1
+                    if n % 1000 == 0:
+                        bar.update(n)
     finally:
         bar.close()
         node.destroy_node()

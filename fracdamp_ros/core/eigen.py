@@ -33,6 +33,7 @@ class ComplexMode:
     iterations: int         # outer (ω) iterations
     residual: float         # normwise backward error of (17) at ω_r
     omega_undamped: float   # ω of the undamped mode it continues from
+    rigid_body: bool = False  # λ = ω = 0: nothing holds the shaft in this mode (η reported as 0)
 
     @property
     def w_real(self) -> np.ndarray:
@@ -70,7 +71,7 @@ class ModalResults:
             d = {"mode": i + 1, "omega": m.omega, "frequency_hz": m.omega / (2 * math.pi),
                  "loss_factor": m.loss_factor, "lambda": [m.lam.real, m.lam.imag],
                  "iterations": m.iterations, "residual": m.residual,
-                 "omega_undamped": m.omega_undamped}
+                 "omega_undamped": m.omega_undamped, "rigid_body": m.rigid_body}
             if shapes:
                 d["w_real"] = m.w_real.tolist()
                 d["w_phase"] = m.w_phase.tolist()
@@ -142,15 +143,28 @@ def complex_modes(shaft: Shaft, n_modes: int = 10, rtol: float = 1e-10,
     """
     import time
     t0 = time.perf_counter()
+    for j, b in enumerate(shaft.bearings):
+        if b.alpha == 0 and b.c > 0:   # c D^0 is a spring c: it belongs in the basis
+            shaft = shaft.with_bearing(j, k=b.k + b.c, c=0.0)
     lam0, Phi0 = shaft.undamped_modes()
     N = lam0.size
     n_modes = int(n_modes)
     if not 1 <= n_modes <= N:
         raise ValueError(f"n_modes must be in [1, {N}], got {n_modes}")
+    n_rigid = rigid_body_count(shaft)
+    if n_rigid:
+        lam0 = lam0.copy()
+        lam0[:n_rigid] = 0.0        # exactly: numerically they come out at ±1e-9
     U = Phi0[shaft.bearing_dofs, :].T.copy()
     sec = _Secular(lam0, U)
     modes = []
     for r in range(n_modes):
+        if r < n_rigid:
+            # Nothing holds the shaft statically in this mode and the dampers
+            # vanish at ω = 0 (α > 0): λ = 0, ω = 0 is the root of (17).
+            # η = Im λ / Re λ is 0/0 there; it is reported as 0 and flagged.
+            modes.append((r, 0j, 0.0, 0))
+            continue
         lam_guess = complex(start.modes[r].lam) if start is not None and r < len(start.modes) else complex(lam0[r])
         try:
             lam, omega, it = _solve_mode(shaft, sec, r, lam_guess, rtol, max_iter)
@@ -159,7 +173,7 @@ def complex_modes(shaft: Shaft, n_modes: int = 10, rtol: float = 1e-10,
         modes.append((r, lam, omega, it))
     # identity check: two modes converging to one root → continue in damping
     lams = np.array([m[1] for m in modes])
-    for i in range(len(modes)):
+    for i in range(n_rigid, len(modes)):
         if np.any(np.abs(lams[:i] - lams[i]) < 1e-8 * abs(lams[i]) + 1e-12):
             r = modes[i][0]
             lam, omega, it = _continuation(shaft, sec, r, rtol, max_iter)
@@ -169,9 +183,11 @@ def complex_modes(shaft: Shaft, n_modes: int = 10, rtol: float = 1e-10,
     Kshaft, M = shaft.K_shaft, shaft.M
     nK, nM = np.linalg.norm(Kshaft, 1) + shaft.k.max(), np.linalg.norm(M, 1)
     for r, lam, omega, it in modes:
-        d = _d_of(shaft, omega)
-        x = sec.vector(lam, d, r)
-        phi = Phi0 @ x
+        if r < n_rigid:
+            phi = Phi0[:, r].astype(complex)      # the rigid-body shape itself
+        else:
+            x = sec.vector(lam, _d_of(shaft, omega), r)
+            phi = Phi0 @ x
         phi = phi / phi[np.argmax(np.abs(phi))]
         Kstar = Kshaft.astype(complex)
         Kstar[shaft.bearing_dofs, shaft.bearing_dofs] += np.array(
@@ -179,9 +195,23 @@ def complex_modes(shaft: Shaft, n_modes: int = 10, rtol: float = 1e-10,
         # normwise backward error of (17) (Tisseur 2000): ~1e-16 when exact
         resid = np.linalg.norm(Kstar @ phi - lam * (M @ phi), 1) / (
             (nK + abs(lam) * nM) * np.linalg.norm(phi, 1))
-        eta = lam.imag / lam.real if lam.real != 0 else math.inf
-        out.append(ComplexMode(lam, omega, eta, phi, it, float(resid), math.sqrt(lam0[r])))
+        eta = 0.0 if r < n_rigid else lam.imag / lam.real
+        mode = ComplexMode(lam, omega, eta, phi, it, float(resid), math.sqrt(lam0[r]), r < n_rigid)
+        if not (math.isfinite(omega) and math.isfinite(eta) and np.all(np.isfinite(phi))):
+            raise ArithmeticError(f"mode {r + 1}: no finite solution of (17) was found "
+                                  f"(omega = {omega!r}, loss factor = {eta!r})")
+        out.append(mode)
     return ModalResults(tuple(out), time.perf_counter() - t0)
+
+
+def rigid_body_count(shaft: Shaft) -> int:
+    """Rigid-body modes of the supported shaft: a free beam has two (bounce
+    and rock); each support that resists a static displacement (a spring
+    k > 0, or a damper with α = 0, which is a spring c) at its own node
+    removes one."""
+    static = {int(dof) for dof, b in zip(shaft.bearing_dofs, shaft.bearings)
+              if b.k > 0 or (b.alpha == 0 and b.c > 0)}
+    return max(0, 2 - len(static))
 
 
 def _omega_of(lam: complex) -> float:

@@ -1,4 +1,13 @@
-"""One MCAP file per run, written off the real-time thread.
+"""The MCAP files of a run, written off the real-time thread.
+
+One file per run, or, with ``max_duration_s`` / ``max_size_bytes`` (the
+node's ``mcap.max_duration`` / ``mcap.max_size_mb``, like rosbag2's
+splitting), a sequence of numbered pieces ``<name>_0.mcap``,
+``<name>_1.mcap``, ...: each one finished and self-contained (schemas,
+channels, and the last message of every latched channel repeated at its
+start), each with a ``fracdamp_run`` record carrying the same ``run_id``
+and its ``piece`` number (``fracdamp_ros.analysis.reader.open_run`` joins
+them again).
 
 Format (what rosbag2's MCAP storage writes, so `ros2 bag info/play`,
 Foxglove and the python readers open it): profile ``ros2``, schemas
@@ -25,12 +34,16 @@ import os
 import queue
 import threading
 import time
+import uuid
 
 from mcap.writer import CompressionType, Writer
 
 from .schemas import exact_cdr, full_definition, msg_type_name
 
 _DUR_INF = "    sec: 2147483647\n    nsec: 4294967295"
+# version of what the files carry (metadata keys, channels); readers accept
+# files without it (version 1: one file per run, no run_id)
+FORMAT_VERSION = 2
 
 
 def qos_yaml(reliability: int = 1, durability: int = 2, depth: int = 10, history: int = 1) -> str:
@@ -45,36 +58,81 @@ def qos_yaml(reliability: int = 1, durability: int = 2, depth: int = 10, history
 
 class Recorder:
     def __init__(self, path: str, run_params: dict, version: str, chunk_size: int = 256 * 1024,
-                 queue_size: int = 20000, namespace: str = "/", latched_topics=()):
-        self.path = path
+                 queue_size: int = 20000, namespace: str = "/", latched_topics=(),
+                 max_duration_s: float = 0.0, max_size_bytes: int = 0):
+        self.split = max_duration_s > 0 or max_size_bytes > 0
+        self._base = path[:-5] if path.endswith(".mcap") else path
+        self.max_duration_ns = int(max_duration_s * 1e9)
+        self.max_size_bytes = int(max_size_bytes)
         self.latched = set(latched_topics)   # full names of transient-local publishers
         self.ns = namespace.rstrip("/")
         self.dropped = 0
         self.written = 0
         self.error = None
+        self.paths = []
+        self.run_id = uuid.uuid4().hex
+        self._chunk_size = chunk_size
+        self._version = version
+        self._meta = {k: json.dumps(v) if not isinstance(v, str) else v for k, v in run_params.items()}
+        self._meta["fracdamp_ros.version"] = version
+        self._meta["format_version"] = str(FORMAT_VERSION)
+        self._meta["run_id"] = self.run_id
+        self._meta["started_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat()
         self._q = queue.Queue(maxsize=queue_size)
-        self._channels = {}
-        self._schemas = {}
+        self._last_latched = {}      # topic -> (msg, data) of its newest message
+        self._piece_start_ns = None
         self._closed = False
-        self._f = open(path, "wb")  # raises OSError: caller reports
-        self._w = Writer(self._f, chunk_size=chunk_size, compression=CompressionType.ZSTD,
-                         use_chunking=True, enable_crcs=True)
-        self._w.start(profile="ros2", library=f"fracdamp_ros {version}")
-        meta = {k: json.dumps(v) if not isinstance(v, str) else v for k, v in run_params.items()}
-        meta["fracdamp_ros.version"] = version
-        meta["started_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat()
-        self._w.add_metadata("fracdamp_run", meta)
+        self._open_piece()           # raises OSError: caller reports
         self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
         self._thread.start()
 
+    @property
+    def path(self) -> str:
+        """The file being written (the newest piece)."""
+        return self.paths[-1]
+
+    def _open_piece(self):
+        piece = len(self.paths)
+        path = f"{self._base}_{piece}.mcap" if self.split else f"{self._base}.mcap"
+        f = open(path, "wb")
+        w = Writer(f, chunk_size=self._chunk_size, compression=CompressionType.ZSTD,
+                   use_chunking=True, enable_crcs=True)
+        w.start(profile="ros2", library=f"fracdamp_ros {self._version}")
+        w.add_metadata("fracdamp_run", {**self._meta, "piece": str(piece)} if self.split else self._meta)
+        self._f, self._w = f, w
+        self._channels, self._schemas = {}, {}
+        self.paths.append(path)
+
+    def _finish_piece(self):
+        self._w.finish()
+        self._f.close()
+
+    def _roll(self, t_ns):
+        """Finish this piece, start the next, repeat the latched channels."""
+        self._finish_piece()
+        self._open_piece()
+        self._piece_start_ns = t_ns
+        for topic, (msg, data) in self._last_latched.items():
+            self._w.add_message(self._channel(topic, msg), log_time=t_ns, data=data, publish_time=t_ns)
+
+    def _due(self, t_ns) -> bool:
+        if self._piece_start_ns is None:
+            self._piece_start_ns = t_ns
+            return False
+        if self.max_duration_ns and t_ns - self._piece_start_ns >= self.max_duration_ns:
+            return True
+        return bool(self.max_size_bytes) and self._f.tell() >= self.max_size_bytes
+
     @classmethod
-    def for_node(cls, node, directory: str, params: dict, version: str, latched_topics=()):
+    def for_node(cls, node, directory: str, params: dict, version: str, latched_topics=(),
+                 max_duration_s: float = 0.0, max_size_bytes: int = 0):
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         path = os.path.join(directory, f"fracdamp_{stamp}_{os.getpid()}.mcap")
         try:
             os.makedirs(directory, exist_ok=True)
             return cls(path, params, version, namespace=node.get_namespace(),
-                       latched_topics=latched_topics)
+                       latched_topics=latched_topics, max_duration_s=max_duration_s,
+                       max_size_bytes=max_size_bytes)
         except OSError as e:
             node.get_logger().error(f"MCAP logging disabled: cannot write {path}: {e}")
             return _Disabled(f"failed: {e}")
@@ -99,7 +157,16 @@ class Recorder:
     def status(self) -> str:
         if self.error:
             return f"stopped: {self.error}"
-        return f"recording {self.path}: {self.written} written, {self.dropped} dropped"
+        pieces = f" (piece {len(self.paths) - 1})" if self.split else ""
+        return f"recording {self.path}{pieces}: {self.written} written, {self.dropped} dropped"
+
+    def problem(self) -> str:
+        """'' while recording normally, else why not (a WARN on /diagnostics)."""
+        if self.error:
+            return f"MCAP recording stopped: {self.error}"
+        if self._closed:
+            return "MCAP recording closed"
+        return ""
 
     # -- writer thread -------------------------------------------------------
     def _full_topic(self, topic):
@@ -136,8 +203,13 @@ class Recorder:
                     continue
                 topic, msg, t = item
                 try:
+                    if self.split and self._due(t):
+                        self._roll(t)
                     ch = self._channel(topic, msg)
-                    self._w.add_message(ch, log_time=t, data=exact_cdr(msg), publish_time=t)
+                    data = exact_cdr(msg)
+                    self._w.add_message(ch, log_time=t, data=data, publish_time=t)
+                    if self._full_topic(topic) in self.latched:
+                        self._last_latched[topic] = (msg, data)
                     self.written += 1
                 except OSError as e:      # disk full, I/O error: stop logging only
                     self.error = f"{e} (file readable up to its last complete chunk)"
@@ -159,8 +231,9 @@ class Recorder:
         self._thread.join(timeout=30.0)
         try:
             if not self.error:
-                self._w.finish()
-            self._f.close()
+                self._finish_piece()
+            else:
+                self._f.close()
         except OSError as e:
             self.error = f"could not finish the file: {e}"
 
@@ -179,6 +252,9 @@ class _Disabled:
 
     def status(self):
         return self.why
+
+    def problem(self):
+        return f"MCAP recording could not start: {self.why}"
 
     def close(self):
         pass

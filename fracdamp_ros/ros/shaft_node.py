@@ -1,10 +1,20 @@
 """`ros2 run fracdamp_ros shaft_node`: the real-time plant.
 
 A thin adapter: messages become plain values (``fracdamp_ros.inputs``), the
-physics lives in ``fracdamp_ros.core``.  A simulation thread steps the plant
-against the wall clock (or as fast as possible with ``real_time_factor: 0``,
-publishing /clock); the executor thread serves subscriptions, services and
-parameters.  Both share the plant under one lock.
+physics lives in ``fracdamp_ros.core``.  Threads:
+
+* ``sim``: steps the plant against the wall clock (``real_time_factor`` > 0),
+  as fast as possible (0, publishing /clock unless ``clock.publish`` is
+  false), or following an external /clock (``use_sim_time`` with
+  ``clock.publish: false``), and publishes the outputs;
+* the executor (``main``): subscriptions, services, parameters, the 1 Hz
+  diagnostics timer (on the steady clock, so it runs without any /clock);
+* ``modes``: the complex eigenmodes, re-solved off both of the above when a
+  bearing changes (:class:`fracdamp_ros.background.LatestJob`);
+* ``mcap-writer``: the recorder.
+
+``self.lock`` guards the plant, the pending inputs, the counters in
+``self.stats`` and ``paused_reason``: everything the sim thread mutates.
 """
 from __future__ import annotations
 
@@ -17,6 +27,7 @@ import time
 
 import numpy as np
 import rclpy
+from rclpy.clock import Clock as RclClock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -33,6 +44,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .. import __version__
+from ..background import LatestJob
 from ..core.eigen import complex_modes
 from ..core.newmark import NumericalDivergence
 from ..core.oscillator import OscillatorParams, poles
@@ -43,8 +55,19 @@ from ..params import PARAMS, validate_changes
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+# Services answer every request: a deep request queue (the default of 10
+# drops all but ten of a burst of 50 concurrent calls).
+SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST)
 MODAL_FIELDS = ("omega", "loss_factor", "q", "q_dot", "energy")
-EIGEN_FIELDS = ("omega", "loss_factor", "lambda_re", "lambda_im", "iterations", "residual")
+EIGEN_FIELDS = ("omega", "loss_factor", "lambda_re", "lambda_im", "iterations", "residual", "rigid_body")
+DIAG_PREFIX = "fracdamp_ros"   # status name: DIAG_PREFIX + the node's full name
+
+
+def to_json(doc) -> str:
+    """Strict JSON: a non-finite number raises ValueError instead of
+    writing NaN/Infinity, which JSON does not have."""
+    return json.dumps(doc, allow_nan=False)
 
 
 def _fr(lo, hi):
@@ -60,9 +83,23 @@ class StartupError(RuntimeError):
     pass
 
 
+class _Yield:
+    """Awaitable that gives the executor one turn: an rclpy task that yields
+    is resumed at the executor's next wake-up (new work, a guard condition,
+    or its spin timeout)."""
+
+    def __await__(self):
+        yield
+
+
+def _yield_to_executor():
+    return _Yield()
+
+
 class ShaftNode(Node):
     def __init__(self, **kwargs):
         super().__init__("shaft", automatically_declare_parameters_from_overrides=False, **kwargs)
+        self._coerce_overrides()
         self._declare_parameters()
         self._check_overrides()
         self.p = {name: self.get_parameter(name).value for name in PARAMS}
@@ -83,6 +120,7 @@ class ShaftNode(Node):
         self.t_base = 0.0   # run time = t_base + plant time; never goes back on reset
         self._t_start = time.monotonic()
         self.modes = None
+        self.modes_error = ""
         self._last_warn = 0.0
         self._wake = threading.Event()
         self._inputs = {}            # accepted inputs waiting for the next step
@@ -96,6 +134,13 @@ class ShaftNode(Node):
         else:
             self._joint_names = ["x"]
         self.recorder = None
+        self._recorder_wanted = bool(self.p["mcap.enabled"])
+        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        # sim time: the plant is the clock unless told not to be; with
+        # use_sim_time and no clock of its own it follows the domain's /clock
+        self.follow_clock = self.use_sim_time and not (self.rtf == 0 and self.p["clock.publish"])
+        self.publish_clock = self.rtf == 0 and self.p["clock.publish"] and not self.follow_clock
+        self.stamp_offset = 0.0      # ROS time of plant time 0 (an external clock's start)
 
         self.pub_end = self.create_publisher(PointStamped, "end_displacement", 10)
         self.pub_state = self.create_publisher(JointState, "shaft_state", 10)
@@ -105,17 +150,23 @@ class ShaftNode(Node):
         self.pub_poles = self.create_publisher(Float64MultiArray, "poles", LATCHED)
         self.pub_markers = self.create_publisher(MarkerArray, "markers", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.rtf == 0 else None
+        self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
 
         self.create_subscription(Float64MultiArray, "base_excitation", self._on_base, 10)
         self.create_subscription(WrenchStamped, "force", self._on_force, 10)
-        self.create_service(Trigger, "compute_poles", self._srv_poles)
-        self.create_service(Trigger, "compute_eigenmodes", self._srv_eigen)
-        self.create_service(Trigger, "reset", self._srv_reset)
-        self.create_service(Trigger, "set_initial_deflection", self._srv_seismic)
+        for name, cb in (("compute_poles", self._srv_poles), ("compute_eigenmodes", self._srv_eigen),
+                         ("reset", self._srv_reset), ("set_initial_deflection", self._srv_seismic)):
+            self.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS)
+        self.add_pre_set_parameters_callback(self._coerce_params)
         self.add_on_set_parameters_callback(self._validate_params)
         self.add_post_set_parameters_callback(self._apply_params)
-        self.create_timer(1.0, self._publish_diagnostics)
+        # steady clock: with use_sim_time and no /clock a ROS-time timer never fires
+        self.create_timer(1.0, self._publish_diagnostics, clock=RclClock(clock_type=ClockType.STEADY_TIME))
+        # the guard condition wakes the executor when modes are in, so that
+        # waiting compute_eigenmodes requests resume at once
+        self._modes_in = self.create_guard_condition(lambda: None)
+        self._modes_job = LatestJob(self._solve_modes, self._modes_solved,
+                                    on_ready=self._modes_in.trigger, name="modes")
 
         if self.p["mcap.enabled"]:
             self._start_recorder()
@@ -124,17 +175,38 @@ class ShaftNode(Node):
         self.finished = threading.Event()
         self._publish_poles()
         self._update_modes()
+        if self.plant.kind == "shaft":
+            self._modes_job.wait(self._modes_job.generation, timeout=30.0)  # the first set, before the clock starts
         self._thread = threading.Thread(target=self._sim_loop, name="sim", daemon=True)
         self.get_logger().info(
             f"fracdamp_ros {__version__}: model={self.p['model']} dt={self.dt:g}s rtf={self.rtf:g} "
             f"history={self.p['history']} form={self.p['form']}")
 
     # ----------------------------------------------------------- parameters
+    @staticmethod
+    def _as_double(prm: Parameter) -> Parameter:
+        """An integer given for a double parameter (YAML ``k: 20000``,
+        ``-p k:=5000``, ``ros2 param set ... k 5000``) becomes that double."""
+        spec = PARAMS.get(prm.name)
+        if (spec is not None and isinstance(spec.default, float)
+                and prm.type_ == Parameter.Type.INTEGER):
+            return Parameter(prm.name, Parameter.Type.DOUBLE, float(prm.value))
+        return prm
+
+    def _coerce_overrides(self):
+        for name, value in list(self._parameter_overrides.items()):
+            self._parameter_overrides[name] = self._as_double(value)
+
+    def _coerce_params(self, params):
+        return [self._as_double(prm) for prm in params]
+
     def _declare_parameters(self):
         for name, value in self._parameter_overrides.items():
             if value.type_ == Parameter.Type.NOT_SET:
                 raise StartupError(f"parameter {name} has no value in the parameter file")
         for name, (default, desc, rng, ro) in PARAMS.items():
+            if isinstance(default, float):
+                desc += " [double; an integer value is accepted]"
             d = ParameterDescriptor(description=desc, read_only=ro)
             if rng is not None:
                 if isinstance(default, int) and not isinstance(default, bool):
@@ -182,7 +254,7 @@ class ShaftNode(Node):
             self._publish_poles()
             self._update_modes()
         if self.recorder is not None:
-            self.recorder.log_parameters(changed, self._sim_ns())
+            self.recorder.log_parameters(changed, int(round(self._now_s() * 1e9)))
 
     def _make_plant(self):
         p = self.p
@@ -224,7 +296,7 @@ class ShaftNode(Node):
         w = msg.wrench
         try:
             check_stamp(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
-                        (self.get_clock().now().nanoseconds * 1e-9, self.t_base + self.plant.t))
+                        (self.get_clock().now().nanoseconds * 1e-9, self._now_s()))
             f = parse_force(msg.header.frame_id, w.force.y, w.torque.z, default_node=default,
                             n_nodes=n_nodes, max_force=self.p["limits.max_force"],
                             max_moment=self.p["limits.max_moment"],
@@ -238,11 +310,13 @@ class ShaftNode(Node):
 
     def _record_input(self, topic, msg):
         if self.recorder is not None:
-            self.recorder.write(topic, msg, self._sim_ns())
+            self.recorder.write(topic, msg, int(round(self._now_s() * 1e9)))
 
     # ------------------------------------------------------------- sim loop
-    def _sim_ns(self) -> int:
-        return int(round((self.t_base + self.plant.t) * 1e9))
+    def _now_s(self) -> float:
+        """The plant's time as stamped on its outputs: run time (it does not
+        go back on reset) plus the ROS time of its start under an external clock."""
+        return self.stamp_offset + self.t_base + self.plant.t
 
     def _rebase(self):
         """Before a reset: keep the run clock running."""
@@ -260,7 +334,9 @@ class ShaftNode(Node):
 
     def _sim_loop(self):
         try:
-            if self.rtf == 0:
+            if self.follow_clock:
+                self._loop_external_clock()
+            elif self.rtf == 0:
                 self._loop_fast()
             else:
                 self._loop_realtime()
@@ -322,6 +398,32 @@ class ShaftNode(Node):
             self._respond_next = True
             return True
 
+    def _loop_external_clock(self):
+        """Steps as the domain's /clock advances (use_sim_time, clock.publish
+        false).  Plant time 0 is the first clock value seen, and the stamps
+        are that clock: stamp = offset + run time, run time = steps × dt.
+        A clock that goes back is waited for (and warned about)."""
+        clock = self.get_clock()
+        warned = False
+        while not self._stop.is_set():
+            self._wake.wait(0.002)
+            self._wake.clear()
+            now = clock.now().nanoseconds * 1e-9
+            if now <= 0.0:
+                continue                       # no /clock yet
+            with self.lock:
+                if self.stamp_offset == 0.0:
+                    self.stamp_offset = now
+                run = self.t_base + self.plant.t
+            owed = int((now - self.stamp_offset - run) / self.dt + 1e-9)
+            if owed < -1 and not warned:
+                warned = True
+                self.get_logger().warning(f"/clock went back to {now:.3f} s (plant at "
+                                          f"{self.stamp_offset + run:.3f} s): waiting for it")
+            self._apply_inputs()
+            if owed > 0:
+                self._step(owed)
+
     def _loop_fast(self):
         while not self._stop.is_set():
             self._apply_inputs()
@@ -341,7 +443,7 @@ class ShaftNode(Node):
             steps_before = self.plant.n_steps
             try:
                 out = self.plant.advance(n)
-                out = dataclasses.replace(out, t=out.t + self.t_base)    # run time
+                out = dataclasses.replace(out, t=out.t + self.t_base + self.stamp_offset)  # stamps
             except NumericalDivergence as e:
                 self.stats["divergences"] += 1
                 self.paused_reason = f"numerical divergence: {e}; plant paused, call reset"
@@ -370,8 +472,7 @@ class ShaftNode(Node):
             msg.header.stamp = _stamp(out.t[i])
             msg.header.frame_id = "shaft"
             msg.point = Point(x=float(L), y=float(out.end_displacement[i]), z=0.0)
-            self.pub_end.publish(msg)
-            self._record_output("end_displacement", msg, out.t[i])
+            self._emit(self.pub_end, "end_displacement", msg, out.t[i])
         last = out.t[-1]
         pub_steps = np.nonzero(idx % self.steps_per_pub == 0)[0]
         # bearing forces are known at every step: one message per publish
@@ -382,11 +483,11 @@ class ShaftNode(Node):
         if pub_steps.size:
             self._publish_state(last)
         if self.pub_clock is not None:
-            c = Clock()
-            c.clock = _stamp(last)
-            self.pub_clock.publish(c)
+            self._emit(self.pub_clock, "/clock", Clock(clock=_stamp(last)), last)
 
-    def _record_output(self, topic, msg, t):
+    def _emit(self, pub, topic, msg, t):
+        """The one output path: publish, and record with log time = stamp ``t`` (s)."""
+        pub.publish(msg)
         if self.recorder is not None:
             self.recorder.write(topic, msg, int(round(t * 1e9)))
 
@@ -397,8 +498,7 @@ class ShaftNode(Node):
         js.header.frame_id = "shaft"
         js.position = self.plant.u.tolist()
         js.velocity = self.plant.v.tolist()
-        self.pub_state.publish(js)
-        self._record_output("shaft_state", js, t)
+        self._emit(self.pub_state, "shaft_state", js, t)
         if self.plant.kind == "shaft" and self.modes is not None:
             q, qd, e = self.plant.modal()
             nm = q.size
@@ -407,18 +507,16 @@ class ShaftNode(Node):
             nf = len(MODAL_FIELDS)
             mm.layout.dim = [MultiArrayDimension(label="mode", size=nm, stride=nm * nf),
                              MultiArrayDimension(label="quantity:" + ",".join(MODAL_FIELDS), size=nf, stride=nf)]
-            self.pub_modal.publish(mm)
-            self._record_output("modal", mm, t)
+            self._emit(self.pub_modal, "modal", mm, t)
             if self.stats["ticks"] % 10 == 0:
-                self._publish_markers(st)
+                self._publish_markers(st, t)
 
     def _publish_forces(self, t, forces):
         fm = Float64MultiArray(data=[float(f) for f in forces])
         fm.layout.dim = [MultiArrayDimension(label="bearing", size=len(forces), stride=len(forces))]
-        self.pub_forces.publish(fm)
-        self._record_output("bearing_forces", fm, t)
+        self._emit(self.pub_forces, "bearing_forces", fm, t)
 
-    def _publish_markers(self, st):
+    def _publish_markers(self, st, t):
         g = self.plant.shaft.geom
         x = g.nodes_x
         w = self.plant.u[0::2]
@@ -440,24 +538,29 @@ class ShaftNode(Node):
             b.scale = Vector3(x=2 * g.diameter, y=2 * g.diameter, z=2 * g.diameter)
             b.color = ColorRGBA(r=0.2, g=0.4, b=0.8, a=0.8)
             arr.markers.append(b)
-        self.pub_markers.publish(arr)
+        self._emit(self.pub_markers, "markers", arr, t)
 
     def _publish_diagnostics(self):
         with self.lock:
             s = dict(self.stats)
             hist = self.plant.history_info()
-            t = self.t_base + self.plant.t
+            t = self._now_s()
         wall = time.monotonic() - self._diag_t0
         sim_dt = t - self._diag_sim0
         self._diag_t0, self._diag_sim0 = time.monotonic(), t
         rtf = sim_dt / wall if wall > 0 else 0.0
-        st = DiagnosticStatus(name="fracdamp_ros/shaft", hardware_id=self.get_fully_qualified_name())
+        fqn = self.get_fully_qualified_name()
+        # unique per plant in a shared domain: fracdamp_ros/shaft, fracdamp_ros/rig1/shaft
+        st = DiagnosticStatus(name=DIAG_PREFIX + fqn, hardware_id=fqn)
         new_late = s["late_ticks"] - self._diag_late
         self._diag_late = s["late_ticks"]
+        rec_problem = self._recorder_problem()
+        warn = [f"{new_late} late ticks in the last second"] if new_late else []
+        warn += [rec_problem] if rec_problem else []
+        warn += [self.modes_error] if self.modes_error else []
         st.level = DiagnosticStatus.ERROR if self.paused_reason else (
-            DiagnosticStatus.WARN if new_late else DiagnosticStatus.OK)
-        st.message = self.paused_reason or (f"{new_late} late ticks in the last second" if new_late
-                                            else "running")
+            DiagnosticStatus.WARN if warn else DiagnosticStatus.OK)
+        st.message = self.paused_reason or "; ".join(warn) or "running"
         run_wall = time.monotonic() - self._t_start
         vals = {"sim_time_s": t, "real_time_factor_measured": rtf,
                 "real_time_factor_run": t / run_wall if run_wall > 0 else 0.0,
@@ -470,8 +573,15 @@ class ShaftNode(Node):
         st.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
         da = DiagnosticArray(status=[st])
         da.header.stamp = _stamp(t)
-        self.pub_diag.publish(da)
-        self._record_output("/diagnostics", da, t)
+        self._emit(self.pub_diag, "/diagnostics", da, t)
+
+    def _recorder_problem(self) -> str:
+        """Why a recording that was asked for is not happening ('' if it is)."""
+        if not self._recorder_wanted:
+            return ""
+        if self.recorder is None:
+            return "MCAP recording requested but not running"
+        return self.recorder.problem()
 
     def _publish_poles(self):
         doc = self._poles_doc()
@@ -482,7 +592,7 @@ class ShaftNode(Node):
         m = Float64MultiArray(data=[float(v) for v in vals])
         m.layout.dim = [MultiArrayDimension(
             label="re1,im1,re2,im2,omega_d,decay_rate,residual", size=len(vals), stride=len(vals))]
-        self.pub_poles.publish(m)
+        self._emit(self.pub_poles, "poles", m, self._now_s())
 
     def _poles_doc(self):
         p = self.p
@@ -494,35 +604,61 @@ class ShaftNode(Node):
             return None
 
     def _update_modes(self):
+        """Queue the eigen solve for the current bearings (returns at once)."""
         if self.plant.kind != "shaft":
             return
         with self.lock:
             shaft = self.plant.shaft
-        self.modes = complex_modes(shaft, self.p["modal.modes"], start=self.modes)
-        rows = []
-        for m in self.modes.modes:
-            rows.append([m.omega, m.loss_factor, m.lam.real, m.lam.imag, m.iterations, m.residual])
-        arr = Float64MultiArray(data=np.asarray(rows, float).ravel().tolist())
+        self._modes_job.submit(shaft)
+
+    def _solve_modes(self, shaft):            # on the modes thread
+        return complex_modes(shaft, self.p["modal.modes"], start=self.modes)
+
+    def _modes_solved(self, gen, modes, err):   # on the modes thread
+        if err is not None:
+            self.modes_error = f"eigenmodes: {err}"
+            self.get_logger().error(self.modes_error)
+            return
+        self.modes, self.modes_error = modes, ""
+        rows = np.array([[m.omega, m.loss_factor, m.lam.real, m.lam.imag, m.iterations, m.residual,
+                          float(m.rigid_body)] for m in modes.modes], float)
+        arr = Float64MultiArray(data=rows.ravel().tolist())
         nf = len(EIGEN_FIELDS)
         arr.layout.dim = [MultiArrayDimension(label="mode", size=len(rows), stride=len(rows) * nf),
                           MultiArrayDimension(label="quantity:" + ",".join(EIGEN_FIELDS), size=nf, stride=nf)]
-        self.pub_eigen.publish(arr)
-        self._record_output("eigenmodes", arr, self.t_base + self.plant.t)
+        self._emit(self.pub_eigen, "eigenmodes", arr, self._now_s())
 
     # ------------------------------------------------------------- services
-    def _srv_poles(self, req, resp):
-        doc = self._poles_doc()
-        resp.success = doc is not None
-        resp.message = json.dumps(doc if doc is not None else {"error": "invalid oscillator parameters"})
+    @staticmethod
+    def _answer(resp, doc, ok=True):
+        """Every Trigger answer: strict JSON, or a refusal that says why."""
+        try:
+            resp.message = to_json(doc)
+            resp.success = ok
+        except (TypeError, ValueError) as e:
+            resp.success = False
+            resp.message = to_json({"error": f"result not representable in JSON: {e}"})
         return resp
 
-    def _srv_eigen(self, req, resp):
+    def _srv_poles(self, req, resp):
+        doc = self._poles_doc()
+        if doc is None:
+            return self._answer(resp, {"error": "invalid oscillator parameters"}, ok=False)
+        return self._answer(resp, doc)
+
+    async def _srv_eigen(self, req, resp):
+        """Answers with the modes of the parameters current at the request.
+        A coroutine: while the modes thread is still solving after a bearing
+        change, it yields, and the executor serves everything else."""
         if self.plant.kind != "shaft":
-            resp.success, resp.message = False, json.dumps({"error": "model is oscillator: use compute_poles"})
-            return resp
-        resp.success = True      # kept current by every bearing change (_apply_params)
-        resp.message = json.dumps(self.modes.as_dict(shapes=True))
-        return resp
+            return self._answer(resp, {"error": "model is oscillator: use compute_poles"}, ok=False)
+        gen = self._modes_job.generation
+        while not self._modes_job.ready(gen):
+            await _yield_to_executor()
+        modes, err = self._modes_job.result()
+        if err is not None:
+            return self._answer(resp, {"error": f"eigenmodes: {err}"}, ok=False)
+        return self._answer(resp, modes.as_dict(shapes=True))
 
     def _srv_reset(self, req, resp):
         with self.lock:
@@ -564,12 +700,15 @@ class ShaftNode(Node):
         latched = {pub.topic_name for pub in self.publishers
                    if pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL}
         self.recorder = Recorder.for_node(self, self.p["mcap.directory"], dict(self.p), __version__,
-                                          latched_topics=latched)
+                                          latched_topics=latched,
+                                          max_duration_s=self.p["mcap.max_duration"],
+                                          max_size_bytes=int(self.p["mcap.max_size_mb"] * 1e6))
         if self.recorder.path:
             self.get_logger().info(f"recording to {self.recorder.path}")
 
     def close(self):
         self.stop()
+        self._modes_job.close()
         if self.recorder is not None:
             self.recorder.close()
             self.get_logger().info(f"MCAP closed: {self.recorder.status()}")
@@ -586,8 +725,9 @@ def main(args=None):
 
     def on_signal(signum, frame):
         stop.set()
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    # SIGHUP too: a closed terminal or ssh session must still finish the MCAP
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, on_signal)
     try:
         node = ShaftNode()
         node.start()
