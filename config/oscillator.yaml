@@ -8,5 +8,6 @@
       k: 1.0
       alpha: 0.5
     time_step: 0.001
+    substeps: 32          # internal steps per time_step (accuracy at no run-time cost)
     real_time_factor: 1.0
     publish_rate: 100.0

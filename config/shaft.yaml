@@ -19,6 +19,7 @@
       c: 50.0
       alpha: 1.0
     time_step: 0.001
+    substeps: 32          # internal steps per time_step (accuracy at no run-time cost)
     real_time_factor: 1.0
     publish_rate: 100.0
     end_displacement_rate: 0.0

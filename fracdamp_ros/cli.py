@@ -73,11 +73,12 @@ def cmd_response(a):
             raise ValueError("--excitation force needs --force-file (one sample per line, t = 0, dt, ...)")
         force = np.loadtxt(a.force_file, ndmin=1)
         a.t_end = (force.size - 1) * a.dt
+    substeps = 1 if a.scheme == "euler" else a.substeps
     r = response(p, a.excitation, x0=a.x0, v0=a.v0, dt=a.dt, t_end=a.t_end, scheme=a.scheme,
-                 form=a.form, history=a.history, force=force)
+                 form=a.form, history=a.history, force=force, substeps=substeps)
     if a.json:
         return {"m": p.m, "c": p.c, "k": p.k, "alpha": p.alpha, "excitation": a.excitation,
-                "scheme": r.scheme, "form": r.form, "order": r.order, "dt": a.dt,
+                "scheme": r.scheme, "form": r.form, "order": r.order, "dt": a.dt, "substeps": substeps,
                 "t": r.t.tolist(), "x": r.x.tolist()}
     every = max(1, len(r.t) // a.rows)
     lines = [f"response ({a.excitation}, scheme {r.scheme}, {r.form}, order {r.order:g} in dt)",
@@ -143,11 +144,13 @@ def cmd_simulate(a):
     from .core.plant import SEISMIC_CASES, ShaftPlant, run_seismic_case
     if a.case is not None:
         t, w = run_seismic_case(a.case, elements=a.elements, diameter=a.diameter, t_end=a.t_end,
-                                steps=a.steps, history=a.history, form=a.form, imposed=a.imposed)
+                                steps=a.steps, history=a.history, form=a.form, imposed=a.imposed,
+                                substeps=a.substeps)
         title = f"seismic case {a.case}: {SEISMIC_CASES[a.case]['expect']}"
     else:
         geom, left, right = _shaft_from(a)
-        plant = ShaftPlant(geom, left, right, dt=a.t_end / a.steps, history=a.history, form=a.form)
+        plant = ShaftPlant(geom, left, right, dt=a.t_end / a.steps, history=a.history, form=a.form,
+                           substeps=a.substeps)
         if a.imposed:
             plant.seismic_start(a.imposed)
         w0 = plant.end_displacement
@@ -158,11 +161,24 @@ def cmd_simulate(a):
         np.savetxt(a.out, np.column_stack((t, w)), header="t_s w_end_m", comments="")
     if a.json:
         return {"title": title, "t": t.tolist(), "w_end": w.tolist(), "form": a.form,
-                "history": a.history}
+                "history": a.history, "substeps": 1 if a.form == "paper_literal" else a.substeps}
     every = max(1, len(t) // a.rows)
     lines = [title, f"{'t (s)':>10} {'w_end (m)':>16}"]
     lines += [f"{ti:10.5g} {wi:16.8e}" for ti, wi in zip(t[::every], w[::every])]
     return "\n".join(lines)
+
+
+def _substeps_arg(p):
+    from .core.newmark import DEFAULT_SUBSTEPS, MAX_SUBSTEPS
+
+    def substeps(text):
+        n = int(text)
+        if not 1 <= n <= MAX_SUBSTEPS:
+            raise argparse.ArgumentTypeError(f"must be an integer in [1, {MAX_SUBSTEPS}]")
+        return n
+    p.add_argument("--substeps", type=substeps, default=DEFAULT_SUBSTEPS,
+                   help=f"internal steps per output step (default {DEFAULT_SUBSTEPS}; 1 = the paper's "
+                        f"step; the newmark scheme only)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -185,7 +201,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--t-end", type=_finite("t-end"), default=20.0)
     p.add_argument("--scheme", choices=["newmark", "euler"], default="newmark")
     p.add_argument("--form", choices=["caputo", "riemann_liouville"], default="caputo")
-    p.add_argument("--history", choices=["full", "soe"], default="full")
+    p.add_argument("--history", choices=["full", "soe"], default="soe",
+                   help="soe: bounded history (the plant's; 1e-8 relative); full: exact GL sum, "
+                        "cost growing with the run (for verification)")
+    _substeps_arg(p)
     p.add_argument("--rows", type=int, default=21, help="table rows (text output)")
     p.set_defaults(func=cmd_response)
 
@@ -206,8 +225,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=1000)
     p.add_argument("--imposed", type=_finite("imposed"), default=3e-3,
                    help="imposed right-end displacement of the static start (m); 0: start at rest")
-    p.add_argument("--history", choices=["full", "soe"], default="full")
+    p.add_argument("--history", choices=["full", "soe"], default="soe",
+                   help="soe: bounded history (the plant's; 1e-8 relative); full: exact GL sum, "
+                        "cost growing with the run (for verification)")
     p.add_argument("--form", choices=["caputo", "riemann_liouville", "paper_literal"], default="caputo")
+    _substeps_arg(p)
     p.add_argument("--out", default=None, help="write t, w_end columns to this file")
     p.add_argument("--rows", type=int, default=21)
     p.set_defaults(func=cmd_simulate)

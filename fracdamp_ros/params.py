@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from .core.newmark import DEFAULT_SUBSTEPS, MAX_SUBSTEPS
 from .core.oscillator import OscillatorParams
 from .core.shaft import Bearing
 
@@ -34,6 +35,8 @@ PARAMS = {
     "publish_rate": (100.0, "rate of state topics (Hz)", (0.1, 1000.0), True),
     "end_displacement_rate": (0.0, "rate of end_displacement (Hz); 0 = publish_rate, "
                               "1/time_step = every step", (0.0, 100000.0), True),
+    "substeps": (DEFAULT_SUBSTEPS, "internal steps per time_step, composed into one map (accuracy "
+                 "at no run-time cost; 1 = the paper's step)", (1, MAX_SUBSTEPS), True),
     "history": ("soe", "fractional history: 'soe' (bounded) or 'full' (exact GL, grows)", None, True),
     "form": ("caputo", "GL form: caputo | riemann_liouville | paper_literal", None, True),
     "modal.modes": (10, "modes on the modal and eigenmodes topics", (1, 50), True),

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from fracdamp_ros.core.eigen import complex_modes
+from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS
 from fracdamp_ros.core.oscillator import OscillatorParams, poles
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
 from fracdamp_ros.inputs import InputRejected, parse_base_excitation, parse_force
@@ -115,8 +116,11 @@ def test_cli_response_to_a_sampled_force_matches_the_api(tmp_path):
     r = _cli("response", "--alpha", "0.7", "--excitation", "force", "--force-file", str(path),
              "--dt", "1e-3", "--json")
     assert r.returncode == 0, r.stderr
-    x = np.array(json.loads(r.stdout)["x"])
-    ref = response(OscillatorParams(1, 1, 1, 0.7), "force", dt=1e-3, t_end=2.0, force=f)
+    doc = json.loads(r.stdout)
+    x = np.array(doc["x"])
+    assert doc["substeps"] == DEFAULT_SUBSTEPS
+    ref = response(OscillatorParams(1, 1, 1, 0.7), "force", dt=1e-3, t_end=2.0, force=f,
+                   substeps=DEFAULT_SUBSTEPS, history="soe")
     np.testing.assert_allclose(x, ref.x, rtol=1e-12, atol=1e-15)
     bad = _cli("response", "--excitation", "force")
     assert bad.returncode == 2 and "--force-file" in bad.stderr

@@ -18,6 +18,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from fracdamp_ros.core.eigen import complex_modes  # noqa: E402
+from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS  # noqa: E402
 from fracdamp_ros.core.oscillator import OscillatorParams, poles  # noqa: E402
 from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
@@ -52,7 +53,7 @@ def plant(install, tmp_path_factory, ros):
 
 def test_node_on_graph_and_force_pulse_matches_offline(ros, plant):
     got = step_response(ros, "/rig", "node_60", 20.0, 400)
-    off = ShaftPlant(ShaftGeometry(), Bearing(1e4, 50, 1.0), dt=1e-3)
+    off = ShaftPlant(ShaftGeometry(), Bearing(1e4, 50, 1.0), dt=1e-3, substeps=DEFAULT_SUBSTEPS)
     off.set_force(60, 20.0)
     ref = off.advance(400).end_displacement
     assert len(got) > 300
@@ -210,7 +211,7 @@ def test_oscillator_model_as_the_plant(ros, install, tmp_path):
                       "end_displacement_rate:=1000.0", "mcap.enabled:=false", ns="/osc")
     try:
         got = step_response(ros, "/osc", "node_0", 2.0, 300)
-        off = OscillatorPlant(1.0, 1.0, 1.0, 0.6, dt=1e-3)
+        off = OscillatorPlant(1.0, 1.0, 1.0, 0.6, dt=1e-3, substeps=DEFAULT_SUBSTEPS)
         off.set_force(0, 2.0)
         ref = off.advance(300).end_displacement
         assert len(got) > 250

@@ -288,8 +288,14 @@ class SOEHistory:
         return max(k.rel_error for k in self.kernels)
 
     def error_bound(self) -> np.ndarray:
-        """Bound on |lagged_soe - lagged_full| per signal (units of z)."""
-        return self.rel_error * self.max_abs
+        """Bound on |lagged_soe - lagged_full| per signal (units of z):
+        rel_error · Σ_{j>K}|g[j]| · max|z|.  The tail sum of the weights is
+        |Σ_{j=0}^{K} g[j]| (for 0 < α < 1 every g[j], j ≥ 1, is negative and
+        Σ_j g[j] = 0).  max|z| is the running maximum of the samples the
+        stepping sees: every step when stepped one by one; with the
+        propagator, every output step and the window at each block end."""
+        tail = np.array([abs(gl_coefficients(a, self.window + 1).sum()) for a in self.alphas])
+        return self.rel_error * tail * self.max_abs
 
     def nbytes(self) -> int:
         return self.W.nbytes + self.S.nbytes

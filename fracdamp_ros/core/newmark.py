@@ -20,13 +20,22 @@ Forms of the history (``form``):
 * ``riemann_liouville``: GL on z itself, z_0 included at its lag.
 * ``paper_literal``: eq. (22) exactly as printed: z_0 appears only as the
   ``z_n`` term at n = 0, which adds a spurious impulse -Δt^(-α) c z_0 at the
-  first step (kept to show the effect, see MODEL.md).
+  first step (kept to show the effect, see docs/model.md).
 
 Two histories (``history``): ``full`` (exact GL sum, cost O(n) per step)
 and ``soe`` (bounded: exact window + sum of exponentials, see
 :mod:`fracdamp_ros.core.fractional`).  With ``soe`` every step is an affine
 map of a fixed-size state, so ``advance`` applies precomputed powers of that
 map: one matrix-vector product per block of steps.
+
+Substeps.  The GL term is first order in the step, so a lightly damped mode
+accumulates phase error over a run (seismic case 4 at Δt = 1 ms: 23 % of the
+release).  With ``substeps = s`` the scheme runs at h = Δt/s internally, the
+inputs held over each output step Δt.  For ``soe`` the output-step map is
+the fine map composed s times, T(Δt) = T(h)^s and G = Σ_{i<s} T(h)^i B(h),
+built once: a step costs what it did without substeps.  ``full`` takes the
+s fine steps one by one (slow; for verification).  ``paper_literal`` is the
+paper's scheme at its own step, so it always runs with s = 1.
 """
 from __future__ import annotations
 
@@ -39,6 +48,12 @@ from .fractional import FullGLHistory, SOEHistory, check_alpha
 
 FORMS = ("caputo", "riemann_liouville", "paper_literal")
 BETA, GAMMA = 0.25, 0.5  # average acceleration: unconditionally stable
+MAX_SUBSTEPS = 1024
+# Internal steps per output step for the node and the CLI: seismic case 4
+# (the lightly damped 39 Hz rocking mode) at Δt = 1 ms is within 0.7 % of
+# the 3 mm release with 32 (24 % with 1); bench/bench_substeps.py measures it.
+DEFAULT_SUBSTEPS = 32
+SOE_MAX_LAG = 10**9      # lags (output steps) the bounded history is accurate to: 11.6 days at 1 kHz
 
 
 class NumericalDivergence(RuntimeError):
@@ -84,11 +99,13 @@ class NewmarkGL:
     form : {"caputo", "riemann_liouville", "paper_literal"}
     max_energy : float
         Energy (J) above which the run is declared divergent.
+    substeps : int
+        Internal steps per output step ``dt`` (inputs held over ``dt``).
     """
 
     def __init__(self, M, K_struct, dofs, k, c, alpha, dt, *, u0=None, v0=None,
                  F0=None, y0=None, history="soe", form="caputo",
-                 max_energy=1e12, history_opts=None):
+                 max_energy=1e12, history_opts=None, substeps=1):
         self.M = np.array(M, dtype=float)
         self.K_struct = np.array(K_struct, dtype=float)
         N = self.M.shape[0]
@@ -104,6 +121,10 @@ class NewmarkGL:
         self.c = np.array([_check_positive("c", x, True) for x in np.broadcast_to(c, B)])
         self.alpha = np.array([check_alpha(x) for x in np.broadcast_to(alpha, B)])
         self.dt = _check_positive("dt", dt)
+        if int(substeps) != substeps or not 1 <= int(substeps) <= MAX_SUBSTEPS:
+            raise ValueError(f"substeps must be an integer in [1, {MAX_SUBSTEPS}], got {substeps!r}")
+        self.substeps = 1 if form == "paper_literal" else int(substeps)
+        self.h = self.dt / self.substeps            # the internal step
         if form not in FORMS:
             raise ValueError(f"form must be one of {FORMS}, got {form!r}")
         if history not in ("soe", "full"):
@@ -112,9 +133,11 @@ class NewmarkGL:
         self.history_kind = history
         self.max_energy = float(max_energy)
         self._history_opts = dict(history_opts or {})
+        if history == "soe":      # the lag range (in fine steps) covers as much time as without substeps
+            self._history_opts.setdefault("max_lag", SOE_MAX_LAG * self.substeps)
         self.E = np.zeros((N, B))
         self.E[self.dofs, np.arange(B)] = 1.0
-        dt_ = self.dt
+        dt_ = self.h
         self._a = (1 / (BETA * dt_**2), GAMMA / (BETA * dt_), 1 / (BETA * dt_),
                    1 / (2 * BETA) - 1, GAMMA / BETA - 1, dt_ * (GAMMA / (2 * BETA) - 1))
         self._rebuild_matrices()
@@ -123,8 +146,8 @@ class NewmarkGL:
     # ------------------------------------------------------------------ setup
     def _rebuild_matrices(self):
         self.K = self.K_struct + (self.E * self.k) @ self.E.T
-        self.dta = self.dt ** (-self.alpha)            # Δt^(-α) per support
-        self.cbar = self.c * self.dt ** (1.0 - self.alpha)  # (21)
+        self.dta = self.h ** (-self.alpha)             # h^(-α) per support (h = Δt without substeps)
+        self.cbar = self.c * self.h ** (1.0 - self.alpha)   # (21)
         a0, a1 = self._a[0], self._a[1]
         Keff = self.K + a0 * self.M + a1 * (self.E * self.cbar) @ self.E.T
         self.Keff_inv = np.linalg.inv(Keff)
@@ -192,8 +215,8 @@ class NewmarkGL:
                   - self.c[col] * self.dta[col] * (H - (y - yprev)))
         u1 = self._solve_force(F) + self.KM @ (a0 * u + a2 * v + a3 * a) + self.KE @ s_supp
         acc1 = a0 * (u1 - u) - a2 * v - a3 * a
-        v1 = v + self.dt * ((1 - GAMMA) * a + GAMMA * acc1)
-        fd1 = self.c[col] * self.dta[col] * (self.dt * v1[d] - (y - yprev) + H)
+        v1 = v + self.h * ((1 - GAMMA) * a + GAMMA * acc1)
+        fd1 = self.c[col] * self.dta[col] * (self.h * v1[d] - (y - yprev) + H)
         return u1, v1, acc1, fd1
 
     def _solve_force(self, F):
@@ -219,10 +242,12 @@ class NewmarkGL:
         self._check()
 
     def _step(self, F, y):
-        H = self._newest(self.u, self.yprev) + self.hist.lagged()
-        u1, v1, a1, fd1 = self._newmark(self.u, self.v, self.a, self.yprev, F, y, H)
-        self.hist.push(u1[self.dofs] - y - self.offset)
-        self.u, self.v, self.a, self.fd, self.yprev = u1, v1, a1, fd1, y.copy()
+        """One output step: ``substeps`` internal steps with F and y held."""
+        for _ in range(self.substeps):
+            H = self._newest(self.u, self.yprev) + self.hist.lagged()
+            u1, v1, a1, fd1 = self._newmark(self.u, self.v, self.a, self.yprev, F, y, H)
+            self.hist.push(u1[self.dofs] - y - self.offset)
+            self.u, self.v, self.a, self.fd, self.yprev = u1, v1, a1, fd1, y.copy()
         self.n += 1
 
     def advance(self, n: int, F=None, y=None, record_dofs=None):
@@ -240,8 +265,9 @@ class NewmarkGL:
         saved = self._snapshot()
         try:
             # a few explicit steps (35 µs each) cost less than one product with
-            # the 604-dimensional propagator (105 µs)
-            if self.history_kind == "soe" and n > 3:
+            # the 604-dimensional propagator (105 µs); with substeps an output
+            # step is many explicit steps, and the composed map is cheaper
+            if self.history_kind == "soe" and (n > 3 or self.substeps > 1):
                 out = self._propagator().advance(n, F, y, rec)
             else:
                 out = self._loop(n, F, y, rec)
@@ -298,7 +324,7 @@ class NewmarkGL:
 
     def _system_key(self):
         """What T and Bw depend on: the system and its parameters, not the state."""
-        return (self.history_kind, self.form, self.dt, sorted(self._history_opts.items()),
+        return (self.history_kind, self.form, self.dt, self.substeps, sorted(self._history_opts.items()),
                 *(x.tobytes() for x in (self.M, self.K_struct, self.dofs, self.k, self.c, self.alpha)))
 
     def adopt_propagator(self, other: "NewmarkGL | None") -> None:
@@ -320,13 +346,34 @@ class NewmarkGL:
         return self._prop
 
 
+def _compose(first_a, then_b):
+    """Affine maps (T, G) of a steps and of b steps: the map of a + b steps
+    (b first) is (T_a T_b, G_a + T_a G_b), w held."""
+    (Ta, Ga), (Tb, Gb) = first_a, then_b
+    return Ta @ Tb, Ga + Ta @ Gb
+
+
+def _repeat(step, m: int):
+    """The map of m steps from the map of one, by binary powers."""
+    result, power = None, step
+    while True:
+        if m & 1:
+            result = power if result is None else _compose(power, result)
+        m >>= 1
+        if not m:
+            return result
+        power = _compose(power, power)
+
+
 class SOEPropagator:
-    """The SOE Newmark–GL step as an affine map X_{n+1} = T X_n + Bw w.
+    """The SOE Newmark–GL output step as an affine map X_{n+1} = T X_n + Bw w.
 
     X = [u, v, a, y_prev, f_damper, W, S] (fixed size), w = [F, y, offset].
-    T and Bw are obtained by applying :meth:`NewmarkGL._newmark` and the SOE
-    update to identity matrices, so they are the explicit step exactly.
-    ``advance`` then applies T^m per block of m steps.
+    The internal step's map (T_h, B_h) is obtained by applying
+    :meth:`NewmarkGL._newmark` and the SOE update to identity matrices, so
+    it is the explicit step exactly; the output step is that map composed
+    ``substeps`` times with w held.  ``advance`` then applies T^m per block
+    of m output steps.
     """
 
     BLOCKS = (40, 10, 8, 5, 4, 2, 1)   # 10: the 100 Hz tick; 5: the fast wake; 8..1: the rest
@@ -341,17 +388,13 @@ class SOEPropagator:
         self.nw = N + 2 * B
         self.K, self.L = K, L
         I = np.eye(self.dim)
-        self.T = self._affine_step(I, np.zeros((self.nw, self.dim)))
-        self.Bw = self._affine_step(np.zeros((self.dim, self.nw)), np.eye(self.nw))
-        # (T^m, G_m = Σ_{i<m} T^i Bw) for every block size, by composition:
-        # m = a + b steps (b first) is (T^a T^b, G_a + T^a G_b).
+        fine = (self._affine_step(I, np.zeros((self.nw, self.dim))),
+                self._affine_step(np.zeros((self.dim, self.nw)), np.eye(self.nw)))
+        self.T, self.Bw = _repeat(fine, nm.substeps)
+        # (T^m, G_m = Σ_{i<m} T^i Bw) for every block size
         pw = {1: (self.T, self.Bw)}
-
-        def compose(a, b):
-            (Ta, Ga), (Tb, Gb) = pw[a], pw[b]
-            pw[a + b] = (Ta @ Tb, Ga + Ta @ Gb)
         for a, b in ((1, 1), (2, 2), (4, 1), (4, 4), (8, 2), (10, 10), (20, 20)):
-            compose(a, b)
+            pw[a + b] = _compose(pw[a], pw[b])
         self.powers = pw
         self.block = max(self.BLOCKS)
         self._out_cache = {}
@@ -385,7 +428,7 @@ class SOEPropagator:
         h = nm.hist
         h.W = W.reshape(nm.B, self.K).copy()
         h.S = S.reshape(nm.B, self.L).copy()
-        h._n += n_steps
+        h._n += n_steps * nm.substeps
         h.max_abs = np.maximum(h.max_abs, zmax)
         nm.n += n_steps
 
@@ -435,14 +478,15 @@ class SOEPropagator:
                     out[done:done + m] = (O[:m * nr] @ X + Pw[:m * nr]).reshape(m, nr)
                 X = Tm @ X + gw
                 done += m
-                # the window holds the last K ≥ m samples of z (or the newest
-                # sample when m = 1): an exact running maximum of |z|
-                win = X[W0:W0 + B * K].reshape(B, K)
-                zmax = np.maximum(zmax, np.abs(win if m > 1 else win[:, :1]).max(axis=1))
+                # the window: the last min(K, m·substeps) internal samples of z
+                win = X[W0:W0 + B * K].reshape(B, K)[:, :min(K, m * nm.substeps)]
+                zmax = np.maximum(zmax, np.abs(win).max(axis=1))
         t0 = nm.n
+        if rec is not None:        # and z at every output step, from the outputs
+            r = len(rec)
+            zmax = np.maximum(zmax, np.abs(out[:, r:r + B] - nm.offset).max(axis=0))
         self.unpack(X, n, zmax)
         if rec is None:
             return None
-        r = len(rec)
         forces = nm.k * out[:, r:r + B] + out[:, r + B:r + 2 * B]
         return StepRecord((t0 + 1 + np.arange(n)) * nm.dt, out[:, :r], forces)

@@ -180,7 +180,7 @@ def _force_samples(excitation, n, dt, force):
 
 def response(p: OscillatorParams, excitation: str = "ic", *, x0: float = 0.0, v0: float = 0.0,
              dt: float = 1e-3, t_end: float = 20.0, scheme: str = "newmark",
-             form: str = "caputo", history: str = "full", force=None) -> Response:
+             form: str = "caputo", history: str = "full", force=None, substeps: int = 1) -> Response:
     """Time response of (1) to initial conditions, an impulse, a step, or a
     sampled force ``force[n] = F(n Δt)``.
 
@@ -195,7 +195,8 @@ def response(p: OscillatorParams, excitation: str = "ic", *, x0: float = 0.0, v0
     trapezoidal rule would see only half of a one-sample force.
 
     ``form`` is ``caputo`` (history on x - x0, default) or
-    ``riemann_liouville`` (GL on x itself).
+    ``riemann_liouville`` (GL on x itself).  ``substeps`` (``newmark``
+    only): internal steps per Δt, the force F(t_{n+1}) held over each step.
     """
     if excitation not in EXCITATIONS:
         raise ValueError(f"excitation must be one of {EXCITATIONS}, got {excitation!r}")
@@ -213,9 +214,11 @@ def response(p: OscillatorParams, excitation: str = "ic", *, x0: float = 0.0, v0
         raise ValueError(f"t_end/dt must give 1..5e6 steps, got {n}")
     F = _force_samples(excitation, n, dt, force)
     if scheme == "euler":
+        if substeps != 1:
+            raise ValueError("substeps apply to the newmark scheme; euler is the paper's scheme as printed")
         x, v = _euler(p, F, x0, v0, dt, n, form)
     else:
-        x, v = _newmark(p, F, x0, v0, dt, n, form, history, excitation)
+        x, v = _newmark(p, F, x0, v0, dt, n, form, history, excitation, substeps)
     a = p.alpha
     order = 2.0 if (scheme == "newmark" and a in (0.0, 1.0)) else 1.0
     return Response(np.arange(n + 1) * dt, x, v, scheme, excitation, form, order)
@@ -238,11 +241,11 @@ def _euler(p, F, x0, v0, dt, n, form):
     return x, v
 
 
-def _newmark(p, F, x0, v0, dt, n, form, history, excitation):
+def _newmark(p, F, x0, v0, dt, n, form, history, excitation, substeps=1):
     if excitation == "impulse":
         v0, F = v0 + 1.0 / p.m, np.zeros_like(F)
     nm = NewmarkGL([[p.m]], [[0.0]], [0], [p.k], [p.c], [p.alpha], dt,
-                   u0=[x0], v0=[v0], F0=[F[0]], history=history, form=form)
+                   u0=[x0], v0=[v0], F0=[F[0]], history=history, form=form, substeps=substeps)
     x = np.empty(n + 1)
     v = np.empty(n + 1)
     x[0], v[0] = x0, v0
@@ -252,7 +255,10 @@ def _newmark(p, F, x0, v0, dt, n, form, history, excitation):
         v[1:] = np.nan  # velocities are not recorded on the fast path
         return x, v
     for i in range(1, n + 1):
-        nm.step(F[i:i + 1])
+        if history == "soe":
+            nm.advance(1, F[i:i + 1])    # the composed map: substeps at the cost of one step
+        else:
+            nm.step(F[i:i + 1])
         x[i], v[i] = nm.u[0], nm.v[0]
     return x, v
 

@@ -13,7 +13,7 @@ import numpy as np
 from .newmark import NewmarkGL
 from .shaft import Bearing, Shaft, ShaftGeometry
 
-# The paper's seismic test (MODEL.md, section 2): 3 mm at the right end,
+# The paper's seismic test (docs/model.md, 'Seismic test'): 3 mm at the right end,
 # static deflection, release; T = 1 s in 1000 steps, 60 elements.
 SEISMIC_CASES = {
     1: dict(alpha=1.0, k=1e4, c=50.0, expect="classical decaying vibration"),
@@ -42,8 +42,9 @@ class _Plant:
     nm: NewmarkGL
     end_dof: int
 
-    def __init__(self, dt, history, form, max_energy):
+    def __init__(self, dt, history, form, max_energy, substeps=1):
         self.dt, self.history, self.form = float(dt), history, form
+        self.substeps = int(substeps)
         self._max_energy = float(max_energy)
 
     def _set_integrator(self, nm: NewmarkGL) -> None:
@@ -103,8 +104,9 @@ class ShaftPlant(_Plant):
 
     def __init__(self, geom: ShaftGeometry = ShaftGeometry(), left: Bearing = Bearing(),
                  right: Bearing | None = None, dt: float = 1e-3, history: str = "soe",
-                 form: str = "caputo", n_modal: int = 10, max_energy: float = 1e12):
-        super().__init__(dt, history, form, max_energy)
+                 form: str = "caputo", n_modal: int = 10, max_energy: float = 1e12,
+                 substeps: int = 1):
+        super().__init__(dt, history, form, max_energy, substeps)
         self.shaft = Shaft(geom, left, right)
         self.end_dof = self.shaft.end_dof
         self.n_modal = min(int(n_modal), self.shaft.N)
@@ -115,7 +117,8 @@ class ShaftPlant(_Plant):
         s = self.shaft
         self._set_integrator(NewmarkGL(s.M, s.K_shaft, s.bearing_dofs, s.k, s.c, s.alpha, self.dt,
                                        u0=u0, F0=self.force, y0=self.base, history=self.history,
-                                       form=self.form, max_energy=self.max_energy))
+                                       form=self.form, max_energy=self.max_energy,
+                                       substeps=self.substeps))
 
     # -- inputs (already validated by the caller) --------------------------
     def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
@@ -171,9 +174,9 @@ class OscillatorPlant(_Plant):
     end_dof = 0
 
     def __init__(self, m=1.0, c=1.0, k=1.0, alpha=0.5, dt=1e-3, history="soe", form="caputo",
-                 max_energy=1e12):
+                 max_energy=1e12, substeps=1):
         from .oscillator import OscillatorParams
-        super().__init__(dt, history, form, max_energy)
+        super().__init__(dt, history, form, max_energy, substeps)
         self.params = OscillatorParams(m, c, k, alpha)
         self.base = np.zeros(1)
         self.reset()
@@ -183,7 +186,7 @@ class OscillatorPlant(_Plant):
         self.force = np.zeros(1)
         self._set_integrator(NewmarkGL([[p.m]], [[0.0]], [0], [p.k], [p.c], [p.alpha], self.dt,
                                        u0=[x0], history=self.history, form=self.form,
-                                       max_energy=self.max_energy))
+                                       max_energy=self.max_energy, substeps=self.substeps))
 
     def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
         if node != 0:
@@ -205,14 +208,14 @@ class OscillatorPlant(_Plant):
 
 def run_seismic_case(case: int, *, elements: int = 60, diameter: float = 0.04, t_end: float = 1.0,
                      steps: int = 1000, history: str = "full", form: str = "caputo",
-                     imposed: float = 3e-3):
+                     imposed: float = 3e-3, substeps: int = 1):
     """The paper's seismic case 1..4: right-end displacement against time."""
     if case not in SEISMIC_CASES:
         raise ValueError(f"case must be one of {sorted(SEISMIC_CASES)}, got {case!r}")
     cfg = SEISMIC_CASES[case]
     b = Bearing(cfg["k"], cfg["c"], cfg["alpha"])
     plant = ShaftPlant(ShaftGeometry(diameter=diameter, elements=elements), b, b,
-                       dt=t_end / steps, history=history, form=form)
+                       dt=t_end / steps, history=history, form=form, substeps=substeps)
     plant.seismic_start(imposed)
     w0 = plant.end_displacement
     out = plant.advance(steps)

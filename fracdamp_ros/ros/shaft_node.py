@@ -180,7 +180,7 @@ class ShaftNode(Node):
         self._thread = threading.Thread(target=self._sim_loop, name="sim", daemon=True)
         self.get_logger().info(
             f"fracdamp_ros {__version__}: model={self.p['model']} dt={self.dt:g}s rtf={self.rtf:g} "
-            f"history={self.p['history']} form={self.p['form']}")
+            f"substeps={self.plant.nm.substeps} history={self.p['history']} form={self.p['form']}")
 
     # ----------------------------------------------------------- parameters
     @staticmethod
@@ -262,13 +262,14 @@ class ShaftNode(Node):
             return OscillatorPlant(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"],
                                    p["oscillator.alpha"], dt=self.dt, history=p["history"],
                                    form="caputo" if p["form"] == "paper_literal" else p["form"],
-                                   max_energy=p["limits.max_energy"])
+                                   max_energy=p["limits.max_energy"], substeps=p["substeps"])
         geom = ShaftGeometry(p["shaft.length"], p["shaft.diameter"], p["shaft.youngs_modulus"],
                              p["shaft.density"], p["shaft.elements"])
         b = [Bearing(p[f"bearing_{s}.k"], p[f"bearing_{s}.c"], p[f"bearing_{s}.alpha"])
              for s in ("left", "right")]
         return ShaftPlant(geom, b[0], b[1], dt=self.dt, history=p["history"], form=p["form"],
-                          n_modal=p["modal.modes"], max_energy=p["limits.max_energy"])
+                          n_modal=p["modal.modes"], max_energy=p["limits.max_energy"],
+                          substeps=p["substeps"])
 
     # --------------------------------------------------------------- inputs
     def _reject(self, what, err):
