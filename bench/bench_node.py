@@ -21,9 +21,9 @@ import time
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 
-import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
+import rclpy  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -47,6 +47,7 @@ def sim_time_mode(exe, cfg, tmp, seconds):
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=60)
     import glob
+
     from mcap_ros2.reader import read_ros2_messages
     f = max(glob.glob(os.path.join(tmp, "*.mcap")), key=os.path.getmtime)
     last = None
@@ -103,6 +104,7 @@ def main():
     pub = node.create_publisher(WrenchStamped, "/bench/force", 10)
     # callbacks run on their own thread, so arrival times are taken on arrival
     import threading
+
     from rclpy.executors import SingleThreadedExecutor
     ex = SingleThreadedExecutor()
     ex.add_node(node)

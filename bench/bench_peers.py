@@ -143,7 +143,7 @@ def vs_pycaputo():
         for dt in dts:
             x = fn(dt)
             err = float(np.max(np.abs(x - ref)))
-            tm = _median_time(lambda: fn(dt), 3)
+            tm = _median_time(lambda fn=fn, dt=dt: fn(dt), 3)
             rows.append({"solver": name, "dt": dt, "max_error": err, "wall_s": tm})
     # equal accuracy: interpolate each solver's wall time at the target error
     target = 1e-3

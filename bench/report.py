@@ -43,9 +43,32 @@ def plot_step_cost(core):
     return "bench/step_cost.png"
 
 
+def render_substeps(sub) -> list:
+    d = str(sub["default_substeps"])
+    cols = [str(s) for s in sub["substeps"]]
+    L = [f"Substeps (`bench/bench_substeps.py`, {sub['date']}): max |w_end − exact| over 1 s at Δt = 1 ms, "
+         f"% of the 3 mm release, against the exact Laplace-domain solution of the FE model; "
+         f"default **{d}**.", "",
+         "| seismic case | " + " | ".join(f"s = {c}" for c in cols) + " |",
+         "|---|" + "---:|" * len(cols)]
+    for case, row in sub["error_pct_of_release"].items():
+        L.append(f"| {case} | " + " | ".join(f"{row[c]:.3f}" for c in cols) + " |")
+    c = sub["cost"]
+    L += ["", "| | " + " | ".join(f"s = {k}" for k in cols) + " |", "|---|" + "---:|" * len(cols),
+          "| build of the maps (ms) | " + " | ".join(f"{c[k]['build_ms']:.0f}" for k in cols) + " |",
+          "| output step in bulk (µs) | " + " | ".join(f"{c[k]['bulk_us_per_step']:.1f}" for k in cols) + " |",
+          "| single output step (µs) | " + " | ".join(f"{c[k]['single_step_us']:.0f}" for k in cols) + " |",
+          "", f"At s = {d} an output step in bulk costs {sub['bulk_cost_ratio_default_vs_1']:.2f}× that of "
+          f"s = 1; a single step (an input between ticks) {sub['single_cost_ratio_default_vs_1']:.1f}× "
+          f"(one product with the composed map instead of one explicit step).", ""]
+    return L
+
+
 def render() -> str:
-    core, node, peers = _load("core"), _load("node"), _load("peers")
+    core, node, peers, sub = _load("core"), _load("node"), _load("peers"), _load("substeps")
     L = []
+    if sub:
+        L += render_substeps(sub)
     if core:
         m = core["machine"]
         L += [f"Measured {core['date']} on {m['platform']} ({m['cpus']} CPUs), Python {m['python']}, "
@@ -115,7 +138,7 @@ def render() -> str:
 
 def main():
     text = render()
-    merged = {n: _load(n) for n in ("core", "node", "peers")}
+    merged = {n: _load(n) for n in ("core", "node", "peers", "substeps")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

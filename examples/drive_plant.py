@@ -7,9 +7,9 @@ displacement it causes, a bearing that softens, and the new eigenmodes.
 import json
 import time
 
-import rclpy
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rcl_interfaces.srv import SetParameters
+import rclpy
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 

@@ -6,9 +6,9 @@ import subprocess
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
+import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -103,7 +103,8 @@ def test_replay_publishes_recorded_messages_with_timing(tmp_path, ros):
                              QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                         durability=DurabilityPolicy.TRANSIENT_LOCAL))
     proc = subprocess.Popen([sys.executable, "-m", "fracdamp_ros.cli", "replay", p, "--rate", "2",
-                             "--prefix", "/replayed", "--quiet"], stdout=subprocess.PIPE, text=True)
+                             "--prefix", "/replayed", "--quiet", "--delay", "3"],
+                            stdout=subprocess.PIPE, text=True)
     end = time.monotonic() + 30
     while time.monotonic() < end and proc.poll() is None:
         rclpy.spin_once(node, timeout_sec=0.01)

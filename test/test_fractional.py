@@ -4,9 +4,15 @@ import numpy as np
 import pytest
 from scipy import special
 
-from fracdamp_ros.core.fractional import (FullGLHistory, SOEHistory, gl_coefficients,
-                                          gl_derivative, gl_weight, mittag_leffler_relaxation,
-                                          soe_kernel)
+from fracdamp_ros.core.fractional import (
+    FullGLHistory,
+    SOEHistory,
+    gl_coefficients,
+    gl_derivative,
+    gl_weight,
+    mittag_leffler_relaxation,
+    soe_kernel,
+)
 
 
 @pytest.mark.parametrize("alpha", [0.0, 0.3, 0.5, 0.9, 1.0])

@@ -5,9 +5,10 @@ import re
 import subprocess
 import sys
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
 
 from fracdamp_ros.core.eigen import complex_modes
 from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS
@@ -21,7 +22,8 @@ def test_force_frames_and_limits():
     assert (f.node, f.force, f.moment) == (7, 3.0, -1.0)
     assert parse_force("", 1.0, 0.0, default_node=60, n_nodes=61).node == 60
     for bad in ("node_61", "node_-1", "node_x", "base", "node_1 ", "NODE_1",
-                "node_\u0663", "node_\uff15", "node_5\n", "node_\u00b2"):   # Arabic-Indic 3, fullwidth 5, newline, superscript 2
+                # Arabic-Indic 3, fullwidth 5, a trailing newline, superscript 2
+                "node_\u0663", "node_\uff15", "node_5\n", "node_\u00b2"):
         with pytest.raises(InputRejected):
             parse_force(bad, 1.0, 0.0, default_node=60, n_nodes=61)
     for val in (math.nan, math.inf, 1e9):

@@ -7,11 +7,11 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
+from mcap.reader import make_reader  # noqa: E402
+from mcap_ros2.reader import read_ros2_messages  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
-from mcap.reader import make_reader  # noqa: E402
-from mcap_ros2.reader import read_ros2_messages  # noqa: E402
 
 from fracdamp_ros.mcap_log.recorder import Recorder  # noqa: E402
 from fracdamp_ros.mcap_log.recover import iter_records, recover  # noqa: E402
@@ -71,7 +71,7 @@ def test_rosbags_strict_cdr_reader_accepts_every_payload(recorded):
     with open(path, "rb") as f:
         reader = make_reader(f)
         n = 0
-        for schema, channel, message in reader.iter_messages():
+        for schema, _channel, message in reader.iter_messages():
             msg = ts.deserialize_cdr(message.data, schema.name)   # raises on size mismatch
             n += 1
             if schema.name == "sensor_msgs/msg/JointState":
@@ -149,8 +149,9 @@ def test_unwritable_directory_is_reported_not_raised(tmp_path):
 
 
 def test_split_by_size_gives_finished_self_contained_pieces(tmp_path):
-    from fracdamp_ros.analysis.reader import open_run
     from rosbags.highlevel import AnyReader
+
+    from fracdamp_ros.analysis.reader import open_run
     rec = Recorder(str(tmp_path / "run.mcap"), {"model": "shaft"}, "test", chunk_size=4096,
                    latched_topics={"/eigenmodes"}, max_size_bytes=60_000)
     eig = Float64MultiArray(data=[1.0, 2.0, 3.0])

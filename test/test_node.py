@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
+from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
+from rosutil import Diag, _env, call, spin_until, start_node, step_response  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
@@ -22,7 +23,6 @@ from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS  # noqa: E402
 from fracdamp_ros.core.oscillator import OscillatorParams, poles  # noqa: E402
 from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
-from rosutil import Diag, _env, call, spin_until, start_node, step_response  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -153,7 +153,8 @@ def test_sim_time_mode_publishes_clock_faster_than_real_time(install, tmp_path, 
     proc = start_node(install, tmp_path, "real_time_factor:=0.0", "mcap.enabled:=false", ns="/fast")
     try:
         clocks = []
-        sub = ros.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec + 1e-9 * m.clock.nanosec), 10)
+        sub = ros.create_subscription(Clock, "/clock",
+                                      lambda m: clocks.append(m.clock.sec + 1e-9 * m.clock.nanosec), 10)
         assert spin_until(ros, lambda: len(clocks) > 0, 20)
         t0, c0 = time.monotonic(), clocks[-1]
         spin_until(ros, lambda: time.monotonic() - t0 > 2.0, 3.0)

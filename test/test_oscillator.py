@@ -5,8 +5,15 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from fracdamp_ros.core.oscillator import (OscillatorParams, _impulse_changes_sign, critical_damping,
-                                          exact_response, poles, response, viscous_response)
+from fracdamp_ros.core.oscillator import (
+    OscillatorParams,
+    _impulse_changes_sign,
+    critical_damping,
+    exact_response,
+    poles,
+    response,
+    viscous_response,
+)
 
 
 def test_poles_closed_forms_at_alpha_0_and_1():

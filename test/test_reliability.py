@@ -12,8 +12,9 @@ import subprocess
 import sys
 import time
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import pytest
-from hypothesis import given, settings, strategies as st
 
 from fracdamp_ros.params import PARAMS, defaults, validate_changes
 
@@ -52,9 +53,8 @@ def test_parameter_reasons_name_the_parameter():
 # ---------------------------------------------------------------- the node
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-
 from rosutil import Diag, _env, _stop, _wait_up, call, spin_until, start_node  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
 
 
 @pytest.mark.ros
@@ -94,6 +94,7 @@ def test_divergence_pauses_plant_publishes_no_nan_and_reset_recovers(install, tm
 @pytest.mark.ros
 def test_sigint_finishes_file_and_sigkill_leaves_it_recoverable(install, tmp_path, ros):
     from mcap.reader import make_reader
+
     from fracdamp_ros.mcap_log.recover import recover
     for sig in (signal.SIGINT, signal.SIGKILL):
         d = tmp_path / sig.name
@@ -223,8 +224,9 @@ def test_flood_short(install, tmp_path, ros):
     r = _flood(install, tmp_path, ros, 5.0)
     print("FIGURES flood_5s", json.dumps(r))
     assert r["late_fraction"] < 0.05
-    from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
     import numpy as np
+
+    from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
     s = Shaft(ShaftGeometry(), Bearing(1e4, 50, 1.0))
     F = np.zeros(s.N)
     F[s.end_dof] = 25.0

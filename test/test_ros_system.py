@@ -5,7 +5,6 @@ DDS to the installed node running as a separate process."""
 import json
 import math
 import signal
-import time
 
 import numpy as np
 import pytest
@@ -13,16 +12,17 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
-from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
+from rosutil import Diag, call, running_node, spin_until, start_node  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from fracdamp_ros.core.eigen import complex_modes  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
-from rosutil import Diag, call, running_node, spin_until, start_node  # noqa: E402
 
 pytestmark = pytest.mark.ros
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -169,6 +169,7 @@ def test_split_recording_pieces_stand_alone_and_read_as_one_run(install, tmp_pat
     from mcap.reader import make_reader
     from mcap_ros2.reader import read_ros2_messages
     from rosbags.highlevel import AnyReader
+
     from fracdamp_ros.analysis.reader import open_run
     with running_node(install, tmp_path, ros, "mcap.max_duration:=1.0", ns="/split"):
         d = Diag(ros, "/split/shaft")
@@ -266,7 +267,8 @@ def test_launch_file_installed_and_loads(install):
     compile(path.read_text(), str(path), "exec")
     pytest.importorskip("launch", reason="the ROS launch package is not on PyPI")
     pytest.importorskip("launch_ros")
-    from launch import LaunchContext
     from launch.launch_description_sources import PythonLaunchDescriptionSource
+
+    from launch import LaunchContext
     desc = PythonLaunchDescriptionSource(str(path)).get_launch_description(LaunchContext())
     assert {a.name for a in desc.get_launch_arguments()} == {"namespace", "params_file", "count"}

@@ -144,6 +144,15 @@ def spectrum(t: np.ndarray, x: np.ndarray, max_peaks: int = 5, pad: int = 8):
     return f, amp, peaks, dc
 
 
+def _diag_float(diag: dict, *keys):
+    """The first of ``keys`` in the recorded diagnostics as a float (None if
+    absent: summary.json stays strict JSON, without NaN)."""
+    for k in keys:
+        if k in diag:
+            return float(diag[k])
+    return None
+
+
 def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
                 progress: bool | None = None) -> dict:
     """Analyse one run; returns a JSON-ready dict (plus arrays for plots)."""
@@ -243,7 +252,9 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
                   for i, m in enumerate(modes)]
     summary = {
         "file": path, "duration_s": D, "samples": state["n"],
-        "parameters": {k: run.params[k] for k in sorted(run.params) if k.startswith(("bearing_", "model", "shaft.", "oscillator.", "time_step", "form", "history"))},
+        "parameters": {k: run.params[k] for k in sorted(run.params)
+                       if k.startswith(("bearing_", "model", "shaft.", "oscillator.", "time_step", "form",
+                                        "history"))},
         "w_initial_m": w0, "w_final_m": w_final, "peak_abs_w_m": state["peak_abs"],
         "overshoot": over / span if span > 1e-15 else None,
         "overshoot_m": over,
@@ -253,8 +264,8 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
         "inputs_recorded": state["inputs"],
         "inputs_rejected": int(diag.get("inputs_rejected", 0)) if diag else None,
         "late_ticks": int(diag.get("late_ticks", 0)) if diag else None,
-        "real_time_factor_measured": float(diag.get("real_time_factor_run", diag.get("real_time_factor_measured", "nan"))) if diag else None,
-        "step_cost_us": float(diag.get("step_cost_us", "nan")) if diag else None,
+        "real_time_factor_measured": _diag_float(diag, "real_time_factor_run", "real_time_factor_measured"),
+        "step_cost_us": _diag_float(diag, "step_cost_us"),
         "logged_modes": logged, "modes_updates": state["modes_updates"],
         "windows": [{"t_start": s.t_start - t0, "t_end": s.t_end - t0, "samples": s.samples,
                      "dc_fraction": s.dc_fraction,
@@ -321,7 +332,7 @@ def _plot_comparison(results, out_dir):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(9, 4))
-    for k, res in enumerate(results):
+    for _k, res in enumerate(results):
         t, lo, hi = res["arrays"]["env_w"]
         prm = res["summary"]["parameters"]
         lab = (f"α={prm.get('bearing_left.alpha', prm.get('oscillator.alpha'))} "
@@ -346,7 +357,8 @@ def summary_table(s: dict) -> str:
              f"  initial {s['w_initial_m']:.4e} m, final {s['w_final_m']:.4e} m, peak |w| {s['peak_abs_w_m']:.4e} m",
              f"  overshoot {fmt(s['overshoot'])}, settling time {s['settling_time_s']:.4g} s, "
              f"zero crossings {s['zero_crossings']}",
-             f"  peak bearing force left {s['peak_bearing_force_N'][0]:.4g} N, right {s['peak_bearing_force_N'][1]:.4g} N",
+             f"  peak bearing force left {s['peak_bearing_force_N'][0]:.4g} N, "
+             f"right {s['peak_bearing_force_N'][1]:.4g} N",
              f"  inputs recorded {s['inputs_recorded']}, rejected {fmt(s['inputs_rejected'], '{}')}, "
              f"late ticks {fmt(s['late_ticks'], '{}')}, measured RTF {fmt(s['real_time_factor_measured'])}"]
     for w in s["windows"]:
@@ -370,7 +382,7 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None) -> 
     """Analyse runs, write PNGs, ``summary.json`` and ``summary.txt`` to ``out_dir``."""
     os.makedirs(out_dir, exist_ok=True)
     results, files = [], []
-    for k, p in enumerate(paths):
+    for _k, p in enumerate(paths):
         res = analyze_run(p, windows, progress=progress)
         stem = os.path.splitext(os.path.basename(p))[0]
         files += _plot_run(res, out_dir, stem)

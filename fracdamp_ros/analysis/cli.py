@@ -28,7 +28,7 @@ def cmd_replay(a):
     from .replay import replay
     try:
         n = replay(a.run, rate=a.rate, topics=a.topics or None, publish_clock=a.clock,
-                   prefix=a.prefix, progress=not a.quiet)
+                   prefix=a.prefix, progress=not a.quiet, delay=a.delay)
     except NotAFracdampRun as e:
         raise ValueError(str(e)) from None
     return f"replayed {n} messages from {a.run}"
@@ -58,6 +58,8 @@ def register(sub):
     p = sub.add_parser("replay", help="publish a recorded run back onto its topics")
     p.add_argument("run")
     p.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
+    p.add_argument("--delay", type=float, default=0.0,
+                   help="seconds to wait after creating the publishers (discovery), as ros2 bag play --delay")
     p.add_argument("--topics", nargs="*", default=None, help="only these (full) topic names")
     p.add_argument("--clock", action="store_true", help="also publish /clock from the log times")
     p.add_argument("--prefix", default="", help="prepend to every topic (avoid clashing with a live plant)")

@@ -237,7 +237,8 @@ def fig11_12(rep, n_alpha):
         a.grid(alpha=0.3)
     rep.figure(fig, "fig12_shapes.png", "Figure 12: first five complex mode shapes (c = 1000, α = 1)",
                "Phases vary continuously along the shaft (no π jumps: the modes are complex). "
-               + "; ".join(f"mode {j + 1}: {m.omega:.2f} rad/s, η {m.loss_factor:.4g}" for j, m in enumerate(res.modes)) + ".")
+               + "; ".join(f"mode {j + 1}: {m.omega:.2f} rad/s, η {m.loss_factor:.4g}"
+                           for j, m in enumerate(res.modes)) + ".")
 
 
 def fig13(rep, steps):

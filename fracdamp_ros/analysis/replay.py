@@ -19,8 +19,10 @@ def _msg_class(schema_name: str):
 
 
 def replay(path: str, rate: float = 1.0, topics=None, publish_clock: bool = False,
-           prefix: str = "", progress: bool | None = None) -> int:
-    """Replay ``path``; returns the number of messages published."""
+           prefix: str = "", progress: bool | None = None, delay: float = 0.0) -> int:
+    """Replay ``path``; returns the number of messages published.  Every
+    publisher is created first; ``delay`` (s, like ``ros2 bag play --delay``)
+    then gives subscribers time to discover them before the first message."""
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.serialization import deserialize_message
@@ -38,11 +40,22 @@ def replay(path: str, rate: float = 1.0, topics=None, publish_clock: bool = Fals
     total = sum(run.counts.values())
     bar = Progress(total, f"replay {path}", progress)
     last_latched = {}
+    for piece in getattr(run, "pieces", [run]):
+        for ch in piece.summary.channels.values():
+            if ch.topic in pubs or (topics and ch.topic not in topics) or (ch.topic == "/clock" and publish_clock):
+                continue
+            latched = "durability: 1" in ch.metadata.get("offered_qos_profiles", "")
+            qos = QoSProfile(depth=1 if latched else 100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            cls = _msg_class(piece.summary.schemas[ch.schema_id].name)
+            pubs[ch.topic] = (cls, node.create_publisher(cls, prefix + ch.topic, qos))
+    if delay > 0:
+        time.sleep(delay)
     try:
         t_first, wall0 = None, time.monotonic()
         for piece in getattr(run, "paths", [path]):      # the pieces of a split run, in order
             with open(piece, "rb") as f:
-                for schema, channel, message in make_reader(f).iter_messages(topics=topics,
+                for _schema, channel, message in make_reader(f).iter_messages(topics=topics,
                                                                               log_time_order=True):
                     if channel.topic == "/clock" and publish_clock:
                         continue
@@ -51,12 +64,6 @@ def replay(path: str, rate: float = 1.0, topics=None, publish_clock: bool = Fals
                         if last_latched.get(channel.topic) == message.data:
                             continue           # a piece's repeat of the latched message
                         last_latched[channel.topic] = message.data
-                    if channel.topic not in pubs:
-                        qos = QoSProfile(depth=1 if latched else 100, reliability=ReliabilityPolicy.RELIABLE,
-                                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                                         else DurabilityPolicy.VOLATILE)
-                        cls = _msg_class(schema.name)
-                        pubs[channel.topic] = (cls, node.create_publisher(cls, prefix + channel.topic, qos))
                     cls, pub = pubs[channel.topic]
                     if t_first is None:
                         t_first = message.log_time

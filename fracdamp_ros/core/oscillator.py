@@ -132,7 +132,9 @@ def poles(p: OscillatorParams, max_denominator: int = 24, tol: float = 1e-14) ->
         if start.size != 1:
             raise ArithmeticError(f"expected one true pole in the upper half plane, got {start.size}")
         s = complex(start[0])
-        for iters in range(1, 60):
+        iters = 0
+        while iters < 59:                 # Newton on (5); iters is reported
+            iters += 1
             ds = complex(char_poly(p, s)) / complex(_char_poly_ds(p, s))
             s -= ds
             if abs(ds) <= tol * max(1.0, abs(s)):
