@@ -132,10 +132,13 @@ def cmd_modes(a):
         return res.as_dict(shapes=a.shapes)
     lines = [f"complex modes, {geom.elements} elements, d={geom.diameter:g} m; "
              f"left k={left.k:g} c={left.c:g} a={left.alpha:g}, right k={right.k:g} c={right.c:g} a={right.alpha:g}",
-             f"{'mode':>4} {'omega_r (rad/s)':>16} {'f (Hz)':>12} {'eta_r':>12} {'iter':>5} {'backward err':>13}"]
+             f"{'mode':>4} {'omega_r (rad/s)':>16} {'f (Hz)':>12} {'eta_r':>12} {'iter':>5} {'backward err':>13}"
+             f"  {'true pole s_r (1/s)':>28}"]
     for i, m in enumerate(res.modes):
+        pole = (f"{m.pole.real:+.6g} {m.pole.imag:+.8g}j" if m.pole is not None else
+                "real: " + ", ".join(f"{x:.6g}" for x in m.real_poles) if m.real_poles else "none found")
         lines.append(f"{i + 1:4d} {m.omega:16.8g} {m.omega / 2 / math.pi:12.6g} {m.loss_factor:12.5g} "
-                     f"{m.iterations:5d} {m.residual:13.2e}")
+                     f"{m.iterations:5d} {m.residual:13.2e}  {pole:>28}")
     lines.append(f"solved in {res.elapsed_s * 1e3:.1f} ms")
     return "\n".join(lines)
 

@@ -120,3 +120,27 @@ def test_replay_publishes_recorded_messages_with_timing(tmp_path, ros):
     assert 0.7 < span < 1.6
     ref = {round(1e-3 * math.exp(-0.3 * t) * math.sin(2 * math.pi * 7.3 * t), 15) for t in np.arange(1, 2001) / 1000}
     assert sum(round(v, 15) in ref for _, v in got) > 0.99 * len(got)
+
+
+def test_analysis_says_whether_the_run_follows_the_true_pole(tmp_path):
+    """A run that decays at the true pole's frequency and rate, with a
+    logged ω_r 3 % higher and a slower paper decay: analyze must say so."""
+    f, sigma = 7.3, 2.0
+    w_r, lam_im = 2 * math.pi * f * 1.03, 0.0       # paper: ω_r above Im s, decay Im √λ = 0 here
+    rec = Recorder(str(tmp_path / "pole.mcap"), {"model": "shaft"}, "test", latched_topics={"/eigenmodes"})
+    fields = ("omega", "loss_factor", "lambda_re", "lambda_im", "iterations", "residual", "rigid_body",
+              "pole_re", "pole_im", "pole_oscillatory")
+    eig = Float64MultiArray(data=[w_r, 0.0, w_r**2, lam_im, 3.0, 1e-15, 0.0, -sigma, 2 * math.pi * f, 1.0])
+    eig.layout.dim = [MultiArrayDimension(label="mode", size=1, stride=10),
+                      MultiArrayDimension(label="quantity:" + ",".join(fields), size=10, stride=10)]
+    rec.write("eigenmodes", eig, 0)
+    for i in range(1, 4001):
+        t = i / 1000
+        m = PointStamped()
+        m.point.y = 1e-3 * math.exp(-sigma * t) * math.sin(2 * math.pi * f * t)
+        rec.write("end_displacement", m, int(round(t * 1e9)))
+    rec.close()
+    s = analyze([str(tmp_path / "pole.mcap")], str(tmp_path / "out"), progress=False)["runs"][0]
+    top = max(s["windows"][0]["peaks"], key=lambda q: q["amplitude"])
+    assert top["pole_frequency_hz"] == pytest.approx(f) and top["pole_decay_rate"] == pytest.approx(sigma)
+    assert top["follows"] == "true pole"

@@ -84,6 +84,17 @@ def test_integers_for_doubles_frames_and_eigen_follows(install, tmp_path, ros):
         doc = strict_json(call(ros, Trigger, f"{ns}/compute_eigenmodes").message)
         ref = complex_modes(Shaft(ShaftGeometry(), Bearing(5000.0, 50.0, 1.0), Bearing(1e4, 60.0, 1.0)), 10)
         np.testing.assert_allclose([m["omega"] for m in doc["modes"]], ref.omega, rtol=1e-9)
+        # the true poles beside the paper's ω_r, in the answer and on the latched topic
+        np.testing.assert_allclose([complex(*m["pole"]) for m in doc["modes"]], [m.pole for m in ref.modes],
+                                   rtol=1e-9)
+        eig = []
+        sub = ros.create_subscription(Float64MultiArray, f"{ns}/eigenmodes", eig.append, LATCHED)
+        assert spin_until(ros, lambda: eig and len(eig[-1].data) == 10 * 10, 10)
+        fields = eig[-1].layout.dim[1].label.split(":", 1)[1].split(",")
+        rows = np.asarray(eig[-1].data).reshape(10, -1)
+        np.testing.assert_allclose(rows[:, fields.index("pole_im")], [m.pole.imag for m in ref.modes], rtol=1e-9)
+        assert np.all(rows[:, fields.index("pole_oscillatory")] == 1.0)
+        ros.destroy_subscription(sub)
         # frame ids that only look like node_<digits>
         d = Diag(ros, f"{ns}/shaft")
         assert spin_until(ros, lambda: d.values)

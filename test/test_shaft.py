@@ -234,3 +234,113 @@ def test_seismic_case_4_rigid_body_plus_first_modes():
     fm = modes.omega[:3] / (2 * np.pi)
     assert np.min(np.abs(fm - peak) / fm) < 0.15
     assert np.sum(np.diff(np.sign(w)) != 0) > 20
+
+
+def _support_matrix(shaft, s):
+    A = shaft.M * s * s + shaft.stiffness().astype(complex)
+    A[shaft.bearing_dofs, shaft.bearing_dofs] += shaft.c * complex(s) ** shaft.alpha
+    return A
+
+
+@pytest.mark.parametrize("left,right", [(Bearing(1e4, 1000, 0.5), None), (Bearing(1e4, 50, 1.0), None),
+                                        (Bearing(1e4, 500, 1.0), None),          # overdamped modes
+                                        (Bearing(1e4, 300, 0.3), Bearing(3e4, 2000, 0.8))])
+def test_true_poles_are_roots_of_the_determinant(left, right):
+    shaft = Shaft(GEOM, left, right)
+    res = complex_modes(shaft, 6)
+    seen = []
+    for m in res.modes:
+        for s in ([m.pole] if m.pole is not None else list(m.real_poles)):
+            sv = np.linalg.svd(_support_matrix(shaft, s), compute_uv=False)
+            assert sv[-1] / sv[0] < 1e-13, (m.omega, s)
+            assert not any(abs(s - t) < 1e-9 * abs(s) for t in seen)   # no pole given to two modes
+            seen.append(s)
+        if m.pole is not None:
+            assert m.pole.imag > 0 and m.pole.real < 0
+    if np.all(shaft.alpha == 1.0):           # viscous: every pole is an eigenvalue of the QEP
+        N = shaft.N
+        C = np.zeros((N, N))
+        C[shaft.bearing_dofs, shaft.bearing_dofs] = shaft.c
+        Mi = np.linalg.inv(shaft.M)
+        ev = np.linalg.eigvals(np.block([[np.zeros((N, N)), np.eye(N)], [-Mi @ shaft.stiffness(), -Mi @ C]]))
+        for s in seen:      # the unscaled linearisation's eigenvalues are the less accurate ones
+            assert np.min(np.abs(ev - s)) < 1e-5 * abs(s)
+        if left.c == 500:
+            assert any(m.pole is None and len(m.real_poles) == 2 for m in res.modes)
+
+
+def test_rigid_shaft_bounce_pole_is_the_oscillator_pole():
+    from fracdamp_ros.core.oscillator import OscillatorParams, poles
+    b = Bearing(1e4, 300.0, 0.6)
+    errs = []
+    for E in (2.1e14, 2.1e15):          # a stiffer shaft: closer to the rigid 1-DOF limit, as 1/E
+        g = ShaftGeometry(youngs_modulus=E, elements=4)
+        mass = g.density * g.area * g.length
+        bounce = min(complex_modes(Shaft(g, b), 2).modes, key=lambda m: abs(m.shape[0] - m.shape[-2]))
+        ref = poles(OscillatorParams(mass, 2 * b.c, 2 * b.k, b.alpha)).poles[0]
+        errs.append(abs(bounce.pole - complex(ref.real, abs(ref.imag))) / abs(ref))
+    assert errs[1] < 2e-6 and errs[0] / errs[1] > 4
+    # the paper's ω_r, evaluated at the real frequency, is not the pole's frequency
+    assert abs(bounce.omega / bounce.pole.imag - 1) > 1e-3
+
+
+def _mp_matrices(geom, mp):
+    """The FE matrices of ``geom`` assembled in mpmath (40 digits)."""
+    le = mp.mpf(geom.length) / geom.elements
+    d = mp.mpf(geom.diameter)
+    EI = mp.mpf(geom.youngs_modulus) * mp.pi * d**4 / 64
+    rA = mp.mpf(geom.density) * mp.pi * d**2 / 4
+    l2 = le * le
+    Ke = EI / le**3 * mp.matrix([[12, 6 * le, -12, 6 * le], [6 * le, 4 * l2, -6 * le, 2 * l2],
+                                 [-12, -6 * le, 12, -6 * le], [6 * le, 2 * l2, -6 * le, 4 * l2]])
+    Me = rA * le / 420 * mp.matrix([[156, 22 * le, 54, -13 * le], [22 * le, 4 * l2, 13 * le, -3 * l2],
+                                    [54, 13 * le, 156, -22 * le], [-13 * le, -3 * l2, -22 * le, 4 * l2]])
+    N = geom.n_dofs
+    K, M = mp.zeros(N, N), mp.zeros(N, N)
+    for e in range(geom.elements):
+        for i in range(4):
+            for j in range(4):
+                K[2 * e + i, 2 * e + j] += Ke[i, j]
+                M[2 * e + i, 2 * e + j] += Me[i, j]
+    return K, M
+
+
+def test_undamped_basis_and_omega_r_to_1e9_against_40_digits():
+    mp = pytest.importorskip("mpmath")
+    mp.mp.dps = 40
+    g = ShaftGeometry(elements=20)
+    b = Bearing(1e4, 1000.0, 0.5)
+    K, M = _mp_matrices(g, mp)
+    N = g.n_dofs
+    for j in (0, N - 2):
+        K[j, j] += b.k
+    L = mp.cholesky(M)
+    Li = L**-1
+    S = Li * K * Li.T
+    ref = sorted(float(x) for x in mp.eigsy((S + S.T) / 2, eigvals_only=True))
+    shaft = Shaft(g, b)
+    lam, _ = shaft.undamped_modes()
+    np.testing.assert_allclose(lam[:8], ref[:8], rtol=1e-13)      # double eigh alone: 2e-8 on mode 1
+    # ω_r of mode 1 by inverse iteration on (17) and a secant on ω, all in 40 digits
+    m1 = complex_modes(shaft, 2).modes[0]
+
+    def lam_of(w, lam0):
+        Ks = K.copy()
+        for j in (0, N - 2):
+            Ks[j, j] += b.c * (1j * w) ** mp.mpf(b.alpha)
+        x, lam_ = mp.matrix([1] * N), mp.mpc(lam0)
+        for _ in range(5):
+            x = mp.lu_solve(Ks - lam_ * M, M * x)
+            lam_ = (x.T * Ks * x)[0] / (x.T * M * x)[0]
+        return lam_
+
+    w0, w1 = mp.mpf(m1.omega) * (1 + mp.mpf(1e-6)), mp.mpf(m1.omega)
+    g0 = mp.re(mp.sqrt(lam_of(w0, m1.lam))) - w0
+    for _ in range(6):
+        g1 = mp.re(mp.sqrt(lam_of(w1, m1.lam))) - w1
+        if abs(g1) < mp.mpf(10) ** -30 * w1:
+            break
+        w0, w1, g0 = w1, w1 - g1 * (w1 - w0) / (g1 - g0), g1
+    err = abs(m1.omega / float(w1) - 1)
+    assert err < 1e-9, err
+    assert m1.omega_error / m1.omega < 1e-9 and err < 10 * m1.omega_error / m1.omega + 1e-15

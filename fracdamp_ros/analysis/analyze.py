@@ -55,8 +55,11 @@ class Peak:
     fitted_frequency_hz: float | None = None   # time-domain fit (dominant peak only)
     fitted_decay_rate: float | None = None
     nearest_mode: int | None = None
-    mode_frequency_hz: float | None = None
+    mode_frequency_hz: float | None = None     # the paper's ω_r / 2π of the nearest mode
     relative_difference: float | None = None
+    pole_frequency_hz: float | None = None     # Im s_r / 2π, the true pole (recorded since format 2)
+    pole_decay_rate: float | None = None       # -Re s_r
+    follows: str | None = None                 # "true pole" or "omega_r": which the fit is nearer
 
 
 def fit_damped_mode(t, x, f0, sigma0):
@@ -144,6 +147,22 @@ def spectrum(t: np.ndarray, x: np.ndarray, max_peaks: int = 5, pad: int = 8):
     return f, amp, peaks, dc
 
 
+def _distance(f_fit, decay_fit, f, decay):
+    """Relative distance of a fitted (frequency, decay) from a model's."""
+    return abs(f_fit - f) / f + abs(decay_fit - decay) / max(abs(decay), 1e-12)
+
+
+def _logged_pole(modes, fields, r):
+    """The true pole of mode r from a logged eigenmodes row (None in files
+    before format 2, or for a mode without an oscillatory pole)."""
+    if "pole_re" not in fields or "pole_oscillatory" not in fields:
+        return None
+    row = modes[r]
+    if row[fields.index("pole_oscillatory")] != 1.0:
+        return None
+    return complex(row[fields.index("pole_re")], row[fields.index("pole_im")])
+
+
 def _diag_float(diag: dict, *keys):
     """The first of ``keys`` in the recorded diagnostics as a float (None if
     absent: summary.json stays strict JSON, without NaN)."""
@@ -197,6 +216,8 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
                 state["peak_force"][j] = max(state["peak_force"][j], abs(fj))
         elif name == "eigenmodes":
             nf = msg.layout.dim[1].size if len(msg.layout.dim) > 1 else 6
+            label = msg.layout.dim[1].label if len(msg.layout.dim) > 1 else ""
+            state["mode_fields"] = label.split(":", 1)[1].split(",") if ":" in label else []
             state["modes"] = np.asarray(msg.data, float).reshape(-1, nf)
             state["modes_updates"] += 1
         elif name == "/diagnostics":
@@ -242,6 +263,15 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
                 r = int(np.argmin(np.abs(fm - fid)))
                 p.nearest_mode, p.mode_frequency_hz = r + 1, float(fm[r])
                 p.relative_difference = float((fid - fm[r]) / fm[r])
+                pole = _logged_pole(modes, state.get("mode_fields", []), r)
+                if pole is not None:
+                    p.pole_frequency_hz, p.pole_decay_rate = pole.imag / (2 * math.pi), -pole.real
+                    # nearer in frequency and decay together (relative distances)
+                    dec = p.fitted_decay_rate if p.fitted_decay_rate is not None else p.decay_rate
+                    paper_decay = float(np.sqrt(complex(modes[r, 2], modes[r, 3])).imag)
+
+                    p.follows = ("true pole" if _distance(fid, dec, p.pole_frequency_hz, p.pole_decay_rate)
+                                 <= _distance(fid, dec, fm[r], paper_decay) else "omega_r")
         spectra.append(WindowSpectrum(float(a), float(b), int(tt.size), dc, peaks, f, amp))
     diag = state["diag"]
     logged = None
@@ -371,6 +401,9 @@ def summary_table(s: dict) -> str:
                          f"{fmt(p['fitted_frequency_hz'], '{:.4f}'):>11} {fmt(p['fitted_decay_rate'], '{:.4g}'):>10} "
                          f"{fmt(p['nearest_mode'], '{}'):>5} "
                          f"{fmt(p['mode_frequency_hz'], '{:.4f}'):>12} {fmt(p['relative_difference'], '{:+.2%}'):>9}")
+            if p.get("pole_frequency_hz") is not None:
+                lines.append(f"    {'':10} true pole of mode {p['nearest_mode']}: {p['pole_frequency_hz']:.4f} Hz, "
+                             f"decay {p['pole_decay_rate']:.4g}/s; the run follows the {p['follows']}")
     if s["logged_modes"]:
         lines.append("  logged modes: " + ", ".join(
             f"{m['mode']}: {m['frequency_hz']:.3f} Hz (eta {m['loss_factor']:.3g}, decay {m['decay_rate']:.3g}/s)"

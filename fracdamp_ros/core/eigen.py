@@ -16,7 +16,7 @@ alone stalls at heavy damping).  Everything is exact: no modal truncation.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
 import numpy as np
@@ -34,6 +34,9 @@ class ComplexMode:
     residual: float         # normwise backward error of (17) at ω_r
     omega_undamped: float   # ω of the undamped mode it continues from
     rigid_body: bool = False  # λ = ω = 0: nothing holds the shaft in this mode (η reported as 0)
+    pole: complex | None = None  # true pole s_r (Im > 0) of det(M s² + K + Σ(k + c s^α) e eᵀ); None if not oscillatory
+    real_poles: tuple = ()       # the real poles found instead (overdamped or rigid-body modes)
+    omega_error: float = 0.0     # estimated absolute error of ω_r (rad/s): iteration + basis
 
     @property
     def w_real(self) -> np.ndarray:
@@ -71,7 +74,10 @@ class ModalResults:
             d = {"mode": i + 1, "omega": m.omega, "frequency_hz": m.omega / (2 * math.pi),
                  "loss_factor": m.loss_factor, "lambda": [m.lam.real, m.lam.imag],
                  "iterations": m.iterations, "residual": m.residual,
-                 "omega_undamped": m.omega_undamped, "rigid_body": m.rigid_body}
+                 "omega_undamped": m.omega_undamped, "rigid_body": m.rigid_body,
+                 "omega_error": m.omega_error,
+                 "pole": None if m.pole is None else [m.pole.real, m.pole.imag],
+                 "real_poles": list(m.real_poles)}
             if shapes:
                 d["w_real"] = m.w_real.tolist()
                 d["w_phase"] = m.w_phase.tolist()
@@ -179,7 +185,7 @@ def complex_modes(shaft: Shaft, n_modes: int = 10, rtol: float = 1e-10,
             lam, omega, it = _continuation(shaft, sec, r, rtol, max_iter)
             modes[i] = (r, lam, omega, it)
             lams[i] = lam
-    out = []
+    out, roots = [], []
     Kshaft, M = shaft.K_shaft, shaft.M
     nK, nM = np.linalg.norm(Kshaft, 1) + shaft.k.max(), np.linalg.norm(M, 1)
     for r, lam, omega, it in modes:
@@ -196,12 +202,87 @@ def complex_modes(shaft: Shaft, n_modes: int = 10, rtol: float = 1e-10,
         resid = np.linalg.norm(Kstar @ phi - lam * (M @ phi), 1) / (
             (nK + abs(lam) * nM) * np.linalg.norm(phi, 1))
         eta = 0.0 if r < n_rigid else lam.imag / lam.real
-        mode = ComplexMode(lam, omega, eta, phi, it, float(resid), math.sqrt(lam0[r]), r < n_rigid)
+        roots.append(None if r < n_rigid else true_pole(shaft, sec, r, lam))
+        err = 0.0 if r < n_rigid else _omega_error(shaft, sec, r, lam, omega)
+        mode = ComplexMode(lam, omega, eta, phi, it, float(resid), math.sqrt(lam0[r]), r < n_rigid,
+                           omega_error=err)
         if not (math.isfinite(omega) and math.isfinite(eta) and np.all(np.isfinite(phi))):
             raise ArithmeticError(f"mode {r + 1}: no finite solution of (17) was found "
                                   f"(omega = {omega!r}, loss factor = {eta!r})")
         out.append(mode)
+    out = [replace(m, pole=pole, real_poles=reals)
+           for m, (pole, reals) in zip(out, _assign_poles(shaft, roots, n_rigid))]
     return ModalResults(tuple(out), time.perf_counter() - t0)
+
+
+def _d_at(shaft: Shaft, s: complex) -> np.ndarray:
+    """Damper part of the support stiffness at complex s: c_j s^α_j
+    (principal branch, the cut on the negative real axis)."""
+    return np.array([b.c * complex(s) ** b.alpha if b.c > 0 else 0j for b in shaft.bearings])
+
+
+def true_pole(shaft: Shaft, sec: "_Secular", r: int, lam_r: complex, tol: float = 1e-14):
+    """The true pole of mode r: the root of det(M s² + K + Σ (k + c s^α) e eᵀ)
+    near s = i √λ_r on the principal sheet, by a secant iteration on the
+    secular determinant with λ = -s² and the dampers evaluated at s itself
+    (not at iω as in (17)).  Returns s (Im s > 0) for an oscillatory mode;
+    a real s when the iteration lands on the real axis (an overdamped mode;
+    see :func:`_viscous_real_poles`); None when it does not converge."""
+    def F(s):
+        return sec.f(-s * s, _d_at(shaft, s), r)
+
+    x0 = 1j * np.sqrt(complex(lam_r))         # λ ≈ -s²; principal root: Im x0 ≥ 0
+    x1 = x0 * (1 + 1e-7) + 1e-9 * abs(x0) * 1j
+    f0, f1 = F(x0), F(x1)
+    with np.errstate(all="ignore"):
+        for _ in range(80):
+            if f1 == f0 or not np.isfinite(f1):
+                break
+            x0, x1, f0 = x1, x1 - f1 * (x1 - x0) / (f1 - f0), f1
+            f1 = F(x1)
+            if abs(x1 - x0) <= tol * abs(x1):
+                break
+    if not (np.isfinite(x1) and abs(x1 - x0) <= 1e-10 * abs(x1)):
+        return None
+    return complex(x1.real, abs(x1.imag)) if abs(x1.imag) > 1e-9 * abs(x1) else float(x1.real)
+
+
+def _viscous_real_poles(shaft: Shaft) -> np.ndarray:
+    """All real poles of a shaft with viscous bearings (α = 1): the real
+    eigenvalues of the linearised quadratic eigenproblem, ascending in |s|."""
+    N = shaft.N
+    C = np.zeros((N, N))
+    C[shaft.bearing_dofs, shaft.bearing_dofs] = shaft.c
+    Minv = np.linalg.inv(shaft.M)
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-Minv @ shaft.stiffness(), -Minv @ C]])
+    ev = np.linalg.eigvals(A)
+    real = ev[np.abs(ev.imag) <= 1e-9 * np.abs(ev)].real
+    return real[np.argsort(np.abs(real))]
+
+
+def _assign_poles(shaft: Shaft, found: list, n_rigid: int):
+    """(pole or None, real poles) per mode.  Oscillatory poles are the secant
+    roots; for viscous bearings the overdamped modes share out the real poles
+    of the quadratic eigenproblem, two each (the one the secant found
+    first), so that two modes never report the same pair.  With α < 1 a
+    real root would lie on the branch cut: not a pole, none is reported."""
+    out = [(None, (0.0,)) if r < n_rigid else (s if isinstance(s, complex) else None, ())
+           for r, s in enumerate(found)]
+    over = [r for r, s in enumerate(found) if r >= n_rigid and not isinstance(s, complex)]
+    if not over or not np.all(shaft.alpha == 1.0):
+        return out
+    free = [x for x in _viscous_real_poles(shaft) if abs(x) > 1e-9 * max(1.0, abs(x))]
+    for r in over:
+        pair = []
+        for want in ([found[r]] if found[r] is not None else []) + [None, None]:
+            if len(pair) == 2 or not free:
+                break
+            i = (int(np.argmin([abs(x - want) for x in free])) if want is not None
+                 else int(np.argmin([abs(math.log(abs(x)) - math.log(abs(pair[0]))) for x in free]))
+                 if pair else 0)
+            pair.append(free.pop(i))
+        out[r] = (None, tuple(sorted(pair)))
+    return out
 
 
 def rigid_body_count(shaft: Shaft) -> int:
@@ -212,6 +293,18 @@ def rigid_body_count(shaft: Shaft) -> int:
     static = {int(dof) for dof, b in zip(shaft.bearing_dofs, shaft.bearings)
               if b.k > 0 or (b.alpha == 0 and b.c > 0)}
     return max(0, 2 - len(static))
+
+
+def _omega_error(shaft, sec, r, lam, omega) -> float:
+    """Error estimate of ω_r: what is left of the fixed point ω = Re √λ(ω),
+    plus the undamped basis (eigenvalues refined to ~1e-15; the bearing rows
+    u_i carry the vectors' error δ, and the damper shift λ - λ0_r scales as
+    u², so δλ ≈ 2 δ |λ - λ0_r|), plus rounding."""
+    lam_chk = sec.root(lam, _d_of(shaft, omega), r)
+    iteration = abs(_omega_of(lam_chk) - omega)
+    delta = float(shaft.vector_error[r]) if hasattr(shaft, "vector_error") else 0.0
+    basis = 2.0 * delta * abs(lam - sec.lam0[r]) / (2.0 * max(omega, 1e-300))
+    return float(iteration + basis + 4e-16 * omega)
 
 
 def _omega_of(lam: complex) -> float:

@@ -73,33 +73,57 @@ class Bearing:
         return self.k + self.c * (1j * omega) ** self.alpha
 
 
-def beam_element(geom: ShaftGeometry):
-    """Element stiffness and consistent mass (4×4) of one beam element."""
-    le = geom.length / geom.elements
-    EI, rA = geom.youngs_modulus * geom.inertia, geom.density * geom.area
+# π to extended precision, for the extended-precision assembly below
+_PI_LD = np.longdouble("3.14159265358979323846264338327950288")
+
+
+def beam_element(geom: ShaftGeometry, dtype=float):
+    """Element stiffness and consistent mass (4×4) of one beam element,
+    computed in ``dtype`` (np.longdouble for the refinement of the modes)."""
+    one = dtype(1)
+    pi = _PI_LD if dtype is np.longdouble else math.pi
+    le = one * geom.length / geom.elements
+    d = one * geom.diameter
+    EI = one * geom.youngs_modulus * (pi * d**4 / 64)
+    rA = one * geom.density * (pi * d**2 / 4)
     l, l2 = le, le * le
     Ke = EI / le**3 * np.array([[12, 6 * l, -12, 6 * l],
                                 [6 * l, 4 * l2, -6 * l, 2 * l2],
                                 [-12, -6 * l, 12, -6 * l],
-                                [6 * l, 2 * l2, -6 * l, 4 * l2]])
+                                [6 * l, 2 * l2, -6 * l, 4 * l2]], dtype=dtype)
     Me = rA * le / 420 * np.array([[156, 22 * l, 54, -13 * l],
                                    [22 * l, 4 * l2, 13 * l, -3 * l2],
                                    [54, 13 * l, 156, -22 * l],
-                                   [-13 * l, -3 * l2, -22 * l, 4 * l2]])
+                                   [-13 * l, -3 * l2, -22 * l, 4 * l2]], dtype=dtype)
     return Ke, Me
 
 
-def assemble(geom: ShaftGeometry):
+def assemble(geom: ShaftGeometry, dtype=float):
     """Global shaft mass and stiffness (dense N×N; bandwidth 4)."""
-    Ke, Me = beam_element(geom)
+    Ke, Me = beam_element(geom, dtype)
     N = geom.n_dofs
-    K = np.zeros((N, N))
-    M = np.zeros((N, N))
+    K = np.zeros((N, N), dtype)
+    M = np.zeros((N, N), dtype)
     for e in range(geom.elements):
         s = slice(2 * e, 2 * e + 4)
         K[s, s] += Ke
         M[s, s] += Me
     return M, K
+
+
+def _banded_product(A, P, half_bandwidth: int = 3):
+    """A @ P for a banded A (the FE matrices: two DOFs per node, so 3 off
+    the diagonal), diagonal by diagonal: O(N²) instead of O(N³), which
+    matters in np.longdouble (no BLAS)."""
+    n = A.shape[0]
+    out = np.zeros_like(P)
+    for o in range(-half_bandwidth, half_bandwidth + 1):
+        d = np.diagonal(A, o)[:, None]
+        if o >= 0:
+            out[:n - o] += d * P[o:]
+        else:
+            out[-o:] += d * P[:n + o]
+    return out
 
 
 class Shaft:
@@ -163,8 +187,46 @@ class Shaft:
 
     def undamped_modes(self):
         """(ω0², Φ0): eigenpairs of (K, M) with K_supp = k, mass-normalised
-        (Φ0ᵀ M Φ0 = I), ascending."""
-        if self._modal is None:
+        (Φ0ᵀ M Φ0 = I), ascending.
+
+        The eigenvalues spread over 10 decades, and in double precision the
+        low ones carry an error of about ε λ_max/λ (1e-8 relative for mode 1).
+        They are therefore refined by the Rayleigh quotient of each computed
+        vector with K and M assembled and multiplied in extended precision
+        (np.longdouble): the vectors' error enters squared, leaving ~1e-14.
+        """
+        if self._modal is None:       # also sets self.vector_error (relative error of each Φ0 column)
             lam, phi = linalg.eigh(self.stiffness(), self.M)
+            lam = self._rayleigh_refined(phi, lam)
             self._modal = (np.clip(lam, 0.0, None), phi)
         return self._modal
+
+    def _rayleigh_refined(self, phi, lam):
+        """Rayleigh quotients φᵀKφ / φᵀMφ in extended precision, and one
+        first-order correction of the vectors from the extended-precision
+        residual, e_i = Σ_j φ_j φ_jᵀ r_i / (λ_i - λ_j).  Sets
+        ``self.vector_error``: the size of the correction a second pass
+        would still make (M-norm), an a-posteriori estimate of how well the
+        columns of Φ0 (and the bearing rows u_i) are known."""
+        ld = np.longdouble
+        M, K = assemble(self.geom, ld)
+        K[self.bearing_dofs, self.bearing_dofs] += self.k.astype(ld)
+
+        def quotient_and_correction(phi):
+            P = phi.astype(ld)
+            KP, MP = _banded_product(K, P), _banded_product(M, P)
+            rq = np.einsum("ij,ij->j", P, KP) / np.einsum("ij,ij->j", P, MP)
+            lamf = rq.astype(float)
+            R = (KP - rq * MP).astype(float)             # residuals, one column per mode
+            with np.errstate(divide="ignore", invalid="ignore"):
+                C = (phi.T @ R) / (lamf[None, :] - lamf[:, None])
+            C[~np.isfinite(C)] = 0.0
+            np.fill_diagonal(C, 0.0)
+            return lamf, C
+
+        lamf, C = quotient_and_correction(phi)
+        phi[:] = phi + phi @ C                           # (K - λ_i M)(φ_i + e_i) ≈ 0
+        phi /= np.sqrt(np.einsum("ij,ij->j", phi, self.M @ phi))
+        lamf, C = quotient_and_correction(phi)
+        self.vector_error = np.linalg.norm(C, axis=0)
+        return lamf

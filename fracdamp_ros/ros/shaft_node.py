@@ -60,8 +60,18 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
 MODAL_FIELDS = ("omega", "loss_factor", "q", "q_dot", "energy")
-EIGEN_FIELDS = ("omega", "loss_factor", "lambda_re", "lambda_im", "iterations", "residual", "rigid_body")
+# pole_re/pole_im: the true pole s_r when pole_oscillatory = 1; otherwise the
+# first real pole found (rigid body: 0) and pole_im = 0.  Never NaN.
+EIGEN_FIELDS = ("omega", "loss_factor", "lambda_re", "lambda_im", "iterations", "residual", "rigid_body",
+                "pole_re", "pole_im", "pole_oscillatory")
 DIAG_PREFIX = "fracdamp_ros"   # status name: DIAG_PREFIX + the node's full name
+
+
+def _pole_columns(mode):
+    """(pole_re, pole_im, pole_oscillatory) of an eigenmodes row."""
+    if mode.pole is not None:
+        return mode.pole.real, mode.pole.imag, 1.0
+    return (mode.real_poles[0] if mode.real_poles else 0.0), 0.0, 0.0
 
 
 def to_json(doc) -> str:
@@ -622,7 +632,7 @@ class ShaftNode(Node):
             return
         self.modes, self.modes_error = modes, ""
         rows = np.array([[m.omega, m.loss_factor, m.lam.real, m.lam.imag, m.iterations, m.residual,
-                          float(m.rigid_body)] for m in modes.modes], float)
+                          float(m.rigid_body), *_pole_columns(m)] for m in modes.modes], float)
         arr = Float64MultiArray(data=rows.ravel().tolist())
         nf = len(EIGEN_FIELDS)
         arr.layout.dim = [MultiArrayDimension(label="mode", size=len(rows), stride=len(rows) * nf),
