@@ -110,7 +110,23 @@ def _shaft_args(p):
         for q in ("k", "c", "alpha"):
             p.add_argument(f"--{side}-{q}", type=_finite(f"{side}-{q}"), default=None,
                            help=f"{side} bearing {q} (overrides --{q})")
+    p.add_argument("--bearing", action="append", type=_bearing_spec, default=None, metavar="NODE:K:C:ALPHA",
+                   help="a bearing at NODE (0-based); repeat for each one. Given, the list replaces "
+                        "the two end bearings (and --k/--c/--alpha, --left-*/--right-*)")
     p.add_argument("--json", action="store_true")
+
+
+def _bearing_spec(text):
+    """NODE:K:C:ALPHA -> (node, Bearing); argparse reports a ValueError as a bad value."""
+    from .core.shaft import Bearing
+    parts = text.split(":")
+    if len(parts) != 4:
+        raise argparse.ArgumentTypeError(f"expected NODE:K:C:ALPHA, got {text!r}")
+    try:
+        node = int(parts[0])
+        return node, Bearing(*(float(x) for x in parts[1:]))
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: {e}") from None
 
 
 def _shaft_from(a):
@@ -120,18 +136,24 @@ def _shaft_from(a):
     def bearing(side):
         g = lambda q: getattr(a, f"{side}_{q}") if getattr(a, f"{side}_{q}") is not None else getattr(a, q)  # noqa: E731
         return Bearing(g("k"), g("c"), g("alpha"))
-    return geom, bearing("left"), bearing("right")
+    if a.bearing:
+        return geom, a.bearing
+    return geom, [(0, bearing("left")), (geom.elements, bearing("right"))]
+
+
+def _bearings_text(bearings):
+    return "; ".join(f"node {n}: k={b.k:g} c={b.c:g} a={b.alpha:g}" for n, b in bearings)
 
 
 def cmd_modes(a):
     from .core.eigen import complex_modes
     from .core.shaft import Shaft
-    geom, left, right = _shaft_from(a)
-    res = complex_modes(Shaft(geom, left, right), a.modes)
+    geom, bearings = _shaft_from(a)
+    res = complex_modes(Shaft(geom, bearings=bearings), a.modes)
     if a.json:
         return res.as_dict(shapes=a.shapes)
     lines = [f"complex modes, {geom.elements} elements, d={geom.diameter:g} m; "
-             f"left k={left.k:g} c={left.c:g} a={left.alpha:g}, right k={right.k:g} c={right.c:g} a={right.alpha:g}",
+             f"bearings {_bearings_text(bearings)}",
              f"{'mode':>4} {'omega_r (rad/s)':>16} {'f (Hz)':>12} {'eta_r':>12} {'iter':>5} {'backward err':>13}"
              f"  {'true pole s_r (1/s)':>28}"]
     for i, m in enumerate(res.modes):
@@ -151,9 +173,9 @@ def cmd_simulate(a):
                                 substeps=a.substeps)
         title = f"seismic case {a.case}: {SEISMIC_CASES[a.case]['expect']}"
     else:
-        geom, left, right = _shaft_from(a)
-        plant = ShaftPlant(geom, left, right, dt=a.t_end / a.steps, history=a.history, form=a.form,
-                           substeps=a.substeps)
+        geom, bearings = _shaft_from(a)
+        plant = ShaftPlant(geom, dt=a.t_end / a.steps, history=a.history, form=a.form,
+                           substeps=a.substeps, bearings=bearings)
         if a.imposed:
             plant.seismic_start(a.imposed)
         w0 = plant.end_displacement

@@ -344,3 +344,35 @@ def test_undamped_basis_and_omega_r_to_1e9_against_40_digits():
     err = abs(m1.omega / float(w1) - 1)
     assert err < 1e-9, err
     assert m1.omega_error / m1.omega < 1e-9 and err < 10 * m1.omega_error / m1.omega + 1e-15
+
+
+THREE = [(0, Bearing(1e4, 50.0, 0.5)), (30, Bearing(2e4, 300.0, 0.8)), (60, Bearing(1e4, 50.0, 0.5))]
+
+
+def test_three_bearings_modes_satisfy_the_eigenproblem_and_poles_the_determinant():
+    shaft = Shaft(GEOM, bearings=THREE)
+    assert list(shaft.bearing_dofs) == [0, 60, 120]
+    res = complex_modes(shaft, 6)
+    for m in res.modes:
+        assert m.residual < 1e-13                   # normwise backward error of (17)
+        sv = np.linalg.svd(_support_matrix(shaft, m.pole), compute_uv=False)
+        assert sv[-1] / sv[0] < 1e-13
+    # the mid-span bearing matters: the first bending mode moves against two bearings
+    two = complex_modes(Shaft(GEOM, bearings=[THREE[0], THREE[2]]), 6)
+    assert abs(res.omega[2] / two.omega[2] - 1) > 1e-3
+
+
+def test_three_bearings_propagator_against_full_history_and_exact():
+    from fracdamp_ros.core.exact import shaft_exact_response
+    shaft = Shaft(GEOM, bearings=THREE)
+    u0 = shaft.static_deflection(1e-3)
+    ref = shaft_exact_response(shaft, 0.3, 1e-3, x0=u0).x
+    runs = {}
+    for hist, s in (("soe", 32), ("full", 4), ("soe", 4)):
+        p = ShaftPlant(GEOM, dt=1e-3, history=hist, substeps=s, bearings=THREE)
+        p.reset(u0)
+        p.set_base(0.0, 0.0, 0.0)
+        runs[hist, s] = p.advance(300).end_displacement
+    np.testing.assert_allclose(runs["soe", 4], runs["full", 4], rtol=0, atol=1e-9 * 1e-3)
+    assert np.max(np.abs(runs["soe", 32] - ref)) < 0.01 * 1e-3
+    assert np.max(np.abs(runs["soe", 32] - ref)) < np.max(np.abs(runs["soe", 4] - ref))

@@ -147,6 +147,10 @@ def spectrum(t: np.ndarray, x: np.ndarray, max_peaks: int = 5, pad: int = 8):
     return f, amp, peaks, dc
 
 
+def _bearing_label(j: int, n: int) -> str:
+    return ("left", "right")[j] if n == 2 else f"bearing {j}"
+
+
 def _distance(f_fit, decay_fit, f, decay):
     """Relative distance of a fitted (frequency, decay) from a model's."""
     return abs(f_fit - f) / f + abs(decay_fit - decay) / max(abs(decay), 1e-12)
@@ -183,11 +187,11 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
     else:  # given relative to the start of the run
         windows = [(t0 + a, t0 + b) for a, b in windows]
     env_w = _Envelope(t0, t1)
-    env_f = [_Envelope(t0, t1), _Envelope(t0, t1)]
+    env_f = []                       # one envelope per bearing, as many as the run has
     win_t = [[] for _ in windows]
     win_x = [[] for _ in windows]
     state = dict(n=0, w_first=None, crossings=0, last_sign=0, peak_abs=0.0,
-                 peak_force=[0.0, 0.0], inputs=0, diag={}, modes=None, modes_updates=0)
+                 peak_force=[], inputs=0, diag={}, modes=None, modes_updates=0)
     total = sum(run.counts.get(run.topic(s) or "", 0) for s in ("end_displacement", "bearing_forces"))
     bar = Progress(total, f"analyze {os.path.basename(path)} pass 1", progress)
     for name, t, msg in run.messages(["end_displacement", "bearing_forces", "eigenmodes",
@@ -211,7 +215,10 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
                     win_t[k].append(t)
                     win_x[k].append(w)
         elif name == "bearing_forces":
-            for j, fj in enumerate(list(msg.data)[:2]):
+            for j, fj in enumerate(msg.data):
+                if j == len(env_f):
+                    env_f.append(_Envelope(t0, t1))
+                    state["peak_force"].append(0.0)
                 env_f[j].add(t, fj)
                 state["peak_force"][j] = max(state["peak_force"][j], abs(fj))
         elif name == "eigenmodes":
@@ -321,7 +328,7 @@ def _plot_run(res, out_dir, stem):
     for j, (tf, lf, hf) in enumerate(a["env_f"]):
         if tf.size:
             ax[1].fill_between(tf - t0, lf, hf, color=f"C{j + 1}", alpha=0.6, step="mid",
-                               label=["left", "right"][j])
+                               label=_bearing_label(j, len(a["env_f"])))
     ax[1].set_ylabel("bearing force (N)")
     ax[1].set_xlabel("run time (s)")
     if any(tf.size for tf, _, _ in a["env_f"]):
@@ -387,8 +394,9 @@ def summary_table(s: dict) -> str:
              f"  initial {s['w_initial_m']:.4e} m, final {s['w_final_m']:.4e} m, peak |w| {s['peak_abs_w_m']:.4e} m",
              f"  overshoot {fmt(s['overshoot'])}, settling time {s['settling_time_s']:.4g} s, "
              f"zero crossings {s['zero_crossings']}",
-             f"  peak bearing force left {s['peak_bearing_force_N'][0]:.4g} N, "
-             f"right {s['peak_bearing_force_N'][1]:.4g} N",
+             "  peak bearing force " + ", ".join(
+                 f"{_bearing_label(j, len(s['peak_bearing_force_N']))} {x:.4g} N"
+                 for j, x in enumerate(s["peak_bearing_force_N"])),
              f"  inputs recorded {s['inputs_recorded']}, rejected {fmt(s['inputs_rejected'], '{}')}, "
              f"late ticks {fmt(s['late_ticks'], '{}')}, measured RTF {fmt(s['real_time_factor_measured'])}"]
     for w in s["windows"]:

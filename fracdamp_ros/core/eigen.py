@@ -90,12 +90,36 @@ def _d_of(shaft: Shaft, omega: float) -> np.ndarray:
     return np.array([b.c * (1j * omega) ** b.alpha if b.c > 0 else 0j for b in shaft.bearings])
 
 
+def _det_adj(A: np.ndarray):
+    """det(A) and adj(A) of a small B × B matrix (B = number of bearings),
+    by cofactors, so that adj stays defined where A is singular.  B ≤ 2
+    (the common cases) in closed form: this runs in the inner iteration."""
+    B = A.shape[0]
+    if B == 1:
+        return A[0, 0], np.ones((1, 1), A.dtype)
+    if B == 2:
+        return (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0],
+                np.array([[A[1, 1], -A[0, 1]], [-A[1, 0], A[0, 0]]]))
+    adj = np.empty_like(A)
+    for i in range(B):
+        for j in range(B):
+            minor = np.delete(np.delete(A, j, axis=0), i, axis=1)
+            adj[i, j] = (-1) ** (i + j) * np.linalg.det(minor)
+    return A[0] @ adj[:, 0], adj
+
+
 class _Secular:
+    """The damped problem in the undamped basis: diag(λ0) + U D Uᵀ, a
+    diagonal plus a rank-B term (B bearings, D = their damper stiffnesses)."""
+
     def __init__(self, lam0, U):
         self.lam0 = lam0
-        self.U = U           # (N, 2): row i = u_i
-        # the three distinct products u_i0², u_i0 u_i1, u_i1² of the 2×2 sums
-        self.P = np.column_stack((U[:, 0] ** 2, U[:, 0] * U[:, 1], U[:, 1] ** 2))
+        self.U = U           # (N, B): row i = u_i, mode i at the bearings
+        B = U.shape[1]
+        self.B = B
+        # u_i u_iᵀ flattened: G = Σ u_i u_iᵀ/(λ0_i - λ) is one product with them
+        self.P = (U[:, :, None] * U[:, None, :]).reshape(-1, B * B)
+        self.eye = np.eye(B)
 
     def f(self, lam, d, r):
         """δ det(I + D G) with the λ0_r pole removed (δ = λ0_r - λ),
@@ -103,13 +127,11 @@ class _Secular:
         δ det(A + D u_r u_rᵀ/δ) = δ det A + u_rᵀ adj(A) D u_r, A = I + D G."""
         delta = self.lam0 - lam
         delta[r] = np.inf                         # excludes mode r from G
-        g00, g01, g11 = (1.0 / delta) @ self.P
-        a00, a01 = 1.0 + d[0] * g00, d[0] * g01
-        a10, a11 = d[1] * g01, 1.0 + d[1] * g11
-        u0, u1 = self.U[r]
-        du0, du1 = d[0] * u0, d[1] * u1
-        adj = u0 * (a11 * du0 - a01 * du1) + u1 * (-a10 * du0 + a00 * du1)
-        return (a00 * a11 - a01 * a10) * (self.lam0[r] - lam) + adj
+        B = self.B
+        A = self.eye + d[:, None] * ((1.0 / delta) @ self.P).reshape(B, B)
+        u = self.U[r]
+        det, adj = _det_adj(A)
+        return det * (self.lam0[r] - lam) + u @ adj @ (d * u)
 
     def root(self, lam_start, d, r, tol=1e-14, maxit=60):
         x0 = lam_start
@@ -134,9 +156,8 @@ class _Secular:
             x[r] = 1.0
             return x
         G = (U.T / delta) @ U
-        M2 = np.eye(2) + d[:, None] * G
-        i = int(np.argmax(np.abs(M2).sum(axis=1)))
-        xi = np.array([-M2[i, 1], M2[i, 0]])
+        M2 = np.eye(self.B) + d[:, None] * G
+        xi = np.linalg.svd(M2)[2][-1].conj()       # null vector of I + D G
         return -(U @ xi) / delta
 
 
@@ -289,7 +310,7 @@ def rigid_body_count(shaft: Shaft) -> int:
     """Rigid-body modes of the supported shaft: a free beam has two (bounce
     and rock); each support that resists a static displacement (a spring
     k > 0, or a damper with α = 0, which is a spring c) at its own node
-    removes one."""
+    removes one, up to both."""
     static = {int(dof) for dof, b in zip(shaft.bearing_dofs, shaft.bearings)
               if b.k > 0 or (b.alpha == 0 and b.c > 0)}
     return max(0, 2 - len(static))

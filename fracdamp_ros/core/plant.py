@@ -1,4 +1,4 @@
-"""Streaming plants for the node and the command line: the FE shaft on two
+"""Streaming plants for the node and the command line: the FE shaft on
 fractional bearings, and the 1-DOF oscillator, behind one small interface.
 
 A plant holds its inputs (zero-order hold), advances n steps at a time and
@@ -98,16 +98,18 @@ class _Plant:
 
 
 class ShaftPlant(_Plant):
-    """The FE shaft on two fractional bearings, stepped by Newmark–GL."""
+    """The FE shaft on fractional bearings, stepped by Newmark–GL: the
+    paper's two end bearings (``left``, ``right``), or ``bearings``, a list
+    of (node, Bearing)."""
 
     kind = "shaft"
 
     def __init__(self, geom: ShaftGeometry = ShaftGeometry(), left: Bearing = Bearing(),
                  right: Bearing | None = None, dt: float = 1e-3, history: str = "soe",
                  form: str = "caputo", n_modal: int = 10, max_energy: float = 1e12,
-                 substeps: int = 1):
+                 substeps: int = 1, bearings=None):
         super().__init__(dt, history, form, max_energy, substeps)
-        self.shaft = Shaft(geom, left, right)
+        self.shaft = Shaft(geom, left, right, bearings=bearings)
         self.end_dof = self.shaft.end_dof
         self.n_modal = min(int(n_modal), self.shaft.N)
         self._modal_basis = (None, None)
@@ -128,12 +130,15 @@ class ShaftPlant(_Plant):
         f[dw], f[dth] = force, moment
         self.force = f
 
-    def set_base(self, y_left: float, y_right: float) -> None:
-        self.base = np.array([y_left, y_right], dtype=float)
+    def set_base(self, *y: float) -> None:
+        """Base displacement under each bearing (m), in bearing order."""
+        if len(y) != len(self.shaft.bearings):
+            raise ValueError(f"set_base needs {len(self.shaft.bearings)} values, got {len(y)}")
+        self.base = np.array(y, dtype=float)
 
     # -- parameters --------------------------------------------------------
     def set_bearing(self, j: int, **changes) -> None:
-        """Change k, c and/or α of bearing j (0 left, 1 right); history kept.
+        """Change k, c and/or α of bearing j (in node order: 0 left); history kept.
         Invalid values raise before anything changes (``with_bearing``)."""
         self.shaft = self.shaft.with_bearing(j, **changes)
         self.nm.set_support(j, **changes)
@@ -143,7 +148,7 @@ class ShaftPlant(_Plant):
     def reset(self, u0=None) -> None:
         """Back to rest (or to ``u0``) with the history cleared; inputs zeroed."""
         self.force = np.zeros(self.shaft.N)
-        self.base = np.zeros(2)
+        self.base = np.zeros(len(self.shaft.bearings))
         self._make_integrator(np.zeros(self.shaft.N) if u0 is None else np.asarray(u0, dtype=float))
 
     def seismic_start(self, end_displacement: float = 3e-3) -> np.ndarray:

@@ -1,8 +1,9 @@
-"""Euler–Bernoulli shaft on two fractional bearings (paper section 3).
+"""Euler–Bernoulli shaft on fractional bearings (paper section 3).
 
 Two DOFs per node (w, θ), consistent mass, ``elements`` elements,
-N = 2 (elements + 1) DOFs.  The bearings act on the w of the first node
-(DOF 0) and of the last node (DOF N - 2), 0-based.
+N = 2 (elements + 1) DOFs.  The bearings are a list of (node, Bearing);
+each acts on the w of its node (DOF 2·node, 0-based).  The paper's two are
+at the first node (DOF 0) and the last (DOF N - 2), the default.
 """
 from __future__ import annotations
 
@@ -130,13 +131,31 @@ class Shaft:
     """A shaft and its two bearings: matrices, static deflection, modal basis."""
 
     def __init__(self, geom: ShaftGeometry = ShaftGeometry(),
-                 left: Bearing = Bearing(), right: Bearing | None = None):
+                 left: Bearing = Bearing(), right: Bearing | None = None, *,
+                 bearings=None):
+        """The bearings: ``bearings``, a list of (node, Bearing) (any number,
+        at distinct nodes, sorted by node), or the paper's two end bearings
+        ``left`` and ``right`` (``right`` defaults to ``left``)."""
         self.geom = geom
-        self.bearings = [left, left if right is None else right]
+        if bearings is None:
+            bearings = [(0, left), (geom.elements, left if right is None else right)]
+        bearings = sorted(((int(n), b) for n, b in bearings), key=lambda nb: nb[0])
+        nodes = [n for n, _ in bearings]
+        if not bearings:
+            raise ValueError("a shaft needs at least one bearing")
+        if len(set(nodes)) != len(nodes):
+            raise ValueError(f"two bearings on one node {nodes}: combine them into one")
+        for n, b in bearings:
+            if not 0 <= n <= geom.elements:
+                raise ValueError(f"bearing node must be in [0, {geom.elements}], got {n}")
+            if not isinstance(b, Bearing):
+                raise TypeError(f"bearing at node {n} must be a Bearing, got {b!r}")
+        self.bearing_nodes = np.array(nodes)
+        self.bearings = [b for _, b in bearings]
         self.M, self.K_shaft = assemble(geom)
         N = geom.n_dofs
         self.N = N
-        self.bearing_dofs = np.array([0, N - 2])
+        self.bearing_dofs = 2 * self.bearing_nodes        # w of each bearing's node
         self.end_dof = N - 2
         self._modal = None
 

@@ -292,8 +292,7 @@ class ShaftNode(Node):
 
     def _on_base(self, msg):
         try:
-            y = parse_base_excitation(msg.data, 2 if self.plant.kind == "shaft" else 1,
-                                      self.p["limits.max_base"])
+            y = parse_base_excitation(msg.data, self.plant.base.size, self.p["limits.max_base"])
         except InputRejected as e:
             return self._reject("base_excitation", e)
         self._record_input("base_excitation", msg)
