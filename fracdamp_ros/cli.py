@@ -20,16 +20,15 @@ import sys
 
 import numpy as np
 
+from .core.choices import EXCITATIONS, FORMS, GL_FORMS, HISTORIES, SCHEMES, check_number
+
 
 def _finite(name):
     def conv(text):
         try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"--{name}: not a number: {text!r}") from None
-        if not math.isfinite(x):
-            raise argparse.ArgumentTypeError(f"--{name}: must be finite, got {text!r}")
-        return x
+            return check_number(f"--{name}", text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
     return conv
 
 
@@ -217,16 +216,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("response", help="time response of the 1-DOF oscillator")
     _add_osc(p)
-    p.add_argument("--excitation", choices=["ic", "impulse", "step", "force"], default="ic")
+    p.add_argument("--excitation", choices=EXCITATIONS, default="ic")
     p.add_argument("--force-file", default=None,
                    help="with --excitation force: samples F(n dt), one per line (N)")
     p.add_argument("--x0", type=_finite("x0"), default=0.0)
     p.add_argument("--v0", type=_finite("v0"), default=0.0)
     p.add_argument("--dt", type=_finite("dt"), default=1e-3)
     p.add_argument("--t-end", type=_finite("t-end"), default=20.0)
-    p.add_argument("--scheme", choices=["newmark", "euler"], default="newmark")
-    p.add_argument("--form", choices=["caputo", "riemann_liouville"], default="caputo")
-    p.add_argument("--history", choices=["full", "soe"], default="soe",
+    p.add_argument("--scheme", choices=SCHEMES, default="newmark")
+    p.add_argument("--form", choices=GL_FORMS, default="caputo")
+    p.add_argument("--history", choices=HISTORIES, default="soe",
                    help="soe: bounded history (the plant's; 1e-8 relative); full: exact GL sum, "
                         "cost growing with the run (for verification)")
     _substeps_arg(p)
@@ -250,10 +249,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=1000)
     p.add_argument("--imposed", type=_finite("imposed"), default=3e-3,
                    help="imposed right-end displacement of the static start (m); 0: start at rest")
-    p.add_argument("--history", choices=["full", "soe"], default="soe",
+    p.add_argument("--history", choices=HISTORIES, default="soe",
                    help="soe: bounded history (the plant's; 1e-8 relative); full: exact GL sum, "
                         "cost growing with the run (for verification)")
-    p.add_argument("--form", choices=["caputo", "riemann_liouville", "paper_literal"], default="caputo")
+    p.add_argument("--form", choices=FORMS, default="caputo")
     _substeps_arg(p)
     p.add_argument("--out", default=None, help="write t, w_end columns to this file")
     p.add_argument("--rows", type=int, default=21)

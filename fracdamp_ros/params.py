@@ -4,12 +4,14 @@ can be fuzzed without ROS.  The node declares exactly these.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
+from .core.choices import FORMS, HISTORIES, MODELS
 from .core.newmark import DEFAULT_SUBSTEPS, MAX_SUBSTEPS
 from .core.oscillator import OscillatorParams
-from .core.shaft import Bearing
+from .core.shaft import Bearing, ShaftGeometry
 
 
 class Param(NamedTuple):
@@ -20,7 +22,7 @@ class Param(NamedTuple):
 
 
 PARAMS = {
-    "model": ("shaft", "plant: 'shaft' (FE shaft) or 'oscillator' (1-DOF)", None, True),
+    "model": ("shaft", f"plant: one of {MODELS} (FE shaft or the 1-DOF oscillator)", None, True),
     "shaft.length": (1.0, "shaft length L (m)", (1e-3, 100.0), True),
     "shaft.diameter": (0.04, "shaft diameter d (m); the paper's frequencies need 0.04", (1e-4, 10.0), True),
     "shaft.youngs_modulus": (210e9, "Young's modulus E (Pa)", (1e6, 1e13), True),
@@ -37,8 +39,8 @@ PARAMS = {
                               "1/time_step = every step", (0.0, 100000.0), True),
     "substeps": (DEFAULT_SUBSTEPS, "internal steps per time_step, composed into one map (accuracy "
                  "at no run-time cost; 1 = the paper's step)", (1, MAX_SUBSTEPS), True),
-    "history": ("soe", "fractional history: 'soe' (bounded) or 'full' (exact GL, grows)", None, True),
-    "form": ("caputo", "GL form: caputo | riemann_liouville | paper_literal", None, True),
+    "history": ("soe", f"fractional history: one of {HISTORIES} (bounded SOE, or exact GL that grows)", None, True),
+    "form": ("caputo", f"GL form: one of {FORMS}", None, True),
     "modal.modes": (10, "modes on the modal and eigenmodes topics", (1, 50), True),
     "force.node": (-1, "node of a force with empty frame_id; -1 = right end", (-1, 100000), False),
     "seismic.end_displacement": (3e-3, "imposed right-end displacement of set_initial_deflection (m)",
@@ -59,13 +61,12 @@ PARAMS = {
     "clock.publish": (True, "with real_time_factor 0: publish /clock (one clock source per domain); "
                       "false with use_sim_time: follow an external /clock", None, True),
 }
-for _side in ("left", "right"):
+for _side in ("left", "right"):     # = BEARING_SIDES, below
     PARAMS[f"bearing_{_side}.k"] = (1e4, f"{_side} bearing stiffness k (N/m)", (0.0, 1e12), False)
     PARAMS[f"bearing_{_side}.c"] = (50.0, f"{_side} bearing damper c (N s^alpha/m)", (0.0, 1e9), False)
     PARAMS[f"bearing_{_side}.alpha"] = (1.0, f"{_side} bearing fractional order alpha", (0.0, 1.0), False)
 PARAMS = {name: Param(*spec) for name, spec in PARAMS.items()}
-CHOICES = {"model": ("shaft", "oscillator"), "history": ("soe", "full"),
-           "form": ("caputo", "riemann_liouville", "paper_literal")}
+CHOICES = {"model": MODELS, "history": HISTORIES, "form": FORMS}
 
 
 def _kind(v):
@@ -100,9 +101,7 @@ def validate_changes(current: dict, changes: dict, *, running: bool = True) -> N
             raise ValueError(f"parameter {name} must be one of {CHOICES[name]}, got {value!r}")
     p = {**current, **changes}
     try:
-        for side in ("left", "right"):
-            Bearing(p[f"bearing_{side}.k"], p[f"bearing_{side}.c"], p[f"bearing_{side}.alpha"])
-        OscillatorParams(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"], p["oscillator.alpha"])
+        plant_config(p)          # the same objects the plant is built from
     except ValueError as e:
         raise ValueError(f"invalid combination: {e}") from None
     if p["model"] == "shaft" and p["force.node"] > p["shaft.elements"]:
@@ -111,6 +110,52 @@ def validate_changes(current: dict, changes: dict, *, running: bool = True) -> N
     if n_per_pub < 0.999:
         raise ValueError(f"publish_rate {p['publish_rate']:g} Hz is faster than one step per "
                          f"time_step {p['time_step']:g} s")
+
+
+BEARING_SIDES = ("left", "right")   # the node's bearings: bearing_left.* at node 0, bearing_right.* at the end
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """What a plant is built from, turned from the parameters once: the
+    validation of a change and the node build the same objects."""
+
+    model: str
+    geometry: ShaftGeometry
+    bearings: tuple            # ((node, Bearing), ...) in node order
+    oscillator: OscillatorParams
+    dt: float
+    substeps: int
+    history: str
+    form: str
+    n_modal: int
+    max_energy: float
+
+
+def plant_config(p: dict) -> PlantConfig:
+    """Parameters (every key of PARAMS) → PlantConfig; ValueError if they
+    do not make a plant."""
+    geom = ShaftGeometry(p["shaft.length"], p["shaft.diameter"], p["shaft.youngs_modulus"],
+                         p["shaft.density"], p["shaft.elements"])
+    nodes = {"left": 0, "right": geom.elements}
+    bearings = tuple((nodes[side], Bearing(p[f"bearing_{side}.k"], p[f"bearing_{side}.c"],
+                                           p[f"bearing_{side}.alpha"])) for side in BEARING_SIDES)
+    osc = OscillatorParams(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"], p["oscillator.alpha"])
+    return PlantConfig(p["model"], geom, bearings, osc, float(p["time_step"]), int(p["substeps"]),
+                       p["history"], p["form"], int(p["modal.modes"]), float(p["limits.max_energy"]))
+
+
+def build_plant(cfg: PlantConfig):
+    """The plant of a configuration (the oscillator has no literal form:
+    it runs Caputo for ``paper_literal``)."""
+    from .core.plant import OscillatorPlant, ShaftPlant
+    if cfg.model == "oscillator":
+        o = cfg.oscillator
+        return OscillatorPlant(o.m, o.c, o.k, o.alpha, dt=cfg.dt, history=cfg.history,
+                               form="caputo" if cfg.form == "paper_literal" else cfg.form,
+                               max_energy=cfg.max_energy, substeps=cfg.substeps)
+    return ShaftPlant(cfg.geometry, dt=cfg.dt, history=cfg.history, form=cfg.form, n_modal=cfg.n_modal,
+                      max_energy=cfg.max_energy, substeps=cfg.substeps, bearings=list(cfg.bearings))
 
 
 def defaults() -> dict:

@@ -23,7 +23,7 @@ import math
 import numpy as np
 from scipy import integrate, special
 
-FORMS = ("caputo", "riemann_liouville")
+from .choices import GL_FORMS, check_choice
 
 
 def check_alpha(alpha: float, name: str = "alpha") -> float:
@@ -67,8 +67,7 @@ def gl_derivative(f, dt: float, alpha: float, form: str = "caputo") -> np.ndarra
     ndarray, shape (n,)
         D^α f at every sample, first order accurate in Δt. O(n log n) (FFT).
     """
-    if form not in FORMS:
-        raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+    check_choice("form", form, GL_FORMS)
     if not dt > 0:
         raise ValueError(f"dt must be positive, got {dt!r}")
     f = np.asarray(f, dtype=float)

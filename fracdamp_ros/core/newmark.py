@@ -40,13 +40,12 @@ paper's scheme at its own step, so it always runs with s = 1.
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
 
+from .choices import FORMS, HISTORIES, check_choice, check_number
 from .fractional import FullGLHistory, SOEHistory, check_alpha
 
-FORMS = ("caputo", "riemann_liouville", "paper_literal")
 BETA, GAMMA = 0.25, 0.5  # average acceleration: unconditionally stable
 MAX_SUBSTEPS = 1024
 # Internal steps per output step for the node and the CLI: seismic case 4
@@ -70,12 +69,7 @@ class StepRecord:
 
 
 def _check_positive(name, x, allow_zero=False):
-    x = float(x)
-    ok = math.isfinite(x) and (x >= 0 if allow_zero else x > 0)
-    if not ok:
-        rel = "non-negative" if allow_zero else "positive"
-        raise ValueError(f"{name} must be a finite {rel} number, got {x!r}")
-    return x
+    return check_number(name, x, positive=not allow_zero, nonnegative=allow_zero)
 
 
 class NewmarkGL:
@@ -125,10 +119,8 @@ class NewmarkGL:
             raise ValueError(f"substeps must be an integer in [1, {MAX_SUBSTEPS}], got {substeps!r}")
         self.substeps = 1 if form == "paper_literal" else int(substeps)
         self.h = self.dt / self.substeps            # the internal step
-        if form not in FORMS:
-            raise ValueError(f"form must be one of {FORMS}, got {form!r}")
-        if history not in ("soe", "full"):
-            raise ValueError(f"history must be 'soe' or 'full', got {history!r}")
+        check_choice("form", form, FORMS)
+        check_choice("history", history, HISTORIES)
         self.form = form
         self.history_kind = history
         self.max_energy = float(max_energy)

@@ -12,11 +12,9 @@ import math
 import numpy as np
 from scipy import integrate
 
+from .choices import EXCITATIONS, SCHEMES, check_choice, check_number
 from .fractional import check_alpha, gl_coefficients
 from .newmark import NewmarkGL
-
-SCHEMES = ("newmark", "euler")
-EXCITATIONS = ("ic", "impulse", "step", "force")
 
 
 @dataclass(frozen=True)
@@ -30,10 +28,7 @@ class OscillatorParams:
 
     def __post_init__(self):
         for name, allow_zero in (("m", False), ("c", True), ("k", True)):
-            x = float(getattr(self, name))
-            if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
-                kind = "positive" if not allow_zero else "non-negative"
-                raise ValueError(f"{name} must be a finite {kind} number, got {getattr(self, name)!r}")
+            x = check_number(name, getattr(self, name), positive=not allow_zero, nonnegative=allow_zero)
             object.__setattr__(self, name, x)
         object.__setattr__(self, "alpha", check_alpha(self.alpha))
 
@@ -200,17 +195,10 @@ def response(p: OscillatorParams, excitation: str = "ic", *, x0: float = 0.0, v0
     ``riemann_liouville`` (GL on x itself).  ``substeps`` (``newmark``
     only): internal steps per Δt, the force F(t_{n+1}) held over each step.
     """
-    if excitation not in EXCITATIONS:
-        raise ValueError(f"excitation must be one of {EXCITATIONS}, got {excitation!r}")
-    if scheme not in SCHEMES:
-        raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
-    for name, val in (("x0", x0), ("v0", v0)):
-        if not math.isfinite(float(val)):
-            raise ValueError(f"{name} must be finite, got {val!r}")
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a positive number, got {dt!r}")
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"t_end must be a positive number, got {t_end!r}")
+    check_choice("excitation", excitation, EXCITATIONS)
+    check_choice("scheme", scheme, SCHEMES)
+    x0, v0 = check_number("x0", x0), check_number("v0", v0)
+    dt, t_end = check_number("dt", dt, positive=True), check_number("t_end", t_end, positive=True)
     n = int(round(t_end / dt))
     if n < 1 or n > 5_000_000:
         raise ValueError(f"t_end/dt must give 1..5e6 steps, got {n}")

@@ -13,6 +13,7 @@ import math
 import numpy as np
 from scipy import linalg
 
+from .choices import check_number
 from .fractional import check_alpha
 
 
@@ -28,10 +29,7 @@ class ShaftGeometry:
 
     def __post_init__(self):
         for name in ("length", "diameter", "youngs_modulus", "density"):
-            x = float(getattr(self, name))
-            if not (math.isfinite(x) and x > 0):
-                raise ValueError(f"shaft.{name} must be a positive number, got {getattr(self, name)!r}")
-            object.__setattr__(self, name, x)
+            object.__setattr__(self, name, check_number(f"shaft.{name}", getattr(self, name), positive=True))
         if int(self.elements) != self.elements or not 1 <= int(self.elements) <= 2000:
             raise ValueError(f"shaft.elements must be an integer in [1, 2000], got {self.elements!r}")
         object.__setattr__(self, "elements", int(self.elements))
@@ -63,10 +61,7 @@ class Bearing:
 
     def __post_init__(self):
         for name in ("k", "c"):
-            x = float(getattr(self, name))
-            if not (math.isfinite(x) and x >= 0):
-                raise ValueError(f"bearing {name} must be a finite non-negative number, got {getattr(self, name)!r}")
-            object.__setattr__(self, name, x)
+            object.__setattr__(self, name, check_number(f"bearing {name}", getattr(self, name), nonnegative=True))
         object.__setattr__(self, "alpha", check_alpha(self.alpha))
 
     def support_stiffness(self, omega: float) -> complex:

@@ -48,10 +48,8 @@ from ..background import LatestJob
 from ..core.eigen import complex_modes
 from ..core.newmark import NumericalDivergence
 from ..core.oscillator import OscillatorParams, poles
-from ..core.plant import OscillatorPlant, ShaftPlant
-from ..core.shaft import Bearing, ShaftGeometry
 from ..inputs import InputRejected, check_stamp, parse_base_excitation, parse_force
-from ..params import PARAMS, validate_changes
+from ..params import BEARING_SIDES, PARAMS, build_plant, plant_config, validate_changes
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -123,7 +121,7 @@ class ShaftNode(Node):
         self.steps_per_pub = max(1, int(round(1.0 / (self.p["publish_rate"] * self.dt))))
         edr = self.p["end_displacement_rate"]
         self.steps_per_end = self.steps_per_pub if edr <= 0 else max(1, int(round(1.0 / (edr * self.dt))))
-        self.plant = self._make_plant()
+        self.plant = build_plant(plant_config(self.p))
         self.stats = dict(rejected=0, late_ticks=0, late_wakes=0, ticks=0, steps=0, divergences=0,
                           step_cost_us=0.0)
         self.paused_reason = ""
@@ -250,7 +248,7 @@ class ShaftNode(Node):
             if "limits.max_energy" in changed:
                 self.plant.max_energy = changed["limits.max_energy"]
             if self.p["model"] == "shaft":
-                for j, side in enumerate(("left", "right")):
+                for j, side in enumerate(BEARING_SIDES):
                     upd = {q: float(changed[f"bearing_{side}.{q}"]) for q in ("k", "c", "alpha")
                            if f"bearing_{side}.{q}" in changed}
                     if upd:
@@ -265,21 +263,6 @@ class ShaftNode(Node):
             self._update_modes()
         if self.recorder is not None:
             self.recorder.log_parameters(changed, int(round(self._now_s() * 1e9)))
-
-    def _make_plant(self):
-        p = self.p
-        if p["model"] == "oscillator":
-            return OscillatorPlant(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"],
-                                   p["oscillator.alpha"], dt=self.dt, history=p["history"],
-                                   form="caputo" if p["form"] == "paper_literal" else p["form"],
-                                   max_energy=p["limits.max_energy"], substeps=p["substeps"])
-        geom = ShaftGeometry(p["shaft.length"], p["shaft.diameter"], p["shaft.youngs_modulus"],
-                             p["shaft.density"], p["shaft.elements"])
-        b = [Bearing(p[f"bearing_{s}.k"], p[f"bearing_{s}.c"], p[f"bearing_{s}.alpha"])
-             for s in ("left", "right")]
-        return ShaftPlant(geom, b[0], b[1], dt=self.dt, history=p["history"], form=p["form"],
-                          n_modal=p["modal.modes"], max_energy=p["limits.max_energy"],
-                          substeps=p["substeps"])
 
     # --------------------------------------------------------------- inputs
     def _reject(self, what, err):
@@ -540,11 +523,11 @@ class ShaftNode(Node):
         line.color = ColorRGBA(r=0.7, g=0.7, b=0.75, a=1.0)
         line.points = [Point(x=float(xi), y=float(wi * scale), z=0.0) for xi, wi in zip(x, w)]
         arr = MarkerArray(markers=[line])
-        for j, xb in enumerate((0.0, g.length)):
+        for j, xb in enumerate(g.nodes_x[self.plant.shaft.bearing_nodes]):
             b = Marker()
             b.header.stamp, b.header.frame_id = st, "shaft"
             b.ns, b.id, b.type, b.action = "bearings", j, Marker.CUBE, Marker.ADD
-            b.pose = Pose(position=Point(x=xb, y=-2.5 * g.diameter, z=0.0), orientation=Quaternion(w=1.0))
+            b.pose = Pose(position=Point(x=float(xb), y=-2.5 * g.diameter, z=0.0), orientation=Quaternion(w=1.0))
             b.scale = Vector3(x=2 * g.diameter, y=2 * g.diameter, z=2 * g.diameter)
             b.color = ColorRGBA(r=0.2, g=0.4, b=0.8, a=0.8)
             arr.markers.append(b)
