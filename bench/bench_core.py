@@ -44,13 +44,13 @@ def soe_step_cost(marks=(10**3, 10**4, 10**5, 10**6)):
             p.advance(1000)
             ts.append((time.perf_counter() - t) / 1000 * 1e6)
             done += 1000
-        out[mark] = {"us_per_step": statistics.median(ts), "history_bytes": p.nm.hist.nbytes()}
+        out[mark] = {"us_per_step": statistics.median(ts), "history_bytes": p.integrator.hist.nbytes()}
     tick = []
     for _ in range(50):
         t = time.perf_counter()
         p.advance(10)
         tick.append((time.perf_counter() - t) * 1e6)
-    return out, statistics.median(tick), p.nm.history_error_bound()
+    return out, statistics.median(tick), p.integrator.history_error_bound()
 
 
 def full_step_cost(marks=(10**3, 10**4, 10**5, 10**6)):
@@ -61,7 +61,7 @@ def full_step_cost(marks=(10**3, 10**4, 10**5, 10**6)):
     for mark in marks:
         p = ShaftPlant(ShaftGeometry(), BEARING, BEARING, history="full")
         p.seismic_start(3e-3)
-        h = p.nm.hist
+        h = p.integrator.hist
         cap = mark + 1024
         h._z = np.zeros((2, cap))
         h._z[:, :mark] = np.random.default_rng(0).standard_normal((2, mark)) * 1e-6
@@ -71,7 +71,7 @@ def full_step_cost(marks=(10**3, 10**4, 10**5, 10**6)):
         for _ in range(REPEATS):
             t = time.perf_counter()
             for _ in range(20):
-                p.nm.step(p.force, p.base)
+                p.integrator.step(p.force, p.base)
             ts.append((time.perf_counter() - t) / 20 * 1e6)
         out[mark] = {"us_per_step": statistics.median(ts), "history_bytes": h.nbytes()}
     return out
@@ -83,7 +83,7 @@ def soe_vs_full_error(steps=20000):
         p = ShaftPlant(ShaftGeometry(), BEARING, Bearing(2e4, 300.0, 0.35), history=hist)
         p.seismic_start(3e-3)
         p.set_force(20, 5.0)
-        res[hist] = (p.advance(steps), p.nm.history_error_bound())
+        res[hist] = (p.advance(steps), p.integrator.history_error_bound())
     df = np.max(np.abs(res["full"][0].bearing_forces - res["soe"][0].bearing_forces))
     dw = np.max(np.abs(res["full"][0].end_displacement - res["soe"][0].end_displacement))
     return {"steps": steps, "max_bearing_force_diff_N": float(df), "max_end_disp_diff_m": float(dw),

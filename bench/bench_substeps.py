@@ -60,7 +60,7 @@ def cost():
                 p.advance(1)
             single.append((time.perf_counter() - t) / 100 * 1e6)
         out[s] = {"build_ms": statistics.median(build), "bulk_us_per_step": statistics.median(bulk),
-                  "single_step_us": statistics.median(single), "state_dim": int(p.nm._prop.dim)}
+                  "single_step_us": statistics.median(single), "state_dim": int(p.integrator._prop.dim)}
         print(f"s={s}: {out[s]}", flush=True)
     return out
 

@@ -61,7 +61,12 @@ PARAMS = {
     "clock.publish": (True, "with real_time_factor 0: publish /clock (one clock source per domain); "
                       "false with use_sim_time: follow an external /clock", None, True),
 }
-for _side in ("left", "right"):     # = BEARING_SIDES, below
+# The node's bearings: name -> node (0-based; -1 = the last node).  A
+# bearing added here gets its bearing_<name>.{k,c,alpha} parameters, and the
+# node, plant_config, set_base and the markers follow.
+BEARING_NODES = {"left": 0, "right": -1}
+BEARING_SIDES = tuple(BEARING_NODES)
+for _side in BEARING_SIDES:
     PARAMS[f"bearing_{_side}.k"] = (1e4, f"{_side} bearing stiffness k (N/m)", (0.0, 1e12), False)
     PARAMS[f"bearing_{_side}.c"] = (50.0, f"{_side} bearing damper c (N s^alpha/m)", (0.0, 1e9), False)
     PARAMS[f"bearing_{_side}.alpha"] = (1.0, f"{_side} bearing fractional order alpha", (0.0, 1.0), False)
@@ -99,20 +104,17 @@ def validate_changes(current: dict, changes: dict, *, running: bool = True) -> N
             raise ValueError(f"parameter {name} = {value!r} outside [{rng[0]:g}, {rng[1]:g}]")
         if name in CHOICES and value not in CHOICES[name]:
             raise ValueError(f"parameter {name} must be one of {CHOICES[name]}, got {value!r}")
-    p = {**current, **changes}
+    values = {**current, **changes}
     try:
-        plant_config(p)          # the same objects the plant is built from
+        plant_config(values)     # the same objects the plant is built from
     except ValueError as e:
         raise ValueError(f"invalid combination: {e}") from None
-    if p["model"] == "shaft" and p["force.node"] > p["shaft.elements"]:
-        raise ValueError(f"force.node {p['force.node']} exceeds the last node {p['shaft.elements']}")
-    n_per_pub = 1.0 / (p["publish_rate"] * p["time_step"])
+    if values["model"] == "shaft" and values["force.node"] > values["shaft.elements"]:
+        raise ValueError(f"force.node {values['force.node']} exceeds the last node {values['shaft.elements']}")
+    n_per_pub = 1.0 / (values["publish_rate"] * values["time_step"])
     if n_per_pub < 0.999:
-        raise ValueError(f"publish_rate {p['publish_rate']:g} Hz is faster than one step per "
-                         f"time_step {p['time_step']:g} s")
-
-
-BEARING_SIDES = ("left", "right")   # the node's bearings: bearing_left.* at node 0, bearing_right.* at the end
+        raise ValueError(f"publish_rate {values['publish_rate']:g} Hz is faster than one step per "
+                         f"time_step {values['time_step']:g} s")
 
 
 @dataclass(frozen=True)
@@ -132,17 +134,25 @@ class PlantConfig:
     max_energy: float
 
 
-def plant_config(p: dict) -> PlantConfig:
+def plant_config(values: dict) -> PlantConfig:
     """Parameters (every key of PARAMS) → PlantConfig; ValueError if they
     do not make a plant."""
-    geom = ShaftGeometry(p["shaft.length"], p["shaft.diameter"], p["shaft.youngs_modulus"],
-                         p["shaft.density"], p["shaft.elements"])
-    nodes = {"left": 0, "right": geom.elements}
-    bearings = tuple((nodes[side], Bearing(p[f"bearing_{side}.k"], p[f"bearing_{side}.c"],
-                                           p[f"bearing_{side}.alpha"])) for side in BEARING_SIDES)
-    osc = OscillatorParams(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"], p["oscillator.alpha"])
-    return PlantConfig(p["model"], geom, bearings, osc, float(p["time_step"]), int(p["substeps"]),
-                       p["history"], p["form"], int(p["modal.modes"]), float(p["limits.max_energy"]))
+    geom = ShaftGeometry(values["shaft.length"], values["shaft.diameter"], values["shaft.youngs_modulus"],
+                         values["shaft.density"], values["shaft.elements"])
+    bearings = tuple(sorted(((bearing_node(side, geom.elements),
+                              Bearing(values[f"bearing_{side}.k"], values[f"bearing_{side}.c"],
+                                      values[f"bearing_{side}.alpha"])) for side in BEARING_SIDES),
+                            key=lambda nb: nb[0]))
+    osc = OscillatorParams(*(values[f"oscillator.{q}"] for q in ("m", "c", "k", "alpha")))
+    return PlantConfig(values["model"], geom, bearings, osc, float(values["time_step"]),
+                       int(values["substeps"]), values["history"], values["form"],
+                       int(values["modal.modes"]), float(values["limits.max_energy"]))
+
+
+def bearing_node(side: str, elements: int) -> int:
+    """The node of the node's bearing ``side``."""
+    n = BEARING_NODES[side]
+    return n if n >= 0 else elements + 1 + n
 
 
 def build_plant(cfg: PlantConfig):

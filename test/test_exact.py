@@ -72,8 +72,7 @@ def test_step_force_at_mid_span_against_exact():
     for s in (1, 4, 16):
         p = ShaftPlant(ShaftGeometry(), b, b, dt=1e-3, substeps=s, history="soe")
         p.set_force(30, 20.0)
-        nm = p.nm
-        w = nm.advance(500, p.force, p.base, record_dofs=[sh.node_dof(30)]).u[:, 0]
+        w = p.integrator.advance(500, p.force, p.base, record_dofs=[sh.node_dof(30)]).u[:, 0]
         errs.append(np.max(np.abs(w - ref.x)))
     peak = np.max(np.abs(ref.x))
     assert errs[-1] < 2e-3 * peak
@@ -88,10 +87,10 @@ def test_composed_map_equals_the_fine_steps_and_full_history():
     F[sh.node_dof(4)] = 5.0
     runs = {}
     for hist in ("soe", "full"):
-        nm = NewmarkGL(sh.M, sh.K_shaft, sh.bearing_dofs, sh.k, sh.c, sh.alpha, 1e-3,
+        ig = NewmarkGL(sh.M, sh.K_shaft, sh.bearing_dofs, sh.k, sh.c, sh.alpha, 1e-3,
                        u0=u0, history=hist, substeps=8)
-        runs[hist] = nm.advance(300, F, None, record_dofs=[sh.end_dof]).u[:, 0]
-        bound = nm.history_error_bound()
+        runs[hist] = ig.advance(300, F, None, record_dofs=[sh.end_dof]).u[:, 0]
+        bound = ig.history_error_bound()
     loop = NewmarkGL(sh.M, sh.K_shaft, sh.bearing_dofs, sh.k, sh.c, sh.alpha, 1e-3,
                      u0=u0, history="soe", substeps=8)
     stepped = []

@@ -14,7 +14,7 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
-from rosutil import Diag, _env, call, spin_until, start_node, step_response  # noqa: E402
+from rosutil import Diag, _env, call, running_node, spin_until, step_response  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
@@ -42,13 +42,8 @@ def test_installed_layout(install):
 @pytest.fixture(scope="module")
 def plant(install, tmp_path_factory, ros):
     d = tmp_path_factory.mktemp("run")
-    proc = start_node(install, d, "end_displacement_rate:=1000.0")
-    assert spin_until(ros, lambda: ("shaft", "/rig") in ros.get_node_names_and_namespaces(), 20), \
-        "node never appeared on the graph"
-    yield proc, d
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=20)
+    with running_node(install, d, ros, "end_displacement_rate:=1000.0", ns="/rig") as proc:
+        yield proc, d          # test_sigterm_… stops it itself; running_node then finds it stopped
 
 
 def test_node_on_graph_and_force_pulse_matches_offline(ros, plant):
@@ -150,8 +145,8 @@ def test_sigterm_finishes_the_mcap_file(ros, plant):
 
 
 def test_sim_time_mode_publishes_clock_faster_than_real_time(install, tmp_path, ros):
-    proc = start_node(install, tmp_path, "real_time_factor:=0.0", "mcap.enabled:=false", ns="/fast")
-    try:
+    with running_node(install, tmp_path, ros,
+                      "real_time_factor:=0.0", "mcap.enabled:=false", ns="/fast", stop_signal=signal.SIGINT):
         clocks = []
         sub = ros.create_subscription(Clock, "/clock",
                                       lambda m: clocks.append(m.clock.sec + 1e-9 * m.clock.nanosec), 10)
@@ -161,9 +156,6 @@ def test_sim_time_mode_publishes_clock_faster_than_real_time(install, tmp_path, 
         rate = (clocks[-1] - c0) / (time.monotonic() - t0)
         assert rate > 3.0, f"sim time ran at {rate:.2f}x real time"
         ros.destroy_subscription(sub)
-    finally:
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=20) == 0
 
 
 def test_unknown_parameter_in_file_refuses_to_start(install, tmp_path):
@@ -179,8 +171,7 @@ def test_unknown_parameter_in_file_refuses_to_start(install, tmp_path):
 def test_modal_markers_and_state_topics(ros, install, tmp_path):
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
-    proc = start_node(install, tmp_path, "mcap.enabled:=false", ns="/topics")
-    try:
+    with running_node(install, tmp_path, ros, "mcap.enabled:=false", ns="/topics"):
         got = {}
         subs = [ros.create_subscription(Float64MultiArray, "/topics/modal", lambda m: got.__setitem__("modal", m), 10),
                 ros.create_subscription(MarkerArray, "/topics/markers", lambda m: got.__setitem__("markers", m), 10),
@@ -201,16 +192,12 @@ def test_modal_markers_and_state_topics(ros, install, tmp_path):
         assert len(got["forces"].data) == 2
         for s in subs:
             ros.destroy_subscription(s)
-    finally:
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=20) == 0
 
 
 def test_oscillator_model_as_the_plant(ros, install, tmp_path):
     from fracdamp_ros.core.plant import OscillatorPlant
-    proc = start_node(install, tmp_path, "model:=oscillator", "oscillator.alpha:=0.6",
-                      "end_displacement_rate:=1000.0", "mcap.enabled:=false", ns="/osc")
-    try:
+    with running_node(install, tmp_path, ros, "model:=oscillator", "oscillator.alpha:=0.6",
+                      "end_displacement_rate:=1000.0", "mcap.enabled:=false", ns="/osc"):
         got = step_response(ros, "/osc", "node_0", 2.0, 300)
         off = OscillatorPlant(1.0, 1.0, 1.0, 0.6, dt=1e-3, substeps=DEFAULT_SUBSTEPS)
         off.set_force(0, 2.0)
@@ -220,6 +207,3 @@ def test_oscillator_model_as_the_plant(ros, install, tmp_path):
             assert v == pytest.approx(ref[j], rel=1e-9, abs=1e-15)
         r = json.loads(call(ros, Trigger, "/osc/compute_eigenmodes").message)
         assert "error" in r                       # a 1-DOF plant has poles, not shaft modes
-    finally:
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=20) == 0

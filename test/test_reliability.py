@@ -18,17 +18,15 @@ import pytest
 # ---------------------------------------------------------------- the node
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
-from rosutil import Diag, _env, _stop, _wait_up, call, spin_until, start_node  # noqa: E402
+from rosutil import Diag, _env, _stop, _wait_up, call, running_node, spin_until, start_node  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 
 @pytest.mark.ros
 def test_divergence_pauses_plant_publishes_no_nan_and_reset_recovers(install, tmp_path, ros):
     ns = "/div"
-    proc = start_node(install, tmp_path, "limits.max_energy:=0.001", "end_displacement_rate:=1000.0",
-                      "mcap.enabled:=false", ns=ns)
-    try:
-        _wait_up(ros, ns)
+    with running_node(install, tmp_path, ros,
+                      "limits.max_energy:=0.001", "end_displacement_rate:=1000.0", "mcap.enabled:=false", ns=ns):
         d = Diag(ros, f"{ns}/shaft")
         ends = []
         sub = ros.create_subscription(PointStamped, f"{ns}/end_displacement", lambda m: ends.append(m.point.y), 1000)
@@ -52,8 +50,6 @@ def test_divergence_pauses_plant_publishes_no_nan_and_reset_recovers(install, tm
         ros.destroy_subscription(sub)
         ros.destroy_subscription(d.sub)
         ros.destroy_publisher(pub)
-    finally:
-        assert _stop(proc) == 0
 
 
 @pytest.mark.ros
@@ -87,16 +83,12 @@ def test_unwritable_directory_and_full_disk_keep_the_plant_running(install, tmp_
     # a directory that cannot be created (its parent is a file)
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    proc = start_node(install, tmp_path, f"mcap.directory:={blocker}/runs", ns="/nodir")
-    try:
-        _wait_up(ros, "/nodir")
+    with running_node(install, tmp_path, ros, f"mcap.directory:={blocker}/runs", ns="/nodir"):
         d = Diag(ros, "/nodir/shaft")
         assert spin_until(ros, lambda: d.values and int(d.values["steps"]) > 1500, 10)
         assert d.values["mcap_status"].startswith("failed")
         assert d.level == 1 and "MCAP recording could not start" in d.message, (d.level, d.message)
         ros.destroy_subscription(d.sub)
-    finally:
-        assert _stop(proc) == 0
     # a full disk: the file-size limit makes write() fail with EFBIG
     full = tmp_path / "full"
     full.mkdir()
@@ -151,9 +143,7 @@ print(k / (time.monotonic() - t0))
 
 def _flood(install, tmp_path, ros, seconds):
     ns = "/flood"
-    proc = start_node(install, tmp_path, "mcap.enabled:=false", ns=ns)
-    try:
-        _wait_up(ros, ns)
+    with running_node(install, tmp_path, ros, "mcap.enabled:=false", ns=ns):
         d = Diag(ros, f"{ns}/shaft")
         assert spin_until(ros, lambda: d.values)
         late0 = int(d.values["late_ticks"])
@@ -180,8 +170,6 @@ def _flood(install, tmp_path, ros, seconds):
         ros.destroy_subscription(sub)
         ros.destroy_subscription(d.sub)
         return {"flood_rate": rate, "late_fraction": late / ticks, "rtf": sim / wall, "w_end": ends[-1]}
-    finally:
-        assert _stop(proc) == 0
 
 
 @pytest.mark.ros

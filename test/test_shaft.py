@@ -153,7 +153,7 @@ def test_bounded_history_matches_full_gl_over_a_long_run():
         p.set_force(5, 10.0)
         runs[h] = (p.advance(20000), p)
     full, soe = runs["full"][0], runs["soe"][0]
-    bound_N = runs["soe"][1].nm.history_error_bound()
+    bound_N = runs["soe"][1].integrator.history_error_bound()
     assert bound_N < 1e-3
     assert np.max(np.abs(full.bearing_forces - soe.bearing_forces)) < max(bound_N, 1e-9)
     assert np.max(np.abs(full.end_displacement - soe.end_displacement)) < 1e-9
@@ -168,7 +168,7 @@ def test_propagator_equals_explicit_step():
         p.set_base(1e-4, -2e-4)
     rec = a.advance(537)
     for _ in range(537):
-        e.nm.step(e.force, e.base)
+        e.integrator.step(e.force, e.base)
     np.testing.assert_allclose(a.u, e.u, atol=1e-15, rtol=1e-10)
     np.testing.assert_allclose(rec.bearing_forces[-1], e.bearing_forces(), rtol=1e-9)
 
@@ -194,12 +194,12 @@ def test_base_excitation_acts_on_relative_displacement():
 
 def test_divergence_is_detected_and_state_rolled_back():
     p = ShaftPlant(ShaftGeometry(elements=6))
-    p.nm.max_energy = 1e-3
+    p.integrator.max_energy = 1e-3
     p.set_force(3, 1e4)
-    n0 = p.nm.n
+    n0 = p.integrator.n
     with pytest.raises(NumericalDivergence):
         p.advance(100)
-    assert p.nm.n == n0 and np.all(p.u == 0)
+    assert p.integrator.n == n0 and np.all(p.u == 0)
 
 
 def test_seismic_case_1_decays_with_oscillation():

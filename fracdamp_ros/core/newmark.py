@@ -138,7 +138,7 @@ class NewmarkGL:
     # ------------------------------------------------------------------ setup
     def _rebuild_matrices(self):
         self.K = self.K_struct + (self.E * self.k) @ self.E.T
-        self.dta = self.h ** (-self.alpha)             # h^(-α) per support (h = Δt without substeps)
+        self.h_neg_alpha = self.h ** (-self.alpha)     # h^(-α) per support (h = Δt without substeps)
         self.cbar = self.c * self.h ** (1.0 - self.alpha)   # (21)
         a0, a1 = self._a[0], self._a[1]
         Keff = self.K + a0 * self.M + a1 * (self.E * self.cbar) @ self.E.T
@@ -175,7 +175,7 @@ class NewmarkGL:
         fd = np.where(viscous, self.c * vz0, 0.0)
         if self.form == "riemann_liouville":
             # discrete RL at t=0 (the continuous one is singular, z0 t^-α/Γ(1-α))
-            fd = np.where(viscous, fd, self.c * self.dta * z0)
+            fd = np.where(viscous, fd, self.c * self.h_neg_alpha * z0)
         return fd
 
     def set_support(self, j: int, *, k=None, c=None, alpha=None):
@@ -204,11 +204,11 @@ class NewmarkGL:
         col = (slice(None),) + (None,) * (u.ndim - 1)
         d = self.dofs
         s_supp = (self.k[col] * y + self.cbar[col] * (a1 * u[d] + a4 * v[d] + a5 * a[d])
-                  - self.c[col] * self.dta[col] * (H - (y - yprev)))
+                  - self.c[col] * self.h_neg_alpha[col] * (H - (y - yprev)))
         u1 = self._solve_force(F) + self.KM @ (a0 * u + a2 * v + a3 * a) + self.KE @ s_supp
         acc1 = a0 * (u1 - u) - a2 * v - a3 * a
         v1 = v + self.h * ((1 - GAMMA) * a + GAMMA * acc1)
-        fd1 = self.c[col] * self.dta[col] * (self.h * v1[d] - (y - yprev) + H)
+        fd1 = self.c[col] * self.h_neg_alpha[col] * (self.h * v1[d] - (y - yprev) + H)
         return u1, v1, acc1, fd1
 
     def _solve_force(self, F):
@@ -237,9 +237,9 @@ class NewmarkGL:
         """One output step: ``substeps`` internal steps with F and y held."""
         for _ in range(self.substeps):
             H = self._newest(self.u, self.yprev) + self.hist.lagged()
-            u1, v1, a1, fd1 = self._newmark(self.u, self.v, self.a, self.yprev, F, y, H)
+            u1, v1, acc1, fd1 = self._newmark(self.u, self.v, self.a, self.yprev, F, y, H)
             self.hist.push(u1[self.dofs] - y - self.offset)
-            self.u, self.v, self.a, self.fd, self.yprev = u1, v1, a1, fd1, y.copy()
+            self.u, self.v, self.a, self.fd, self.yprev = u1, v1, acc1, fd1, y.copy()
         self.n += 1
 
     def advance(self, n: int, F=None, y=None, record_dofs=None):
@@ -295,7 +295,7 @@ class NewmarkGL:
         """Bound on the damper-force error of the bounded history (N)."""
         if self.history_kind == "full":
             return 0.0
-        return float(np.max(self.c * self.dta * self.hist.error_bound()))
+        return float(np.max(self.c * self.h_neg_alpha * self.hist.error_bound()))
 
     def _check(self):
         if not (np.all(np.isfinite(self.u)) and np.all(np.isfinite(self.v))):
@@ -324,7 +324,7 @@ class NewmarkGL:
         (a reset: new state), instead of rebuilding it."""
         if other is not None and other._prop is not None and other._system_key() == self._system_key():
             self._prop = other._prop
-            self._prop.nm = self
+            self._prop.ig = self
 
     def prepare(self) -> None:
         """Build what ``advance`` needs now (the SOE propagator), so that the
@@ -369,20 +369,24 @@ class SOEPropagator:
     """
 
     BLOCKS = (40, 10, 8, 5, 4, 2, 1)   # 10: the 100 Hz tick; 5: the fast wake; 8..1: the rest
+    # the state X, part by part: displacement, velocity, acceleration (N each),
+    # base displacement at the last step and damper force (B each), the
+    # exact GL window (B × K) and the exponential tail (B × L)
+    PARTS = ("u", "v", "a", "y_prev", "f_damper", "window", "tail")
 
-    def __init__(self, nm: NewmarkGL):
-        self.nm = nm
-        h = nm.hist
-        N, B, K, L = nm.N, nm.B, h.W.shape[1], h.S.shape[1]
-        self.sizes = [N, N, N, B, B, B * K, B * L]
-        self.edges = np.cumsum([0] + self.sizes)
-        self.dim = int(self.edges[-1])
+    def __init__(self, integrator: NewmarkGL):
+        self.ig = ig = integrator   # the integrator whose step this map is
+        h = ig.hist
+        N, B, K, L = ig.N, ig.B, h.W.shape[1], h.S.shape[1]
+        edges = np.cumsum([0, N, N, N, B, B, B * K, B * L])
+        self.part = {name: slice(int(edges[i]), int(edges[i + 1])) for i, name in enumerate(self.PARTS)}
+        self.dim = int(edges[-1])
         self.nw = N + 2 * B
         self.K, self.L = K, L
         I = np.eye(self.dim)
         fine = (self._affine_step(I, np.zeros((self.nw, self.dim))),
                 self._affine_step(np.zeros((self.dim, self.nw)), np.eye(self.nw)))
-        self.T, self.Bw = _repeat(fine, nm.substeps)
+        self.T, self.Bw = _repeat(fine, ig.substeps)
         # (T^m, G_m = Σ_{i<m} T^i Bw) for every block size
         pw = {1: (self.T, self.Bw)}
         for a, b in ((1, 1), (2, 2), (4, 1), (4, 4), (8, 2), (10, 10), (20, 20)):
@@ -392,37 +396,37 @@ class SOEPropagator:
         self._out_cache = {}
 
     def _split(self, X):
-        e = self.edges
-        return [X[e[i]:e[i + 1]] for i in range(7)]
+        """The parts of X (or of a stack of states, one per column), in PARTS order."""
+        return [X[self.part[name]] for name in self.PARTS]
 
     def _affine_step(self, X, w):
-        nm, B = self.nm, self.nm.B
+        ig, B = self.ig, self.ig.B
         u, v, a, yprev, _fd, W, S = self._split(X)
         ncol = X.shape[1]
         W = W.reshape(B, self.K, ncol)
         S = S.reshape(B, self.L, ncol)
-        F, y, off = w[:nm.N], w[nm.N:nm.N + B], w[nm.N + B:]
-        h = nm.hist
-        H = u[nm.dofs] - yprev - off + h.lagged_of(W, S)
-        u1, v1, a1, fd1 = nm._newmark(u, v, a, yprev, F, y, H)
-        W1, S1 = h.shifted(W, S, u1[nm.dofs] - y - off)
-        return np.vstack((u1, v1, a1, y, fd1, W1.reshape(-1, ncol), S1.reshape(-1, ncol)))
+        F, y, off = w[:ig.N], w[ig.N:ig.N + B], w[ig.N + B:]
+        h = ig.hist
+        H = u[ig.dofs] - yprev - off + h.lagged_of(W, S)
+        u1, v1, acc1, fd1 = ig._newmark(u, v, a, yprev, F, y, H)
+        W1, S1 = h.shifted(W, S, u1[ig.dofs] - y - off)
+        return np.vstack((u1, v1, acc1, y, fd1, W1.reshape(-1, ncol), S1.reshape(-1, ncol)))
 
     def pack(self):
-        nm = self.nm
-        h = nm.hist
-        return np.concatenate((nm.u, nm.v, nm.a, nm.yprev, nm.fd, h.W.ravel(), h.S.ravel()))
+        ig = self.ig
+        h = ig.hist
+        return np.concatenate((ig.u, ig.v, ig.a, ig.yprev, ig.fd, h.W.ravel(), h.S.ravel()))
 
     def unpack(self, X, n_steps, zmax):
-        nm = self.nm
+        ig = self.ig
         u, v, a, yprev, fd, W, S = self._split(X)
-        nm.u, nm.v, nm.a, nm.yprev, nm.fd = u.copy(), v.copy(), a.copy(), yprev.copy(), fd.copy()
-        h = nm.hist
-        h.W = W.reshape(nm.B, self.K).copy()
-        h.S = S.reshape(nm.B, self.L).copy()
-        h._n += n_steps * nm.substeps
+        ig.u, ig.v, ig.a, ig.yprev, ig.fd = u.copy(), v.copy(), a.copy(), yprev.copy(), fd.copy()
+        h = ig.hist
+        h.W = W.reshape(ig.B, self.K).copy()
+        h.S = S.reshape(ig.B, self.L).copy()
+        h._n += n_steps * ig.substeps
         h.max_abs = np.maximum(h.max_abs, zmax)
-        nm.n += n_steps
+        ig.n += n_steps
 
     def _outputs(self, rec):
         """Rows giving, at each step k = 1..40 of a block, u[rec], u_d - y_prev
@@ -430,14 +434,14 @@ class SOEPropagator:
         out_k = O_k X + P_k w with O_k = R T^k, P_k = Σ_{i<k} R T^i Bw."""
         key = tuple(rec)
         if key not in self._out_cache:
-            nm, e = self.nm, self.edges
+            ig = self.ig
             r = len(rec)
-            R = np.zeros((r + 2 * nm.B, self.dim))
+            R = np.zeros((r + 2 * ig.B, self.dim))
             R[np.arange(r), rec] = 1.0
-            for j in range(nm.B):
-                R[r + j, nm.dofs[j]] = 1.0
-                R[r + j, e[3] + j] = -1.0
-                R[r + nm.B + j, e[4] + j] = 1.0
+            for j in range(ig.B):
+                R[r + j, ig.dofs[j]] = 1.0
+                R[r + j, self.part["y_prev"].start + j] = -1.0
+                R[r + ig.B + j, self.part["f_damper"].start + j] = 1.0
             O, P = [], []
             Rk, Pk = R.copy(), np.zeros((R.shape[0], self.nw))
             for _ in range(self.block):
@@ -449,11 +453,11 @@ class SOEPropagator:
         return self._out_cache[key]
 
     def advance(self, n, F, y, rec):
-        nm = self.nm
-        w = np.concatenate((F, y, nm.offset))
+        ig = self.ig
+        w = np.concatenate((F, y, ig.offset))
         X = self.pack()
-        B, K = nm.B, self.K
-        W0 = self.edges[5]
+        B, K = ig.B, self.K
+        window = self.part["window"]
         zmax = np.zeros(B)
         if rec is not None:
             O, P, nr = self._outputs(rec)
@@ -471,14 +475,14 @@ class SOEPropagator:
                 X = Tm @ X + gw
                 done += m
                 # the window: the last min(K, m·substeps) internal samples of z
-                win = X[W0:W0 + B * K].reshape(B, K)[:, :min(K, m * nm.substeps)]
+                win = X[window].reshape(B, K)[:, :min(K, m * ig.substeps)]
                 zmax = np.maximum(zmax, np.abs(win).max(axis=1))
-        t0 = nm.n
+        t0 = ig.n
         if rec is not None:        # and z at every output step, from the outputs
             r = len(rec)
-            zmax = np.maximum(zmax, np.abs(out[:, r:r + B] - nm.offset).max(axis=0))
+            zmax = np.maximum(zmax, np.abs(out[:, r:r + B] - ig.offset).max(axis=0))
         self.unpack(X, n, zmax)
         if rec is None:
             return None
-        forces = nm.k * out[:, r:r + B] + out[:, r + B:r + 2 * B]
-        return StepRecord((t0 + 1 + np.arange(n)) * nm.dt, out[:, :r], forces)
+        forces = ig.k * out[:, r:r + B] + out[:, r + B:r + 2 * B]
+        return StepRecord((t0 + 1 + np.arange(n)) * ig.dt, out[:, :r], forces)

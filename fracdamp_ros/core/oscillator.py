@@ -234,22 +234,22 @@ def _euler(p, F, x0, v0, dt, n, form):
 def _newmark(p, F, x0, v0, dt, n, form, history, excitation, substeps=1):
     if excitation == "impulse":
         v0, F = v0 + 1.0 / p.m, np.zeros_like(F)
-    nm = NewmarkGL([[p.m]], [[0.0]], [0], [p.k], [p.c], [p.alpha], dt,
+    ig = NewmarkGL([[p.m]], [[0.0]], [0], [p.k], [p.c], [p.alpha], dt,
                    u0=[x0], v0=[v0], F0=[F[0]], history=history, form=form, substeps=substeps)
     x = np.empty(n + 1)
     v = np.empty(n + 1)
     x[0], v[0] = x0, v0
     if excitation in ("ic", "impulse", "step") and history == "soe":
-        rec = nm.advance(n, F[1:2] if n else None, record_dofs=[0])
+        rec = ig.advance(n, F[1:2] if n else None, record_dofs=[0])
         x[1:] = rec.u[:, 0]
         v[1:] = np.nan  # velocities are not recorded on the fast path
         return x, v
     for i in range(1, n + 1):
         if history == "soe":
-            nm.advance(1, F[i:i + 1])    # the composed map: substeps at the cost of one step
+            ig.advance(1, F[i:i + 1])    # the composed map: substeps at the cost of one step
         else:
-            nm.step(F[i:i + 1])
-        x[i], v[i] = nm.u[0], nm.v[0]
+            ig.step(F[i:i + 1])
+        x[i], v[i] = ig.u[0], ig.v[0]
     return x, v
 
 
@@ -354,13 +354,13 @@ def _impulse_changes_sign(alpha, c_tilde, tol=1e-9):
     dt = (2 * math.pi / w) / 400.0
     # long enough to see the first half-oscillation after the main lobe
     n = int(min(12 * math.pi / (pr.omega_d if pr.omega_d > 0 else w) / dt, 400_000))
-    nm = NewmarkGL([[1.0]], [[0.0]], [0], [1.0], [c_tilde], [alpha], dt,
+    ig = NewmarkGL([[1.0]], [[0.0]], [0], [1.0], [c_tilde], [alpha], dt,
                    v0=[1.0], history="soe")
     peak = 0.0
     chunk = 2000
     done = 0
     while done < n:
-        rec = nm.advance(min(chunk, n - done), record_dofs=[0])
+        rec = ig.advance(min(chunk, n - done), record_dofs=[0])
         x = rec.u[:, 0]
         peak = max(peak, float(x.max()))
         if x.min() < -tol * peak:

@@ -35,11 +35,11 @@ class Advance:
 class _Plant:
     """What the node needs of a plant: inputs, stepping, state, outputs.
 
-    Subclasses set ``nm`` (through :meth:`_set_integrator`), ``force``,
+    Subclasses set ``integrator`` (through :meth:`_set_integrator`), ``force``,
     ``base`` and ``end_dof``.
     """
 
-    nm: NewmarkGL
+    integrator: NewmarkGL
     end_dof: int
 
     def __init__(self, dt, history, form, max_energy, substeps=1):
@@ -47,12 +47,12 @@ class _Plant:
         self.substeps = int(substeps)
         self._max_energy = float(max_energy)
 
-    def _set_integrator(self, nm: NewmarkGL) -> None:
+    def _set_integrator(self, new: NewmarkGL) -> None:
         """Install a new integrator, reusing the old one's propagator when the
         system is unchanged, and build what its first advance needs."""
-        nm.adopt_propagator(getattr(self, "nm", None))
-        nm.prepare()
-        self.nm = nm
+        new.adopt_propagator(getattr(self, "integrator", None))
+        new.prepare()
+        self.integrator = new
 
     @property
     def max_energy(self) -> float:
@@ -61,40 +61,40 @@ class _Plant:
 
     @max_energy.setter
     def max_energy(self, value: float) -> None:
-        self._max_energy = self.nm.max_energy = float(value)
+        self._max_energy = self.integrator.max_energy = float(value)
 
     def advance(self, n: int) -> Advance:
-        rec = self.nm.advance(n, self.force, self.base, record_dofs=[self.end_dof])
+        rec = self.integrator.advance(n, self.force, self.base, record_dofs=[self.end_dof])
         return Advance(rec.t, rec.u[:, 0], rec.support_force)
 
     @property
     def n_steps(self) -> int:
         """Steps since the last reset."""
-        return self.nm.n
+        return self.integrator.n
 
     @property
     def t(self) -> float:
-        return self.nm.t
+        return self.integrator.t
 
     @property
     def u(self) -> np.ndarray:
-        return self.nm.u
+        return self.integrator.u
 
     @property
     def v(self) -> np.ndarray:
-        return self.nm.v
+        return self.integrator.v
 
     @property
     def end_displacement(self) -> float:
-        return float(self.nm.u[self.end_dof])
+        return float(self.integrator.u[self.end_dof])
 
     def bearing_forces(self) -> np.ndarray:
-        return self.nm.support_forces()
+        return self.integrator.support_forces()
 
     def history_info(self) -> dict:
-        h = self.nm.hist
-        return {"kind": self.nm.history_kind, "size_per_bearing": int(h.size),
-                "bytes": int(h.nbytes()), "error_bound_N": self.nm.history_error_bound()}
+        h = self.integrator.hist
+        return {"kind": self.integrator.history_kind, "size_per_bearing": int(h.size),
+                "bytes": int(h.nbytes()), "error_bound_N": self.integrator.history_error_bound()}
 
 
 class ShaftPlant(_Plant):
@@ -141,8 +141,8 @@ class ShaftPlant(_Plant):
         """Change k, c and/or α of bearing j (in node order: 0 left); history kept.
         Invalid values raise before anything changes (``with_bearing``)."""
         self.shaft = self.shaft.with_bearing(j, **changes)
-        self.nm.set_support(j, **changes)
-        self.nm.prepare()
+        self.integrator.set_support(j, **changes)
+        self.integrator.prepare()
 
     # -- stepping ------------------------------------------------------------
     def reset(self, u0=None) -> None:
@@ -167,7 +167,7 @@ class ShaftPlant(_Plant):
         if key is not Phi:                      # the basis changes only with k
             P = Phi[:, :self.n_modal].T @ self.shaft.M
             self._modal_basis = (Phi, P)
-        q, qd = P @ self.nm.u, P @ self.nm.v
+        q, qd = P @ self.integrator.u, P @ self.integrator.v
         return q, qd, 0.5 * (qd**2 + lam0[:self.n_modal] * q**2)
 
 
@@ -207,8 +207,8 @@ class OscillatorPlant(_Plant):
         if new.m != self.params.m:
             raise ValueError("oscillator.m cannot change while running")
         self.params = new
-        self.nm.set_support(0, k=new.k, c=new.c, alpha=new.alpha)
-        self.nm.prepare()
+        self.integrator.set_support(0, k=new.k, c=new.c, alpha=new.alpha)
+        self.integrator.prepare()
 
 
 def run_seismic_case(case: int, *, elements: int = 60, diameter: float = 0.04, t_end: float = 1.0,

@@ -47,9 +47,9 @@ from .. import __version__
 from ..background import LatestJob
 from ..core.eigen import complex_modes
 from ..core.newmark import NumericalDivergence
-from ..core.oscillator import OscillatorParams, poles
+from ..core.oscillator import poles
 from ..inputs import InputRejected, check_stamp, parse_base_excitation, parse_force
-from ..params import BEARING_SIDES, PARAMS, build_plant, plant_config, validate_changes
+from ..params import BEARING_SIDES, PARAMS, bearing_node, build_plant, plant_config, validate_changes
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -110,18 +110,18 @@ class ShaftNode(Node):
         self._coerce_overrides()
         self._declare_parameters()
         self._check_overrides()
-        self.p = {name: self.get_parameter(name).value for name in PARAMS}
+        self.params = {name: self.get_parameter(name).value for name in PARAMS}
         try:
-            validate_changes(self.p, self.p, running=False)
+            validate_changes(self.params, self.params, running=False)
         except ValueError as e:
             raise StartupError(str(e)) from None
         self.lock = threading.RLock()
-        self.dt = float(self.p["time_step"])
-        self.rtf = float(self.p["real_time_factor"])
-        self.steps_per_pub = max(1, int(round(1.0 / (self.p["publish_rate"] * self.dt))))
-        edr = self.p["end_displacement_rate"]
+        self.dt = float(self.params["time_step"])
+        self.rtf = float(self.params["real_time_factor"])
+        self.steps_per_pub = max(1, int(round(1.0 / (self.params["publish_rate"] * self.dt))))
+        edr = self.params["end_displacement_rate"]
         self.steps_per_end = self.steps_per_pub if edr <= 0 else max(1, int(round(1.0 / (edr * self.dt))))
-        self.plant = build_plant(plant_config(self.p))
+        self.plant = build_plant(plant_config(self.params))
         self.stats = dict(rejected=0, late_ticks=0, late_wakes=0, ticks=0, steps=0, divergences=0,
                           step_cost_us=0.0)
         self.paused_reason = ""
@@ -142,12 +142,12 @@ class ShaftNode(Node):
         else:
             self._joint_names = ["x"]
         self.recorder = None
-        self._recorder_wanted = bool(self.p["mcap.enabled"])
+        self._recorder_wanted = bool(self.params["mcap.enabled"])
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         # sim time: the plant is the clock unless told not to be; with
         # use_sim_time and no clock of its own it follows the domain's /clock
-        self.follow_clock = self.use_sim_time and not (self.rtf == 0 and self.p["clock.publish"])
-        self.publish_clock = self.rtf == 0 and self.p["clock.publish"] and not self.follow_clock
+        self.follow_clock = self.use_sim_time and not (self.rtf == 0 and self.params["clock.publish"])
+        self.publish_clock = self.rtf == 0 and self.params["clock.publish"] and not self.follow_clock
         self.stamp_offset = 0.0      # ROS time of plant time 0 (an external clock's start)
 
         self.pub_end = self.create_publisher(PointStamped, "end_displacement", 10)
@@ -176,10 +176,10 @@ class ShaftNode(Node):
         self._modes_job = LatestJob(self._solve_modes, self._modes_solved,
                                     on_ready=self._modes_in.trigger, name="modes")
 
-        if self.p["mcap.enabled"]:
+        if self.params["mcap.enabled"]:
             self._start_recorder()
-        if self.p["seismic.start_on_launch"] and self.plant.kind == "shaft":
-            self.plant.seismic_start(float(self.p["seismic.end_displacement"]))
+        if self.params["seismic.start_on_launch"] and self.plant.kind == "shaft":
+            self.plant.seismic_start(float(self.params["seismic.end_displacement"]))
         self.finished = threading.Event()
         self._publish_poles()
         self._update_modes()
@@ -187,8 +187,8 @@ class ShaftNode(Node):
             self._modes_job.wait(self._modes_job.generation, timeout=30.0)  # the first set, before the clock starts
         self._thread = threading.Thread(target=self._sim_loop, name="sim", daemon=True)
         self.get_logger().info(
-            f"fracdamp_ros {__version__}: model={self.p['model']} dt={self.dt:g}s rtf={self.rtf:g} "
-            f"substeps={self.plant.nm.substeps} history={self.p['history']} form={self.p['form']}")
+            f"fracdamp_ros {__version__}: model={self.params['model']} dt={self.dt:g}s rtf={self.rtf:g} "
+            f"substeps={self.plant.integrator.substeps} history={self.params['history']} form={self.params['form']}")
 
     # ----------------------------------------------------------- parameters
     @staticmethod
@@ -236,7 +236,7 @@ class ShaftNode(Node):
     def _validate_params(self, params):
         changes = {prm.name: prm.value for prm in params}
         try:
-            validate_changes(self.p, changes)
+            validate_changes(self.params, changes)
         except ValueError as e:
             return SetParametersResult(successful=False, reason=str(e))
         return SetParametersResult(successful=True)
@@ -244,11 +244,13 @@ class ShaftNode(Node):
     def _apply_params(self, params):
         changed = {prm.name: prm.value for prm in params if prm.name in PARAMS}
         with self.lock:
-            self.p.update(changed)
+            self.params.update(changed)
             if "limits.max_energy" in changed:
                 self.plant.max_energy = changed["limits.max_energy"]
-            if self.p["model"] == "shaft":
-                for j, side in enumerate(BEARING_SIDES):
+            if self.params["model"] == "shaft":
+                nodes = list(self.plant.shaft.bearing_nodes)
+                for side in BEARING_SIDES:
+                    j = nodes.index(bearing_node(side, self.plant.shaft.geom.elements))
                     upd = {q: float(changed[f"bearing_{side}.{q}"]) for q in ("k", "c", "alpha")
                            if f"bearing_{side}.{q}" in changed}
                     if upd:
@@ -275,7 +277,7 @@ class ShaftNode(Node):
 
     def _on_base(self, msg):
         try:
-            y = parse_base_excitation(msg.data, self.plant.base.size, self.p["limits.max_base"])
+            y = parse_base_excitation(msg.data, self.plant.base.size, self.params["limits.max_base"])
         except InputRejected as e:
             return self._reject("base_excitation", e)
         self._record_input("base_excitation", msg)
@@ -284,15 +286,15 @@ class ShaftNode(Node):
         self._wake.set()
 
     def _on_force(self, msg):
-        n_nodes = self.p["shaft.elements"] + 1 if self.plant.kind == "shaft" else 1
-        default = self.p["force.node"] if self.p["force.node"] >= 0 else n_nodes - 1
+        n_nodes = self.params["shaft.elements"] + 1 if self.plant.kind == "shaft" else 1
+        default = self.params["force.node"] if self.params["force.node"] >= 0 else n_nodes - 1
         w = msg.wrench
         try:
             check_stamp(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
                         (self.get_clock().now().nanoseconds * 1e-9, self._now_s()))
             f = parse_force(msg.header.frame_id, w.force.y, w.torque.z, default_node=default,
-                            n_nodes=n_nodes, max_force=self.p["limits.max_force"],
-                            max_moment=self.p["limits.max_moment"],
+                            n_nodes=n_nodes, max_force=self.params["limits.max_force"],
+                            max_moment=self.params["limits.max_moment"],
                             other_components=(w.force.x, w.force.z, w.torque.x, w.torque.y))
         except InputRejected as e:
             return self._reject("force", e)
@@ -427,7 +429,7 @@ class ShaftNode(Node):
         with self.lock:
             if self.paused_reason:
                 return
-            dur = self.p["run.duration"]
+            dur = self.params["run.duration"]
             if dur > 0:
                 n = min(n, int(round((dur - self.t_base - self.plant.t) / self.dt)))
                 if n <= 0:
@@ -455,7 +457,7 @@ class ShaftNode(Node):
     # ----------------------------------------------------------- publishing
     def _publish_steps(self, out, steps_before):
         idx = np.arange(1, out.t.size + 1) + steps_before
-        L = self.p["shaft.length"] if self.plant.kind == "shaft" else 0.0
+        L = self.params["shaft.length"] if self.plant.kind == "shaft" else 0.0
         sel = idx % self.steps_per_end == 0
         if self._respond_next:           # the first step that saw a new input
             sel[0] = True
@@ -494,11 +496,11 @@ class ShaftNode(Node):
         self._emit(self.pub_state, "shaft_state", js, t)
         if self.plant.kind == "shaft" and self.modes is not None:
             q, qd, e = self.plant.modal()
-            nm = q.size
-            rows = np.column_stack((self.modes.omega[:nm], self.modes.loss_factor[:nm], q, qd, e))
+            n_modes = q.size
+            rows = np.column_stack((self.modes.omega[:n_modes], self.modes.loss_factor[:n_modes], q, qd, e))
             mm = Float64MultiArray(data=rows.ravel().tolist())
             nf = len(MODAL_FIELDS)
-            mm.layout.dim = [MultiArrayDimension(label="mode", size=nm, stride=nm * nf),
+            mm.layout.dim = [MultiArrayDimension(label="mode", size=n_modes, stride=n_modes * nf),
                              MultiArrayDimension(label="quantity:" + ",".join(MODAL_FIELDS), size=nf, stride=nf)]
             self._emit(self.pub_modal, "modal", mm, t)
             if self.stats["ticks"] % 10 == 0:
@@ -588,10 +590,8 @@ class ShaftNode(Node):
         self._emit(self.pub_poles, "poles", m, self._now_s())
 
     def _poles_doc(self):
-        p = self.p
         try:
-            return poles(OscillatorParams(p["oscillator.m"], p["oscillator.c"], p["oscillator.k"],
-                                          p["oscillator.alpha"])).as_dict()
+            return poles(plant_config(self.params).oscillator).as_dict()
         except (ValueError, ArithmeticError) as e:
             self.get_logger().error(f"poles: {e}")
             return None
@@ -605,7 +605,7 @@ class ShaftNode(Node):
         self._modes_job.submit(shaft)
 
     def _solve_modes(self, shaft):            # on the modes thread
-        return complex_modes(shaft, self.p["modal.modes"], start=self.modes)
+        return complex_modes(shaft, self.params["modal.modes"], start=self.modes)
 
     def _modes_solved(self, gen, modes, err):   # on the modes thread
         if err is not None:
@@ -657,8 +657,8 @@ class ShaftNode(Node):
         with self.lock:
             self._rebase()
             self._inputs.clear()
-            if self.p["seismic.start_on_launch"] and self.plant.kind == "shaft":
-                self.plant.seismic_start(float(self.p["seismic.end_displacement"]))  # the launch state
+            if self.params["seismic.start_on_launch"] and self.plant.kind == "shaft":
+                self.plant.seismic_start(float(self.params["seismic.end_displacement"]))  # the launch state
             else:
                 self.plant.reset()
             self.paused_reason = ""
@@ -671,7 +671,7 @@ class ShaftNode(Node):
         if self.plant.kind != "shaft":
             resp.success, resp.message = False, json.dumps({"error": "model is oscillator"})
             return resp
-        d = float(self.p["seismic.end_displacement"])
+        d = float(self.params["seismic.end_displacement"])
         with self.lock:
             self._rebase()
             self._inputs.clear()
@@ -692,10 +692,10 @@ class ShaftNode(Node):
             return
         latched = {pub.topic_name for pub in self.publishers
                    if pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL}
-        self.recorder = Recorder.for_node(self, self.p["mcap.directory"], dict(self.p), __version__,
+        self.recorder = Recorder.for_node(self, self.params["mcap.directory"], dict(self.params), __version__,
                                           latched_topics=latched,
-                                          max_duration_s=self.p["mcap.max_duration"],
-                                          max_size_bytes=int(self.p["mcap.max_size_mb"] * 1e6))
+                                          max_duration_s=self.params["mcap.max_duration"],
+                                          max_size_bytes=int(self.params["mcap.max_size_mb"] * 1e6))
         if self.recorder.path:
             self.get_logger().info(f"recording to {self.recorder.path}")
 
