@@ -66,9 +66,16 @@ def render_substeps(sub) -> list:
 
 def render() -> str:
     core, node, peers, sub = _load("core"), _load("node"), _load("peers"), _load("substeps")
+    sw = _load("sweep")
     L = []
     if sub:
         L += render_substeps(sub)
+    if sw:
+        L += [f"Sweep (`bench/bench_sweep.py`, {sw['date']}, {sw['points']} points, modes + release response, "
+              f"batches of {sw['batch']}, warm local cluster): {sw['points_per_s_1_workers']:.2f} points/s with "
+              f"1 worker, {sw['points_per_s_2_workers']:.2f} with 2 (**{sw['speedup_2_vs_1']:.2f}×** on "
+              f"{sw['cpus']} cores); serial library call {1e3 * sw['serial_s_per_point']:.0f} ms/point, "
+              f"Dask overhead {1e3 * sw['overhead_s_per_point_1_worker']:.1f} ms/point.", ""]
     if core:
         m = core["machine"]
         L += [f"Measured {core['date']} on {m['platform']} ({m['cpus']} CPUs), Python {m['python']}, "
@@ -138,7 +145,7 @@ def render() -> str:
 
 def main():
     text = render()
-    merged = {n: _load(n) for n in ("core", "node", "peers", "substeps")}
+    merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

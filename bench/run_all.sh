@@ -8,6 +8,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 python bench/bench_core.py
 python bench/bench_substeps.py
+python bench/bench_sweep.py
 python bench/bench_node.py --seconds "${NODE_SECONDS:-600}"
 python bench/bench_node.py --seconds 60 --end-rate 100 --fast-seconds 0 --extra
 bench/run_peers.sh

@@ -205,6 +205,77 @@ def _substeps_arg(p):
                         f"step; the newmark scheme only)")
 
 
+def cmd_sweep(a):
+    from . import sweep
+    if a.spec:
+        import yaml
+        with open(a.spec) as f:
+            doc = yaml.safe_load(f) or {}
+        if not isinstance(doc, dict) or not isinstance(doc.get("axes", {}), dict):
+            raise ValueError(f"{a.spec}: expected a mapping with 'axes' (variable: a:b:n[:log])")
+        opts = {k: doc[k] for k in ("samples", "seed", "modes", "response", "critical", "t_end", "steps",
+                                    "substeps", "elements") if k in doc}
+        spec = sweep.make_spec(doc.get("axes", {}), **opts)
+    else:
+        axes = {v: getattr(a, v) for v in sweep.VARIABLES if getattr(a, v) is not None}
+        spec = sweep.make_spec(axes, samples=a.samples, seed=a.seed, modes=a.modes,
+                               response=not a.no_response, critical=a.critical, t_end=a.t_end,
+                               steps=a.steps, substeps=a.substeps, elements=a.elements)
+    res = sweep.run_sweep(spec, a.out, workers=a.workers, scheduler=a.scheduler, batch=a.batch,
+                          progress=None if not a.quiet else False)
+    rows = res["rows"]
+    doc = {"points": len(rows), "computed": res["computed"], "results": f"{a.out}/results.csv"}
+    mask = None
+    if a.where:
+        mask = sweep.where(rows, a.where)
+        doc["where"] = {"expression": a.where, "satisfied": int(mask.sum()),
+                        "bounds": sweep.region(rows, mask, list(spec["axes"])),
+                        "points": [r["point"] for r, m in zip(rows, mask) if m]}
+    if a.plot:
+        doc["maps"] = sweep.heat_maps(spec, rows, a.out, a.plot, mask)
+    with open(f"{a.out}/summary.json", "w") as f:
+        json.dump(doc, f, indent=1)
+    if a.json:
+        return doc
+    lines = [f"{len(rows)} points in {a.out}/results.csv ({res['computed']} computed now)"]
+    if a.where:
+        w = doc["where"]
+        lines.append(f"where {a.where}: {w['satisfied']} of {len(rows)} points")
+        for v, b in w["bounds"].items():
+            lines.append(f"  {v}: " + ("none" if b is None else f"{b[0]:g} .. {b[1]:g}"))
+    lines += [f"map: {m}" for m in doc.get("maps", [])]
+    return "\n".join(lines)
+
+
+def _sweep_args(p):
+    from .sweep import VARIABLES
+    for v in VARIABLES:
+        p.add_argument("--" + v.replace("_", "-"), dest=v, default=None, metavar="A:B:N[:log]",
+                       help=f"sweep {v}: N points from A to B (or one value)")
+    p.add_argument("--spec", default=None,
+                   help="a YAML spec instead: {axes: {alpha: '0.1:1:8', ...}, modes: ...}")
+    p.add_argument("--samples", type=int, default=0,
+                   help="Monte Carlo: this many uniform samples instead of the grid")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--modes", type=int, default=3)
+    p.add_argument("--no-response", action="store_true", help="modes only (no release response)")
+    p.add_argument("--critical", action="store_true",
+                   help="also the critical damping of each bearing's 1-DOF equivalent")
+    p.add_argument("--t-end", type=_finite("t-end"), default=1.0)
+    p.add_argument("--steps", type=int, default=1000)
+    p.add_argument("--elements", type=int, default=60)
+    _substeps_arg(p)
+    p.add_argument("--out", required=True, help="results directory (a sweep resumes there)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local cluster workers (default: one per core; 0: in this process)")
+    p.add_argument("--scheduler", default=None, help="an existing Dask scheduler, tcp://HOST:PORT")
+    p.add_argument("--batch", type=int, default=8, help="points per task")
+    p.add_argument("--where", default=None, help='the region to find, e.g. "eta_1 > 0.1 and settling_time < 0.3"')
+    p.add_argument("--plot", nargs="*", default=None, metavar="COLUMN", help="heat maps of these columns")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--json", action="store_true")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fracdamp", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -257,6 +328,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="write t, w_end columns to this file")
     p.add_argument("--rows", type=int, default=21)
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("sweep", help="design maps over bearing/shaft parameters (Dask)")
+    _sweep_args(p)
+    p.set_defaults(func=cmd_sweep)
 
     try:
         from .analysis import cli as analysis_cli

@@ -285,10 +285,18 @@ def _assign_poles(shaft: Shaft, found: list, n_rigid: int):
     """(pole or None, real poles) per mode.  Oscillatory poles are the secant
     roots; for viscous bearings the overdamped modes share out the real poles
     of the quadratic eigenproblem, two each (the one the secant found
-    first), so that two modes never report the same pair.  With α < 1 a
+    first), so that two modes never report the same pair; and a complex
+    root two secants both reached is given to the first mode only.  With α < 1 a
     real root would lie on the branch cut: not a pole, none is reported."""
-    out = [(None, (0.0,)) if r < n_rigid else (s if isinstance(s, complex) else None, ())
-           for r, s in enumerate(found)]
+    out, seen = [], []
+    for r, s in enumerate(found):
+        if r < n_rigid:
+            out.append((None, (0.0,)))
+        elif isinstance(s, complex) and not any(abs(s - t) <= 1e-9 * abs(s) for t in seen):
+            seen.append(s)
+            out.append((s, ()))
+        else:      # not oscillatory, or the root of a mode already given it: not found for this one
+            out.append((None, ()))
     over = [r for r, s in enumerate(found) if r >= n_rigid and not isinstance(s, complex)]
     if not over or not np.all(shaft.alpha == 1.0):
         return out
