@@ -67,7 +67,19 @@ def render_substeps(sub) -> list:
 def render() -> str:
     core, node, peers, sub = _load("core"), _load("node"), _load("peers"), _load("substeps")
     sw = _load("sweep")
+    cl = _load("closed_loop")
     L = []
+    if cl:
+        rt, ls = cl["real_time"], cl["lockstep"]
+        L += [f"Closed loop (`bench/bench_closed_loop.py`, {cl['date']}, the velocity-feedback example as a "
+              f"separate process, {rt['seconds']:.0f} s each): real time, 1 kHz samples: "
+              f"{rt['commands_recorded']:,} commands, all {rt['inputs_received']:,} received "
+              f"({rt['inputs_applied']:,} applied, {rt['inputs_superseded']:,} superseded), sample stamp → "
+              f"receipt median {rt['latency_ms_median']:.0f} ms (p99 {rt['latency_ms_p99']:.0f} ms; target 1.5 ms: "
+              f"not met), plant {100 * rt['cpu_plant']:.0f} % and controller {100 * rt['cpu_controller']:.0f} % "
+              f"of a core. Lockstep (`real_time_factor: 0`): {ls['samples_per_s']:.0f} samples/s, "
+              f"{ls['sync_timeouts']} timeouts, plant {100 * ls['cpu_plant']:.0f} %, controller "
+              f"{100 * ls['cpu_controller']:.0f} %.", ""]
     if sub:
         L += render_substeps(sub)
     if sw:
@@ -145,7 +157,7 @@ def render() -> str:
 
 def main():
     text = render()
-    merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep")}
+    merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep", "closed_loop")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

@@ -86,3 +86,90 @@ def check_stamp(stamp_s: float, clocks, tolerance_s: float = 3600.0) -> None:
     if not math.isfinite(stamp_s) or all(abs(stamp_s - c) > tolerance_s for c in clocks):
         raise InputRejected(f"header.stamp {stamp_s:.3f} s is more than {tolerance_s:g} s from "
                             f"the plant clocks ({', '.join(f'{c:.3f}' for c in clocks)} s)")
+
+
+@dataclass(frozen=True)
+class Applied:
+    """An input as it acted (or was superseded): the applied_inputs record."""
+
+    topic: str            # "force", "base_excitation", "base_excitation_stamped"
+    key: tuple            # what it sets: ("force", node) or ("base",)
+    value: tuple          # (force, moment) or the base displacements
+    step: int             # run step from which it acts: the step that starts at step·dt
+    stamp: float | None   # its stamp in run time (s); None: "now" (stamp 0 or no header)
+    late: bool            # stamped before the step it could still act from
+    superseded: bool      # replaced by a later input for the same key acting from the same step
+
+    def as_dict(self, dt: float) -> dict:
+        return {"topic": self.topic, "key": list(self.key), "value": list(self.value), "step": self.step,
+                "t": self.step * dt, "stamp": self.stamp, "late": self.late, "superseded": self.superseded}
+
+
+class InputSchedule:
+    """Inputs waiting for the step they act from (pure Python, no rclpy).
+
+    A stamped input acts from the first step that starts at or after its
+    stamp (zero-order hold from there); a stamp before the next step acts
+    at once and counts as late; no stamp ("now") acts from the next step.
+    Inputs for the same key acting from the same step: the last to arrive
+    wins, the others count as superseded.  Stamps more than ``horizon_s``
+    ahead are refused, and at most ``max_pending`` inputs wait.
+
+    Not thread-safe by itself: the node calls it under its lock.
+    """
+
+    def __init__(self, dt: float, horizon_s: float = 10.0, max_pending: int = 100_000):
+        self.dt = float(dt)
+        self.horizon_s = float(horizon_s)
+        self.max_pending = int(max_pending)
+        self._pending = []          # (step, seq, Applied-without-flags)
+        self._seq = 0
+        self.counts = {"received": 0, "applied": 0, "superseded": 0, "late": 0}
+
+    def add(self, topic: str, key: tuple, value: tuple, stamp: float | None, next_step: int) -> Applied:
+        """Queue an input; ``stamp`` in run time (s) or None; ``next_step``
+        the run step the plant takes next.  Raises InputRejected."""
+        if stamp is None:
+            step, late = next_step, False
+        else:
+            if not math.isfinite(stamp):
+                raise InputRejected(f"stamp {stamp!r} is not finite")
+            step = math.ceil(stamp / self.dt - 1e-9)
+            if step - next_step > self.horizon_s / self.dt:
+                raise InputRejected(f"stamp {stamp:.6f} s is more than {self.horizon_s:g} s ahead of the plant "
+                                    f"({next_step * self.dt:.6f} s)")
+            late = step < next_step
+            step = max(step, next_step)
+        if len(self._pending) >= self.max_pending:
+            raise InputRejected(f"{self.max_pending} inputs already wait for their steps")
+        rec = Applied(topic, key, tuple(value), int(step), stamp, late, False)
+        self._seq += 1
+        self._pending.append((rec.step, self._seq, rec))
+        self._pending.sort(key=lambda e: (e[0], e[1]))
+        self.counts["received"] += 1
+        return rec
+
+    def next_step(self) -> int | None:
+        """The earliest step an input waits for (None if none waits)."""
+        return self._pending[0][0] if self._pending else None
+
+    def due(self, step: int) -> list[Applied]:
+        """Take every input acting at or before ``step``: per key the last
+        one acts, the earlier ones are returned superseded."""
+        n = 0
+        while n < len(self._pending) and self._pending[n][0] <= step:
+            n += 1
+        taken, self._pending = [e[2] for e in self._pending[:n]], self._pending[n:]
+        last = {}
+        for rec in taken:                       # (step, arrival) order: the last wins
+            last[rec.key] = rec
+        out = []
+        for rec in taken:
+            sup = last[rec.key] is not rec
+            out.append(Applied(rec.topic, rec.key, rec.value, rec.step, rec.stamp, rec.late, sup))
+            self.counts["superseded" if sup else "applied"] += 1
+            self.counts["late"] += int(rec.late and not sup)
+        return out
+
+    def clear(self) -> None:
+        self._pending = []

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from .core.choices import FORMS, HISTORIES, MODELS
+from .core.choices import FORMS, HISTORIES, MODELS, SYNC_MODES, SYNC_TOPICS
 from .core.newmark import DEFAULT_SUBSTEPS, MAX_SUBSTEPS
 from .core.oscillator import OscillatorParams
 from .core.shaft import Bearing, ShaftGeometry
@@ -58,6 +58,11 @@ PARAMS = {
                           (0.0, 1e9), True),
     "mcap.max_size_mb": (0.0, "start a new numbered file when a file reaches this size (MB); "
                          "0 = no limit", (0.0, 1e7), True),
+    "sync.mode": ("free", f"one of {SYNC_MODES}: run against the clock, or release each "
+                  "end_displacement sample only when every sync.inputs topic has answered it", None, True),
+    "sync.inputs": (["force"], f"lockstep: the topics that must answer each sample (of {SYNC_TOPICS})", None, True),
+    "sync.timeout": (1.0, "lockstep: wall seconds to wait for an answer before going on with the held "
+                     "inputs (0 = for ever; counted only after the first answer)", (0.0, 3600.0), True),
     "clock.publish": (True, "with real_time_factor 0: publish /clock (one clock source per domain); "
                       "false with use_sim_time: follow an external /clock", None, True),
 }
@@ -71,7 +76,7 @@ for _side in BEARING_SIDES:
     PARAMS[f"bearing_{_side}.c"] = (50.0, f"{_side} bearing damper c (N s^alpha/m)", (0.0, 1e9), False)
     PARAMS[f"bearing_{_side}.alpha"] = (1.0, f"{_side} bearing fractional order alpha", (0.0, 1.0), False)
 PARAMS = {name: Param(*spec) for name, spec in PARAMS.items()}
-CHOICES = {"model": MODELS, "history": HISTORIES, "form": FORMS}
+CHOICES = {"model": MODELS, "history": HISTORIES, "form": FORMS, "sync.mode": SYNC_MODES}
 
 
 def _kind(v):
@@ -104,6 +109,9 @@ def validate_changes(current: dict, changes: dict, *, running: bool = True) -> N
             raise ValueError(f"parameter {name} = {value!r} outside [{rng[0]:g}, {rng[1]:g}]")
         if name in CHOICES and value not in CHOICES[name]:
             raise ValueError(f"parameter {name} must be one of {CHOICES[name]}, got {value!r}")
+        if want is list and not (all(isinstance(v, str) for v in value) and set(value) <= set(SYNC_TOPICS)
+                                 and len(set(value)) == len(value)):
+            raise ValueError(f"parameter {name} must list distinct topics of {SYNC_TOPICS}, got {value!r}")
     values = {**current, **changes}
     try:
         plant_config(values)     # the same objects the plant is built from

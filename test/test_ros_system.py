@@ -267,7 +267,7 @@ def test_use_sim_time_without_clock_reports_then_follows_an_external_clock(insta
         assert 100.0 < stamps[0] and stamps[-1] <= t + 1e-9
         spin_until(ros, lambda: False, 1.2)          # the clock stands still: so does the plant
         assert stamps[-1] <= t + 1e-9
-        assert float(d.values["sim_time_s"]) == pytest.approx(t, abs=0.011)
+        assert float(d.values["stamp_time_s"]) == pytest.approx(t, abs=0.011)
         ros.destroy_subscription(sub)
         ros.destroy_subscription(d.sub)
         ros.destroy_publisher(pub)

@@ -227,3 +227,32 @@ def run_seismic_case(case: int, *, elements: int = 60, diameter: float = 0.04, t
     t = np.concatenate(([0.0], out.t))
     w = np.concatenate(([w0], out.end_displacement))
     return t, w
+
+
+def closed_loop(plant: _Plant, law, samples: int, steps_per_sample: int = 1, delay: int = 0):
+    """The plant under a discrete-time control law, as the node's lockstep
+    mode runs it with a controller.
+
+    Sample n is the end displacement at t_n = t_0 + n · steps_per_sample · dt.
+    ``law(t_n, y_n)`` returns the input that acts over [t_n, t_{n+1})
+    (zero-order hold) — ``{"force": {node: (F, M)}, "base": (y_left, ...)}``,
+    either key optional — or None to hold the previous one.  With ``delay``
+    d > 0 the input computed from sample n acts from sample n + d (nothing
+    is applied before).  Returns (t, y): the samples 0 … ``samples``.
+    """
+    if samples < 0 or steps_per_sample < 1 or delay < 0:
+        raise ValueError("samples >= 0, steps_per_sample >= 1 and delay >= 0 are needed")
+    t, y = [plant.t], [plant.end_displacement]
+    waiting = [None] * delay
+    for _ in range(samples):
+        waiting.append(law(t[-1], y[-1]))
+        u = waiting.pop(0)
+        if u:
+            for node, (force, moment) in u.get("force", {}).items():
+                plant.set_force(node, force, moment)
+            if "base" in u:
+                plant.set_base(*u["base"])
+        out = plant.advance(steps_per_sample)
+        t.append(float(out.t[-1]))
+        y.append(float(out.end_displacement[-1]))
+    return np.array(t), np.array(y)

@@ -15,9 +15,10 @@ Foxglove and the python readers open it): profile ``ros2``, schemas
 channel metadata ``offered_qos_profiles``, zstd chunks with message indexes,
 summary with statistics, and a ``fracdamp_run`` metadata record.
 
-log_time and publish_time are the plant's *run time*: simulated time since
-the node started (it does not go back on reset), equal to the messages'
-header stamps.
+Outputs: log_time = publish_time = their header stamp (ROS time: the
+plant's clock, or the system time at the start plus the simulated time).
+Inputs: log_time = the plant's ROS time at receipt, publish_time = the
+sender's source timestamp.
 
 ``write`` only enqueues (bounded queue, drops counted, never blocks);
 a writer thread serialises and writes.  A full disk or an unwritable
@@ -138,11 +139,15 @@ class Recorder:
             return _Disabled(f"failed: {e}")
 
     # -- producer side (any thread, never blocks) --------------------------
-    def write(self, topic: str, msg, log_time_ns: int) -> None:
+    def write(self, topic: str, msg, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Queue a message: log_time = ``log_time_ns``; publish_time =
+        ``publish_time_ns`` (the sender's source time of an input) or the
+        log time (outputs: both are their stamp)."""
         if self._closed or self.error:
             return
         try:
-            self._q.put_nowait((topic, msg, int(log_time_ns)))
+            pub = int(log_time_ns if publish_time_ns is None else publish_time_ns)
+            self._q.put_nowait((topic, msg, int(log_time_ns), pub))
         except queue.Full:
             self.dropped += 1
 
@@ -201,13 +206,13 @@ class Recorder:
                     return
                 if self.error:
                     continue
-                topic, msg, t = item
+                topic, msg, t, pub_t = item
                 try:
                     if self.split and self._due(t):
                         self._roll(t)
                     ch = self._channel(topic, msg)
                     data = exact_cdr(msg)
-                    self._w.add_message(ch, log_time=t, data=data, publish_time=t)
+                    self._w.add_message(ch, log_time=t, data=data, publish_time=pub_t)
                     if self._full_topic(topic) in self.latched:
                         self._last_latched[topic] = (msg, data)
                     self.written += 1

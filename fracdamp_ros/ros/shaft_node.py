@@ -27,7 +27,7 @@ import time
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PointStamped, Pose, Quaternion, Vector3, WrenchStamped
+from geometry_msgs.msg import Point, PointStamped, Pose, Quaternion, Vector3, Vector3Stamped, WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 import rclpy
@@ -39,7 +39,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -48,7 +48,7 @@ from ..background import LatestJob
 from ..core.eigen import complex_modes
 from ..core.newmark import NumericalDivergence
 from ..core.oscillator import poles
-from ..inputs import InputRejected, check_stamp, parse_base_excitation, parse_force
+from ..inputs import InputRejected, InputSchedule, check_stamp, parse_base_excitation, parse_force
 from ..params import BEARING_SIDES, PARAMS, bearing_node, build_plant, plant_config, validate_changes
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -57,6 +57,9 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # drops all but ten of a burst of 50 concurrent calls).
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
+# Inputs: a queue deep enough that a 1 kHz command stream is never cut while
+# the simulation thread holds the interpreter for a burst.
+INPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 MODAL_FIELDS = ("omega", "loss_factor", "q", "q_dot", "energy")
 # pole_re/pole_im: the true pole s_r when pole_oscillatory = 1; otherwise the
 # first real pole found (rigid body: 0) and pole_im = 0.  Never NaN.
@@ -123,7 +126,7 @@ class ShaftNode(Node):
         self.steps_per_end = self.steps_per_pub if edr <= 0 else max(1, int(round(1.0 / (edr * self.dt))))
         self.plant = build_plant(plant_config(self.params))
         self.stats = dict(rejected=0, late_ticks=0, late_wakes=0, ticks=0, steps=0, divergences=0,
-                          step_cost_us=0.0)
+                          step_cost_us=0.0, sync_timeouts=0)
         self.paused_reason = ""
         self.t_base = 0.0   # run time = t_base + plant time; never goes back on reset
         self._t_start = time.monotonic()
@@ -131,8 +134,14 @@ class ShaftNode(Node):
         self.modes_error = ""
         self._last_warn = 0.0
         self._wake = threading.Event()
-        self._inputs = {}            # accepted inputs waiting for the next step
-        self._respond_next = False   # publish the first step after an input
+        self.inputs = InputSchedule(self.dt)   # accepted inputs waiting for the step they act from
+        self._respond_next = False   # free mode: publish the first step after an input
+        self.lockstep = self.params["sync.mode"] == "lockstep"
+        self.sync_topics = tuple(self.params["sync.inputs"])
+        self._answered = {t: -math.inf for t in self.sync_topics}   # newest stamp (run time) per topic
+        self._answer_seen = False    # lockstep: the timeout counts only once a controller has answered
+        self._sync = threading.Event()
+        self._last_end_msg = None    # lockstep: the pending sample, republished while waiting
         self._stop = threading.Event()
         self._restart_clock = False  # set by reset services: the sim loop restarts its clock
         self._diag_t0, self._diag_sim0, self._diag_late = time.monotonic(), 0.0, 0
@@ -147,8 +156,13 @@ class ShaftNode(Node):
         # sim time: the plant is the clock unless told not to be; with
         # use_sim_time and no clock of its own it follows the domain's /clock
         self.follow_clock = self.use_sim_time and not (self.rtf == 0 and self.params["clock.publish"])
-        self.publish_clock = self.rtf == 0 and self.params["clock.publish"] and not self.follow_clock
-        self.stamp_offset = 0.0      # ROS time of plant time 0 (an external clock's start)
+        # The plant is the clock (/clock from 0) except in free mode at
+        # real_time_factor 1, where its stamps are the system time at the
+        # start plus the simulated time, and under an external clock.
+        own_clock = self.lockstep or self.rtf != 1.0
+        self.publish_clock = own_clock and self.params["clock.publish"] and not self.follow_clock
+        # ROS time of run time 0 (set by the external clock's first value when following one)
+        self.stamp_offset = 0.0 if own_clock or self.follow_clock else self.get_clock().now().nanoseconds * 1e-9
 
         self.pub_end = self.create_publisher(PointStamped, "end_displacement", 10)
         self.pub_state = self.create_publisher(JointState, "shaft_state", 10)
@@ -158,10 +172,12 @@ class ShaftNode(Node):
         self.pub_poles = self.create_publisher(Float64MultiArray, "poles", LATCHED)
         self.pub_markers = self.create_publisher(MarkerArray, "markers", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pub_applied = self.create_publisher(String, "applied_inputs", 1000)
         self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
 
-        self.create_subscription(Float64MultiArray, "base_excitation", self._on_base, 10)
-        self.create_subscription(WrenchStamped, "force", self._on_force, 10)
+        self.create_subscription(Float64MultiArray, "base_excitation", self._on_base, INPUT_QOS)
+        self.create_subscription(Vector3Stamped, "base_excitation_stamped", self._on_base_stamped, INPUT_QOS)
+        self.create_subscription(WrenchStamped, "force", self._on_force, INPUT_QOS)
         for name, cb in (("compute_poles", self._srv_poles), ("compute_eigenmodes", self._srv_eigen),
                          ("reset", self._srv_reset), ("set_initial_deflection", self._srv_seismic)):
             self.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS)
@@ -270,42 +286,86 @@ class ShaftNode(Node):
     def _reject(self, what, err):
         with self.lock:
             self.stats["rejected"] += 1
+        self._warn(f"{what} rejected: {err}")
+
+    def _warn(self, text):
         now = time.monotonic()
         if now - self._last_warn > 2.0:   # throttled
             self._last_warn = now
-            self.get_logger().warning(f"{what} rejected: {err} ({self.stats['rejected']} rejected so far)")
+            self.get_logger().warning(f"{text} ({self.stats['rejected']} rejected so far)")
 
-    def _on_base(self, msg):
+    def _on_base(self, msg, info=None):
+        """Unstamped: acts from the next step ("now")."""
         try:
             y = parse_base_excitation(msg.data, self.plant.base.size, self.params["limits.max_base"])
         except InputRejected as e:
             return self._reject("base_excitation", e)
-        self._record_input("base_excitation", msg)
-        with self.lock:
-            self._inputs["base"] = y      # applied by the sim thread from its next step on
-        self._wake.set()
+        self._accept("base_excitation", msg, info, ("base",), y, None)
 
-    def _on_force(self, msg):
+    def _on_base_stamped(self, msg, info=None):
+        """x = y_left, y = y_right (m), acting from its stamp."""
+        v = msg.vector
+        try:
+            stamp = self._stamp_run(msg.header.stamp)
+            values = (v.x,) if self.plant.base.size == 1 else (v.x, v.y)
+            if self.plant.base.size == 1 and v.y != 0.0:
+                raise InputRejected("the oscillator has one base: vector.y must be 0")
+            y = parse_base_excitation(values, self.plant.base.size, self.params["limits.max_base"])
+            parse_base_excitation((v.z,), 1, float("inf"))       # finite, even if unused
+        except InputRejected as e:
+            return self._reject("base_excitation_stamped", e)
+        self._accept("base_excitation_stamped", msg, info, ("base",), y, stamp)
+
+    def _on_force(self, msg, info=None):
         n_nodes = self.params["shaft.elements"] + 1 if self.plant.kind == "shaft" else 1
         default = self.params["force.node"] if self.params["force.node"] >= 0 else n_nodes - 1
         w = msg.wrench
         try:
-            check_stamp(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
-                        (self.get_clock().now().nanoseconds * 1e-9, self._now_s()))
+            stamp = self._stamp_run(msg.header.stamp)
             f = parse_force(msg.header.frame_id, w.force.y, w.torque.z, default_node=default,
                             n_nodes=n_nodes, max_force=self.params["limits.max_force"],
                             max_moment=self.params["limits.max_moment"],
                             other_components=(w.force.x, w.force.z, w.torque.x, w.torque.y))
         except InputRejected as e:
             return self._reject("force", e)
-        self._record_input("force", msg)
+        self._accept("force", msg, info, ("force", f.node), (f.force, f.moment), stamp)
+
+    def _stamp_run(self, stamp):
+        """A header stamp as plant run time (s); None for a zero stamp ("now").
+        Raises InputRejected for a stamp far from both clocks."""
+        s = stamp.sec + 1e-9 * stamp.nanosec
+        if s == 0.0:
+            return None
+        check_stamp(s, (self.get_clock().now().nanoseconds * 1e-9, self._now_s()))
+        return s - self.stamp_offset
+
+    def _accept(self, topic, msg, info, key, value, stamp):
+        """Queue an input for the step it acts from; a lockstep answer counts."""
         with self.lock:
-            self._inputs[("force", f.node)] = f    # last value per node wins
+            try:
+                self.inputs.add(topic, key, value, stamp, self._next_step())
+            except InputRejected as e:
+                self.stats["rejected"] += 1
+                self._warn(f"{topic} rejected: {e}")
+                return
+            if topic in self._answered:
+                # a stamp ≥ t_n answers sample n; a zero stamp ("now") can
+                # only answer sample 0, whose stamp is 0 in lockstep
+                self._answered[topic] = max(self._answered[topic], 0.0 if stamp is None else stamp)
+                self._answer_seen = True
+        self._record_input(topic, msg, info)
+        self._sync.set()
         self._wake.set()
 
-    def _record_input(self, topic, msg):
+    def _record_input(self, topic, msg, info=None):
+        """Inputs: log time = the plant's ROS time at receipt, publish time =
+        the sender's source timestamp where the middleware gives it."""
         if self.recorder is not None:
-            self.recorder.write(topic, msg, int(round(self._now_s() * 1e9)))
+            # the plant's ROS time: the system clock in free real time, else its own clock
+            log_ns = (self.get_clock().now().nanoseconds if self.stamp_offset and not self.follow_clock
+                      else int(round(self._now_s() * 1e9)))
+            src = (info or {}).get("source_timestamp") or 0
+            self.recorder.write(topic, msg, log_ns, publish_time_ns=src or log_ns)
 
     # ------------------------------------------------------------- sim loop
     def _now_s(self) -> float:
@@ -319,6 +379,9 @@ class ShaftNode(Node):
 
     def start(self):
         self._t_start = time.monotonic()
+        if self.stamp_offset and not self.follow_clock:
+            # free real time: the stamps count from now, when the clock starts
+            self.stamp_offset = self.get_clock().now().nanoseconds * 1e-9 - (self.t_base + self.plant.t)
         self._thread.start()
 
     def stop(self):
@@ -329,7 +392,9 @@ class ShaftNode(Node):
 
     def _sim_loop(self):
         try:
-            if self.follow_clock:
+            if self.lockstep:
+                self._loop_lockstep()
+            elif self.follow_clock:
                 self._loop_external_clock()
             elif self.rtf == 0:
                 self._loop_fast()
@@ -354,7 +419,7 @@ class ShaftNode(Node):
         while not self._stop.is_set():
             timeout = next_wake - time.monotonic()
             if timeout > 0:
-                self._wake.wait(timeout)     # a tick, or an input (_apply_inputs below)
+                self._wake.wait(timeout)     # a tick, or an input
                 self._wake.clear()
             if self._stop.is_set():
                 break
@@ -366,32 +431,65 @@ class ShaftNode(Node):
             if late > tick:                # woken more than one wake period late
                 self.stats["late_wakes"] += 1
             if owed > 0:
-                self._step(owed)        # the time already elapsed, with the old inputs
-                done += owed
-            if self._apply_inputs():
-                # the first step with the new input, now: the simulation may
+                done += self._run(owed)      # the time already elapsed, each input from its step
+            if self._input_due_now():
+                # the first step with a new input, now: the simulation may
                 # lead the wall clock by less than one step
-                self._step(1)
-                done += 1
+                self._respond_next = True
+                done += self._run(1)
             k = math.floor((now - t0) / tick) + 1
             next_wake = t0 + k * tick
             if self._restart_clock:
                 self._restart_clock = False
                 t0, done = time.monotonic(), 0
 
-    def _apply_inputs(self) -> bool:
-        """Hand the inputs received since the last step to the plant."""
+    def _next_step(self) -> int:
+        """The run step the plant takes next (run steps do not restart on reset)."""
+        return int(round((self.t_base + self.plant.t) / self.dt))
+
+    def _input_due_now(self) -> bool:
         with self.lock:
-            if not self._inputs:
-                return False
-            for key, val in self._inputs.items():
-                if key == "base":
-                    self.plant.set_base(*val)
+            k = self.inputs.next_step()
+            return k is not None and k <= self._next_step()
+
+    def _apply_due(self, step: int) -> None:
+        """Hand the inputs acting from ``step`` to the plant (under the lock)
+        and say what acted on ``applied_inputs``: one message per step with
+        inputs, a JSON list of records, times in ROS time."""
+        recs = self.inputs.due(step)
+        if not recs:
+            return
+        docs = []
+        for rec in recs:
+            if not rec.superseded:
+                if rec.key[0] == "base":
+                    self.plant.set_base(*rec.value)
                 else:
-                    self.plant.set_force(val.node, val.force, val.moment)
-            self._inputs.clear()
-            self._respond_next = True
-            return True
+                    self.plant.set_force(rec.key[1], *rec.value)
+            doc = rec.as_dict(self.dt)
+            doc["step"] = step                      # the step it acted from (late ones: now)
+            doc["t"] = self.stamp_offset + step * self.dt
+            if doc["stamp"] is not None:
+                doc["stamp"] = self.stamp_offset + doc["stamp"]
+            docs.append(doc)
+        self._emit(self.pub_applied, "applied_inputs", String(data=to_json(docs)),
+                   self.stamp_offset + step * self.dt)
+
+    def _run(self, n: int) -> int:
+        """Advance up to n steps, each input from the step it acts from;
+        returns the steps taken (fewer when paused or at run.duration)."""
+        done = 0
+        while done < n:
+            with self.lock:
+                k = self._next_step()
+                self._apply_due(k)
+                nxt = self.inputs.next_step()
+            m = n - done if nxt is None else max(1, min(n - done, nxt - k))
+            taken = self._step(m)
+            if not taken:
+                break
+            done += taken
+        return done
 
     def _loop_external_clock(self):
         """Steps as the domain's /clock advances (use_sim_time, clock.publish
@@ -415,25 +513,92 @@ class ShaftNode(Node):
                 warned = True
                 self.get_logger().warning(f"/clock went back to {now:.3f} s (plant at "
                                           f"{self.stamp_offset + run:.3f} s): waiting for it")
-            self._apply_inputs()
             if owed > 0:
-                self._step(owed)
+                self._run(owed)
 
     def _loop_fast(self):
         while not self._stop.is_set():
-            self._apply_inputs()
-            self._step(self.steps_per_pub)
+            if not self._run(self.steps_per_pub):
+                self._stop.wait(0.01)      # paused, or at run.duration
             time.sleep(0)  # let the executor thread take the GIL
 
-    def _step(self, n):
+    def _loop_lockstep(self):
+        """Sample n (every end_displacement period) is published, then held
+        until every topic in sync.inputs has a message stamped ≥ t_n (or the
+        timeout passes); the inputs then act from their stamps' steps.  With
+        real_time_factor > 0 the loop is not let faster than that."""
+        period = self.steps_per_end
+        timeout = float(self.params["sync.timeout"])
+        self._publish_sample()
+        wall0, run0 = time.monotonic(), self._next_step()
+        while not self._stop.is_set():
+            if self._restart_clock:                    # reset / seismic start while waiting
+                self._restart_clock = False
+                self._publish_sample()
+                wall0, run0 = time.monotonic(), self._next_step()
+            t_n = self._next_step() * self.dt
+            if not self._wait_for_answers(t_n, timeout):
+                continue                               # stopped, or reset while waiting
+            if not self._run(period):
+                self._stop.wait(0.05)                  # paused (divergence), or at run.duration
+                continue
+            if self.rtf > 0:
+                ahead = (self._next_step() - run0) * self.dt / self.rtf - (time.monotonic() - wall0)
+                if ahead > 0:
+                    self._stop.wait(ahead)
+
+    def _wait_for_answers(self, t_n: float, timeout: float) -> bool:
+        """True once sample t_n is answered (or timed out); False if stopped
+        or reset meanwhile.  Republishes the pending sample every 0.5 s."""
+        start = last = time.monotonic()
+        while not self._stop.is_set() and not self._restart_clock:
+            with self.lock:
+                if all(self._answered[t] >= t_n - 0.5 * self.dt for t in self.sync_topics):
+                    return True
+                seen = self._answer_seen
+            now = time.monotonic()
+            if seen and timeout > 0 and now - start > timeout:
+                with self.lock:
+                    self.stats["sync_timeouts"] += 1
+                return True                            # go on with the held inputs
+            if now - last >= 0.5:                      # a controller that started late gets it
+                last = now
+                if self._last_end_msg is not None:
+                    self.pub_end.publish(self._last_end_msg)     # not recorded twice
+                if self.pub_clock is not None:
+                    self.pub_clock.publish(Clock(clock=self._last_end_msg.header.stamp))
+            self._sync.wait(0.05)
+            self._sync.clear()
+        return False
+
+    def _publish_sample(self):
+        """The outputs at the current time, before any step (sample 0, or
+        the state just set by a reset)."""
+        with self.lock:
+            t = self._now_s()
+            msg = PointStamped()
+            msg.header.stamp = _stamp(t)
+            msg.header.frame_id = "shaft"
+            L = self.params["shaft.length"] if self.plant.kind == "shaft" else 0.0
+            msg.point = Point(x=float(L), y=float(self.plant.end_displacement), z=0.0)
+            self._last_end_msg = msg
+            if self.pub_clock is not None:
+                self._emit(self.pub_clock, "/clock", Clock(clock=_stamp(t)), t)
+            self._emit(self.pub_end, "end_displacement", msg, t)
+            self._publish_forces(t, self.plant.bearing_forces())
+            self._publish_state(t)
+
+    def _step(self, n) -> int:
+        """n steps with the plant's current inputs, and their outputs; returns
+        the steps taken."""
         with self.lock:
             if self.paused_reason:
-                return
+                return 0
             dur = self.params["run.duration"]
             if dur > 0:
                 n = min(n, int(round((dur - self.t_base - self.plant.t) / self.dt)))
                 if n <= 0:
-                    return
+                    return 0
             t_start = time.perf_counter()
             steps_before = self.plant.n_steps
             try:
@@ -443,7 +608,7 @@ class ShaftNode(Node):
                 self.stats["divergences"] += 1
                 self.paused_reason = f"numerical divergence: {e}; plant paused, call reset"
                 self.get_logger().error(self.paused_reason)
-                return
+                return 0
             cost = (time.perf_counter() - t_start) / n * 1e6
             self.stats["step_cost_us"] = 0.9 * self.stats["step_cost_us"] + 0.1 * cost if self.stats["steps"] else cost
             self.stats["steps"] += n
@@ -453,13 +618,14 @@ class ShaftNode(Node):
                 self.get_logger().info(f"run.duration {dur:g} s reached: stopping")
                 self._stop.set()
                 self.finished.set()
+            return n
 
     # ----------------------------------------------------------- publishing
     def _publish_steps(self, out, steps_before):
         idx = np.arange(1, out.t.size + 1) + steps_before
         L = self.params["shaft.length"] if self.plant.kind == "shaft" else 0.0
         sel = idx % self.steps_per_end == 0
-        if self._respond_next:           # the first step that saw a new input
+        if self._respond_next:           # free mode: the first step that saw a new input
             sel[0] = True
             self._respond_next = False
         for i in np.nonzero(sel)[0]:
@@ -468,6 +634,7 @@ class ShaftNode(Node):
             msg.header.frame_id = "shaft"
             msg.point = Point(x=float(L), y=float(out.end_displacement[i]), z=0.0)
             self._emit(self.pub_end, "end_displacement", msg, out.t[i])
+            self._last_end_msg = msg
         last = out.t[-1]
         pub_steps = np.nonzero(idx % self.steps_per_pub == 0)[0]
         # bearing forces are known at every step: one message per publish
@@ -538,8 +705,10 @@ class ShaftNode(Node):
     def _publish_diagnostics(self):
         with self.lock:
             s = dict(self.stats)
+            ic = dict(self.inputs.counts)
             hist = self.plant.history_info()
-            t = self._now_s()
+            t = self.t_base + self.plant.t          # run time: simulated seconds since the start
+            stamp_t = self._now_s()
         wall = time.monotonic() - self._diag_t0
         sim_dt = t - self._diag_sim0
         self._diag_t0, self._diag_sim0 = time.monotonic(), t
@@ -557,18 +726,21 @@ class ShaftNode(Node):
             DiagnosticStatus.WARN if warn else DiagnosticStatus.OK)
         st.message = self.paused_reason or "; ".join(warn) or "running"
         run_wall = time.monotonic() - self._t_start
-        vals = {"sim_time_s": t, "real_time_factor_measured": rtf,
+        vals = {"sim_time_s": t, "stamp_time_s": stamp_t, "real_time_factor_measured": rtf,
                 "real_time_factor_run": t / run_wall if run_wall > 0 else 0.0,
                 "late_ticks": s["late_ticks"], "late_wakes": s["late_wakes"],
                 "ticks": s["ticks"], "steps": s["steps"], "step_cost_us": s["step_cost_us"],
                 "inputs_rejected": s["rejected"], "divergences": s["divergences"],
+                "inputs_applied": ic["applied"], "inputs_superseded": ic["superseded"],
+                "late_inputs": ic["late"], "inputs_received": ic["received"],
+                "sync_mode": self.params["sync.mode"], "sync_timeouts": s["sync_timeouts"],
                 "history_kind": hist["kind"], "history_size_per_bearing": hist["size_per_bearing"],
                 "history_bytes": hist["bytes"], "history_error_bound_N": hist["error_bound_N"],
                 "mcap_status": self.recorder.status() if self.recorder else "disabled"}
         st.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
         da = DiagnosticArray(status=[st])
-        da.header.stamp = _stamp(t)
-        self._emit(self.pub_diag, "/diagnostics", da, t)
+        da.header.stamp = _stamp(stamp_t)
+        self._emit(self.pub_diag, "/diagnostics", da, stamp_t)
 
     def _recorder_problem(self) -> str:
         """Why a recording that was asked for is not happening ('' if it is)."""
@@ -656,7 +828,7 @@ class ShaftNode(Node):
     def _srv_reset(self, req, resp):
         with self.lock:
             self._rebase()
-            self._inputs.clear()
+            self.inputs.clear()
             if self.params["seismic.start_on_launch"] and self.plant.kind == "shaft":
                 self.plant.seismic_start(float(self.params["seismic.end_displacement"]))  # the launch state
             else:
@@ -674,7 +846,7 @@ class ShaftNode(Node):
         d = float(self.params["seismic.end_displacement"])
         with self.lock:
             self._rebase()
-            self._inputs.clear()
+            self.inputs.clear()
             u0 = self.plant.seismic_start(d)
             self.paused_reason = ""
             self._restart_clock = True

@@ -1,0 +1,140 @@
+"""A controller in the loop: lockstep over DDS against the library's offline
+closed loop, stamped inputs acting at their stamps, and a 1 kHz command
+stream with nothing lost.  Plant and controller are separate processes."""
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped  # noqa: E402
+from rosutil import ROOT, Diag, _env, running_node, spin_until  # noqa: E402
+
+from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS  # noqa: E402
+from fracdamp_ros.core.plant import ShaftPlant, closed_loop  # noqa: E402
+from fracdamp_ros.core.shaft import Bearing, ShaftGeometry  # noqa: E402
+
+pytestmark = pytest.mark.ros
+EXAMPLE = os.path.join(ROOT, "examples", "velocity_feedback.py")
+sys.path.insert(0, os.path.join(ROOT, "examples"))
+
+
+def _recorded(directory, topic):
+    from mcap_ros2.reader import read_ros2_messages
+    (f,) = directory.glob("*.mcap")
+    return [m for m in read_ros2_messages(str(f)) if m.channel.topic.endswith("/" + topic)]
+
+
+def _lockstep_run(install, tmp_path, ros, tag):
+    d = tmp_path / tag
+    d.mkdir()
+    ns = f"/lock{tag}"
+    with running_node(install, d, ros, "sync.mode:=lockstep", "end_displacement_rate:=1000.0",
+                      "real_time_factor:=0.0", "seismic.start_on_launch:=true", "run.duration:=0.3",
+                      ns=ns) as proc:
+        ctrl = subprocess.Popen([sys.executable, EXAMPLE, "--ros-args", "-r", f"__ns:={ns}", "-p", "gain:=20.0",
+                                 "-p", "node:=60", "-p", "period:=0.001"], env=_env(install),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            proc.wait(timeout=120)                 # the plant stops itself at run.duration
+        finally:
+            ctrl.terminate()
+            ctrl.wait(timeout=20)
+    return np.array([m.ros_msg.point.y for m in _recorded(d, "end_displacement")])
+
+
+def test_lockstep_closed_loop_equals_the_offline_loop_and_repeats(install, tmp_path, ros):
+    from velocity_feedback import velocity_feedback_law
+    runs = [_lockstep_run(install, tmp_path, ros, tag) for tag in ("a", "b")]
+    plant = ShaftPlant(ShaftGeometry(), Bearing(1e4, 50.0, 1.0), dt=1e-3, substeps=DEFAULT_SUBSTEPS)
+    plant.seismic_start(3e-3)
+    _t, ref = closed_loop(plant, velocity_feedback_law(20.0, 60, 1e-3), 300)
+    open_loop = ShaftPlant(ShaftGeometry(), Bearing(1e4, 50.0, 1.0), dt=1e-3, substeps=DEFAULT_SUBSTEPS)
+    open_loop.seismic_start(3e-3)
+    free = open_loop.advance(300).end_displacement
+    assert runs[0].size == 301
+    np.testing.assert_allclose(runs[0], ref, rtol=0, atol=1e-9 * 3e-3)
+    assert np.max(np.abs(ref[1:] - free)) > 1e-5        # the feedback did act
+    assert np.array_equal(runs[0], runs[1])             # bit for bit, run after run
+
+
+def test_stamped_future_inputs_act_at_their_stamp(install, tmp_path, ros):
+    ns = "/stamped"
+    with running_node(install, tmp_path, ros, "end_displacement_rate:=1000.0", ns=ns):
+        fpub = ros.create_publisher(WrenchStamped, f"{ns}/force", 10)
+        bpub = ros.create_publisher(Vector3Stamped, f"{ns}/base_excitation_stamped", 10)
+        assert spin_until(ros, lambda: fpub.get_subscription_count() and bpub.get_subscription_count())
+        now = ros.get_clock().now().nanoseconds * 1e-9
+        t_force, t_base = now + 0.4, now + 0.8                  # ROS time, ahead of the plant
+        f = WrenchStamped()
+        f.header.stamp = rclpy.time.Time(seconds=int(t_force), nanoseconds=int((t_force % 1) * 1e9)).to_msg()
+        f.header.frame_id = "node_30"
+        f.wrench.force.y = 50.0
+        b = Vector3Stamped()
+        b.header.stamp = rclpy.time.Time(seconds=int(t_base), nanoseconds=int((t_base % 1) * 1e9)).to_msg()
+        b.vector.x, b.vector.y = 1e-3, 0.0
+        fpub.publish(f)
+        bpub.publish(b)
+        spin_until(ros, lambda: ros.get_clock().now().nanoseconds * 1e-9 > t_base + 0.3, 5)
+        ros.destroy_publisher(fpub)
+        ros.destroy_publisher(bpub)
+    applied = [rec for m in _recorded(tmp_path, "applied_inputs") for rec in json.loads(m.ros_msg.data)]
+    ends = [(m.log_time_ns * 1e-9, m.ros_msg.point.y) for m in _recorded(tmp_path, "end_displacement")]
+    t0 = ends[0][0] - 1e-3                                      # run time 0 in ROS time
+    for rec, t_stamp in zip(applied, (t_force, t_base)):
+        step = math.ceil(round((t_stamp - t0) / 1e-3, 6))       # the first step starting at or after it
+        assert not rec["late"] and abs(rec["step"] - step) <= 1, (rec, step)
+        assert rec["stamp"] == pytest.approx(t_stamp, abs=1e-6)
+    k_force = applied[0]["step"]
+    before = [w for t, w in ends if t <= t0 + k_force * 1e-3 + 1e-6]
+    after = [w for t, w in ends if t > t0 + k_force * 1e-3 + 1e-6]
+    assert all(w == 0.0 for w in before) and after[0] != 0.0   # nothing before its step, a response at once
+
+
+FLOOD = r"""
+import sys, time, rclpy
+from geometry_msgs.msg import WrenchStamped
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+rclpy.init()
+n = rclpy.create_node("commander")
+qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
+pub = n.create_publisher(WrenchStamped, sys.argv[1], qos)
+end = time.monotonic() + 20
+while pub.get_subscription_count() == 0 and time.monotonic() < end:
+    rclpy.spin_once(n, timeout_sec=0.05)
+time.sleep(1.0)
+t0 = time.monotonic(); k = 0
+m = WrenchStamped(); m.header.frame_id = "node_60"
+while time.monotonic() - t0 < float(sys.argv[2]):
+    k += 1
+    m.wrench.force.y = float(k % 50)
+    pub.publish(m)
+    while time.monotonic() < t0 + k / 1000.0:
+        time.sleep(0.0002)
+time.sleep(2.0)          # let the reliable writer deliver the last ones
+print(k)
+"""
+
+
+def test_a_1khz_command_stream_loses_nothing(install, tmp_path, ros):
+    ns = "/cmd"
+    with running_node(install, tmp_path, ros, "end_displacement_rate:=1000.0", "mcap.enabled:=false", ns=ns):
+        d = Diag(ros, f"{ns}/shaft")
+        assert spin_until(ros, lambda: d.values)
+        base = int(d.values["inputs_applied"]) + int(d.values["inputs_superseded"])
+        fl = subprocess.Popen([sys.executable, "-c", FLOOD, f"{ns}/force", "3.0"], stdout=subprocess.PIPE,
+                              text=True, env=_env(install))
+        while fl.poll() is None:
+            rclpy.spin_once(ros, timeout_sec=0.05)
+        sent = int(fl.stdout.read().strip().splitlines()[-1])
+        assert sent > 2500
+        got = lambda: int(d.values["inputs_applied"]) + int(d.values["inputs_superseded"]) - base  # noqa: E731
+        assert spin_until(ros, lambda: got() >= sent, 10), (
+            got(), sent, {k: d.values[k] for k in ("inputs_received", "inputs_applied", "inputs_superseded",
+                                                     "inputs_rejected", "late_inputs")})
+        assert got() == sent and int(d.values["inputs_rejected"]) == 0
+        ros.destroy_subscription(d.sub)
