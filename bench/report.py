@@ -68,7 +68,14 @@ def render() -> str:
     core, node, peers, sub = _load("core"), _load("node"), _load("peers"), _load("substeps")
     sw = _load("sweep")
     cl = _load("closed_loop")
+    bc = _load("bearing_changes")
     L = []
+    if bc:
+        L += [f"Live bearing changes (`bench/bench_bearing_changes.py`, {bc['date']}, default config): " + "; ".join(
+            f"{r['changes']} changes {r['gap_s']:g} s apart: {r['late_ticks']} late ticks, answered in "
+            f"{r['answered_in_s']:.1f} s" for r in bc["runs"]) +
+            f" (the new system is built off the simulation thread; the swap holds the lock "
+            f"{bc['runs'][-1]['bearing_swap_ms']:.1f} ms).", ""]
     if cl:
         rt, ls = cl["real_time"], cl["lockstep"]
         L += [f"Closed loop (`bench/bench_closed_loop.py`, {cl['date']}, the velocity-feedback example as a "
@@ -157,7 +164,8 @@ def render() -> str:
 
 def main():
     text = render()
-    merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep", "closed_loop")}
+    merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep", "closed_loop",
+                                    "bearing_changes")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

@@ -376,3 +376,22 @@ def test_three_bearings_propagator_against_full_history_and_exact():
     np.testing.assert_allclose(runs["soe", 4], runs["full", 4], rtol=0, atol=1e-9 * 1e-3)
     assert np.max(np.abs(runs["soe", 32] - ref)) < 0.01 * 1e-3
     assert np.max(np.abs(runs["soe", 32] - ref)) < np.max(np.abs(runs["soe", 4] - ref))
+
+
+def test_bearing_swap_with_a_prepared_propagator_equals_the_change_in_place():
+    """The node builds the new propagator off its simulation thread and swaps
+    it in: the state and history carry over exactly as with set_bearing."""
+    old, new = Bearing(1e4, 50.0, 0.6), Bearing(2e4, 300.0, 0.4)
+    runs = []
+    for swap in (False, True):
+        p = ShaftPlant(GEOM, old, old, dt=1e-3, substeps=8)
+        p.seismic_start(3e-3)
+        a = p.advance(150).end_displacement
+        if swap:
+            prepared = p.integrator_with([new, old])          # on another thread, in the node
+            p.set_bearings([new, old], prepared)
+            assert p.integrator._prop is prepared._prop       # adopted, not rebuilt
+        else:
+            p.set_bearing(0, k=new.k, c=new.c, alpha=new.alpha)
+        runs.append(np.concatenate((a, p.advance(150).end_displacement)))
+    assert np.array_equal(runs[0], runs[1])

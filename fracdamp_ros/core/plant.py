@@ -144,6 +144,28 @@ class ShaftPlant(_Plant):
         self.integrator.set_support(j, **changes)
         self.integrator.prepare()
 
+    def integrator_with(self, bearings) -> NewmarkGL:
+        """A prepared integrator of this shaft with other ``bearings`` (one
+        Bearing per bearing, in order), built without touching the plant:
+        what :meth:`set_bearings` adopts, so that the expensive build (the
+        composed propagator) can run on another thread."""
+        s = Shaft(self.shaft.geom, bearings=list(zip(self.shaft.bearing_nodes, bearings)))
+        ig = NewmarkGL(s.M, s.K_shaft, s.bearing_dofs, s.k, s.c, s.alpha, self.dt, history=self.history,
+                       form=self.form, max_energy=self.max_energy, substeps=self.substeps)
+        ig.prepare()
+        return ig
+
+    def set_bearings(self, bearings, prepared: NewmarkGL | None = None) -> None:
+        """Change every bearing at once (state and history kept, as
+        :meth:`set_bearing`); with ``prepared`` (from :meth:`integrator_with`
+        for the same bearings) its propagator is taken instead of built."""
+        for j, b in enumerate(bearings):
+            if b != self.shaft.bearings[j]:
+                self.shaft = self.shaft.with_bearing(j, k=b.k, c=b.c, alpha=b.alpha)
+                self.integrator.set_support(j, k=b.k, c=b.c, alpha=b.alpha)
+        self.integrator.adopt_propagator(prepared)
+        self.integrator.prepare()            # a no-op when the prepared propagator was taken
+
     # -- stepping ------------------------------------------------------------
     def reset(self, u0=None) -> None:
         """Back to rest (or to ``u0``) with the history cleared; inputs zeroed."""

@@ -18,7 +18,16 @@ physics lives in ``fracdamp_ros.core``.  Threads:
 """
 from __future__ import annotations
 
-import dataclasses
+import os
+
+# One BLAS thread, set before numpy loads: the plant's matrices are small,
+# and a second BLAS thread (a propagator being built for a bearing change)
+# competes with the simulation thread for the second core.  Measured: 10
+# bearing changes cost 22 late ticks with two threads, 10 with one.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import dataclasses  # noqa: E402
 import json
 import math
 import signal
@@ -48,8 +57,9 @@ from ..background import LatestJob
 from ..core.eigen import complex_modes
 from ..core.newmark import NumericalDivergence
 from ..core.oscillator import poles
+from ..core.shaft import Shaft
 from ..inputs import InputRejected, InputSchedule, check_stamp, parse_base_excitation, parse_force
-from ..params import BEARING_SIDES, PARAMS, bearing_node, build_plant, plant_config, validate_changes
+from ..params import PARAMS, build_plant, plant_config, validate_changes
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -57,9 +67,11 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # drops all but ten of a burst of 50 concurrent calls).
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
-# Inputs: a queue deep enough that a 1 kHz command stream is never cut while
-# the simulation thread holds the interpreter for a burst.
-INPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+# Inputs: reliable and KEEP_ALL, so that a command stream is never cut when
+# the executor falls behind (the simulation thread shares the interpreter):
+# a sender outrunning the plant is slowed by flow control instead of having
+# its commands dropped (KEEP_LAST 1000 lost 5-15 % of a 1 kHz stream here).
+INPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
 MODAL_FIELDS = ("omega", "loss_factor", "q", "q_dot", "energy")
 # pole_re/pole_im: the true pole s_r when pole_oscillatory = 1; otherwise the
 # first real pole found (rigid body: 0) and pole_im = 0.  Never NaN.
@@ -191,6 +203,8 @@ class ShaftNode(Node):
         self._modes_in = self.create_guard_condition(lambda: None)
         self._modes_job = LatestJob(self._solve_modes, self._modes_solved,
                                     on_ready=self._modes_in.trigger, name="modes")
+        # a bearing change: the new system built here, swapped in by _system_built
+        self._system_job = LatestJob(self._build_system, self._system_built, name="system")
 
         if self.params["mcap.enabled"]:
             self._start_recorder()
@@ -264,20 +278,22 @@ class ShaftNode(Node):
             if "limits.max_energy" in changed:
                 self.plant.max_energy = changed["limits.max_energy"]
             if self.params["model"] == "shaft":
-                nodes = list(self.plant.shaft.bearing_nodes)
-                for side in BEARING_SIDES:
-                    j = nodes.index(bearing_node(side, self.plant.shaft.geom.elements))
-                    upd = {q: float(changed[f"bearing_{side}.{q}"]) for q in ("k", "c", "alpha")
-                           if f"bearing_{side}.{q}" in changed}
-                    if upd:
-                        self.plant.set_bearing(j, **upd)
+                if any(k.startswith("bearing_") for k in changed):
+                    # built off the simulation thread (the composed propagator
+                    # takes ~0.1 s) and swapped in at a step boundary; a burst
+                    # of changes coalesces to the last one.  The modes of the
+                    # new bearings are solved meanwhile, on their own thread.
+                    cfg = plant_config(self.params)
+                    self._system_job.submit([b for _n, b in cfg.bearings])
+                    self._modes_job.submit(Shaft(cfg.geometry, bearings=list(cfg.bearings)))
             else:
                 upd = {q: float(changed[f"oscillator.{q}"]) for q in ("c", "k", "alpha")
                        if f"oscillator.{q}" in changed}
                 if upd:
                     self.plant.set_params(**upd)
-        if any(k.startswith(("bearing_", "oscillator.")) for k in changed):
+        if any(k.startswith("oscillator.") for k in changed):
             self._publish_poles()
+        if any(k.startswith("oscillator.") for k in changed) and self.plant.kind != "shaft":
             self._update_modes()
         if self.recorder is not None:
             self.recorder.log_parameters(changed, int(round(self._now_s() * 1e9)))
@@ -432,9 +448,10 @@ class ShaftNode(Node):
                 self.stats["late_wakes"] += 1
             if owed > 0:
                 done += self._run(owed)      # the time already elapsed, each input from its step
-            if self._input_due_now():
+            if self._input_due_now() and done <= int((now - t0) * self.rtf / self.dt + 1e-9):
                 # the first step with a new input, now: the simulation may
-                # lead the wall clock by less than one step
+                # lead the wall clock by one step, never more (a flood of
+                # inputs does not run it ahead; they act at the next tick)
                 self._respond_next = True
                 done += self._run(1)
             k = math.floor((now - t0) / tick) + 1
@@ -539,6 +556,8 @@ class ShaftNode(Node):
             t_n = self._next_step() * self.dt
             if not self._wait_for_answers(t_n, timeout):
                 continue                               # stopped, or reset while waiting
+            # a bearing change takes effect at the next sample: wait for its build
+            self._system_job.wait(self._system_job.generation, timeout=30.0)
             if not self._run(period):
                 self._stop.wait(0.05)                  # paused (divergence), or at run.duration
                 continue
@@ -730,6 +749,7 @@ class ShaftNode(Node):
                 "real_time_factor_run": t / run_wall if run_wall > 0 else 0.0,
                 "late_ticks": s["late_ticks"], "late_wakes": s["late_wakes"],
                 "ticks": s["ticks"], "steps": s["steps"], "step_cost_us": s["step_cost_us"],
+                "bearing_swap_ms": s.get("swap_ms", 0.0),
                 "inputs_rejected": s["rejected"], "divergences": s["divergences"],
                 "inputs_applied": ic["applied"], "inputs_superseded": ic["superseded"],
                 "late_inputs": ic["late"], "inputs_received": ic["received"],
@@ -775,6 +795,19 @@ class ShaftNode(Node):
         with self.lock:
             shaft = self.plant.shaft
         self._modes_job.submit(shaft)
+
+    def _build_system(self, bearings):        # on the system thread
+        return bearings, self.plant.integrator_with(bearings)
+
+    def _system_built(self, gen, result, err):   # on the system thread
+        if err is not None:          # validated before it was accepted: should not happen
+            self.get_logger().error(f"bearing change could not be built: {err}")
+            return
+        bearings, prepared = result
+        with self.lock:              # at a step boundary: the sim thread holds the lock while it steps
+            t = time.perf_counter()
+            self.plant.set_bearings(bearings, prepared)
+            self.stats["swap_ms"] = (time.perf_counter() - t) * 1e3
 
     def _solve_modes(self, shaft):            # on the modes thread
         return complex_modes(shaft, self.params["modal.modes"], start=self.modes)
@@ -873,6 +906,7 @@ class ShaftNode(Node):
 
     def close(self):
         self.stop()
+        self._system_job.close()
         self._modes_job.close()
         if self.recorder is not None:
             self.recorder.close()

@@ -1,0 +1,79 @@
+"""Benchmark of live bearing changes on the running plant (a separate
+process over DDS, default config, MCAP off): late ticks caused by bursts of
+`bearing_left.{alpha,c}` changes, and how long the burst took to be
+answered.  The new system is built off the simulation thread and swapped in
+at a step boundary; `bearing_swap_ms` is the time the swap holds the lock.
+
+    python bench/bench_bearing_changes.py       # writes bench/results_bearing_changes.json
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+import rclpy  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def burst(node, cli, vals, changes, gap):
+    late0 = int(vals["late_ticks"])
+    t0 = time.monotonic()
+    for i in range(changes):
+        name, v = ("bearing_left.alpha", 0.5 + 0.04 * (i % 10)) if i % 2 == 0 else ("bearing_left.c", 50.0 + 10 * i)
+        req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE, double_value=v))])
+        f = cli.call_async(req)
+        while not f.done():
+            rclpy.spin_once(node, timeout_sec=0.01)
+        end = time.monotonic() + gap
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.01)
+    answered = time.monotonic() - t0
+    end = time.monotonic() + 2.5                     # the next diagnostics
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return {"changes": changes, "gap_s": gap, "late_ticks": int(vals["late_ticks"]) - late0,
+            "answered_in_s": answered, "bearing_swap_ms": float(vals.get("bearing_swap_ms", "nan"))}
+
+
+def main():
+    exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
+    cfg = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
+    proc = subprocess.Popen([exe, "--ros-args", "--params-file", cfg, "-r", "__ns:=/bc", "-p", "mcap.enabled:=false"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    node = rclpy.create_node("bench_bearing_changes")
+    vals = {}
+
+    def on_diag(m):
+        for s in m.status:
+            if s.hardware_id == "/bc/shaft":
+                vals.update({kv.key: kv.value for kv in s.values})
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    cli = node.create_client(SetParameters, "/bc/shaft/set_parameters")
+    assert cli.wait_for_service(timeout_sec=30)
+    end = time.monotonic() + 5
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    res = {"date": time.strftime("%Y-%m-%d"), "runs": [burst(node, cli, vals, 10, 0.5),
+                                                       burst(node, cli, vals, 50, 0.1)]}
+    for r in res["runs"]:
+        print(json.dumps(r), flush=True)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=60)
+    with open(os.path.join(ROOT, "bench", "results_bearing_changes.json"), "w") as f:
+        json.dump(res, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
