@@ -1,11 +1,6 @@
 """Test isolation: DDS stays on loopback, in a domain of this run's own."""
 import os
 
-# One BLAS thread, as in the node and the sweep workers: the tests compare
-# the library with the node to the last digits.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 if int(os.environ["ROS_DOMAIN_ID"]) > 101:

@@ -18,16 +18,7 @@ physics lives in ``fracdamp_ros.core``.  Threads:
 """
 from __future__ import annotations
 
-import os
-
-# One BLAS thread, set before numpy loads: the plant's matrices are small,
-# and a second BLAS thread (a propagator being built for a bearing change)
-# competes with the simulation thread for the second core.  Measured: 10
-# bearing changes cost 22 late ticks with two threads, 10 with one.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
-import dataclasses  # noqa: E402
+import dataclasses
 import json
 import math
 import signal
@@ -797,7 +788,16 @@ class ShaftNode(Node):
         self._modes_job.submit(shaft)
 
     def _build_system(self, bearings):        # on the system thread
-        return bearings, self.plant.integrator_with(bearings)
+        # One BLAS thread while it builds: a second one would take the core
+        # the simulation runs on (measured: 10 bearing changes cost 22 late
+        # ticks with two BLAS threads, 10 with one).  Process-wide, for the
+        # ~0.1 s of the build only: a single-threaded node is 1.8x slower.
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:                      # optional: then the build shares the cores
+            return bearings, self.plant.integrator_with(bearings)
+        with threadpool_limits(limits=1, user_api="blas"):
+            return bearings, self.plant.integrator_with(bearings)
 
     def _system_built(self, gen, result, err):   # on the system thread
         if err is not None:          # validated before it was accepted: should not happen
