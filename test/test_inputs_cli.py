@@ -126,3 +126,18 @@ def test_cli_response_to_a_sampled_force_matches_the_api(tmp_path):
     np.testing.assert_allclose(x, ref.x, rtol=1e-12, atol=1e-15)
     bad = _cli("response", "--excitation", "force")
     assert bad.returncode == 2 and "--force-file" in bad.stderr
+
+
+def test_cli_three_bearings_modes_and_simulate_match_the_library():
+    from fracdamp_ros.core.plant import ShaftPlant
+    three = [(0, Bearing(1e4, 50.0, 0.5)), (30, Bearing(2e4, 300.0, 0.8)), (60, Bearing(1e4, 50.0, 0.5))]
+    args = [a for n, b in three for a in ("--bearing", f"{n}:{b.k!r}:{b.c!r}:{b.alpha!r}")]
+    doc = json.loads(_cli("modes", *args, "--modes", "3", "--json").stdout)
+    ref = complex_modes(Shaft(ShaftGeometry(), bearings=three), 3)
+    np.testing.assert_allclose([m["omega"] for m in doc["modes"]], ref.omega, rtol=1e-12)
+    sim = json.loads(_cli("simulate", *args, "--steps", "200", "--t-end", "0.2", "--json").stdout)
+    p = ShaftPlant(ShaftGeometry(), dt=1e-3, substeps=DEFAULT_SUBSTEPS, bearings=three)
+    p.seismic_start(3e-3)
+    np.testing.assert_allclose(sim["w_end"][1:], p.advance(200).end_displacement, rtol=1e-9, atol=1e-15)
+    bad = _cli("modes", "--bearing", "0:1e4:50")
+    assert bad.returncode == 2 and "NODE:K:C:ALPHA" in bad.stderr
