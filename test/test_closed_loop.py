@@ -138,3 +138,26 @@ def test_a_1khz_command_stream_loses_nothing(install, tmp_path, ros):
                                                      "inputs_rejected", "late_inputs")})
         assert got() == sent and int(d.values["inputs_rejected"]) == 0
         ros.destroy_subscription(d.sub)
+
+
+def test_excite_publishes_the_requested_signal_at_its_stamps(install, tmp_path, ros):
+    from fracdamp_ros.signals import samples
+    ns = "/exc"
+    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "excite"
+    with running_node(install, tmp_path, ros, ns=ns):
+        r = subprocess.run([str(exe), "--ros-args", "-r", f"__ns:={ns}", "-p", "signal:=chirp", "-p", "node:=30",
+                            "-p", "amplitude:=20.0", "-p", "f0:=2.0", "-p", "f1:=50.0", "-p", "duration:=1.0",
+                            "-p", "rate:=200.0"],
+                           env=_env(install), capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        spin_until(ros, lambda: False, 0.5)
+    forces = _recorded(tmp_path, "force")
+    _tau, ref = samples("chirp", 200.0, 1.0, amplitude=20.0, f0=2.0, f1=50.0)
+    assert len(forces) == ref.size
+    stamps = np.array([m.ros_msg.header.stamp.sec * 10**9 + m.ros_msg.header.stamp.nanosec for m in forces])
+    assert np.all(np.abs(np.diff(stamps) - 5 * 10**6) <= 1)               # one sample per 1/rate (ns)
+    np.testing.assert_allclose([m.ros_msg.wrench.force.y for m in forces], ref, rtol=0, atol=1e-12)
+    assert all(m.ros_msg.header.frame_id == "node_30" for m in forces)
+    applied = [rec for m in _recorded(tmp_path, "applied_inputs") for rec in json.loads(m.ros_msg.data)]
+    on_time = sum(not rec["late"] for rec in applied)
+    assert on_time > 0.95 * len(applied)            # sent ahead: they act at their stamps
