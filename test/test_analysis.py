@@ -144,3 +144,42 @@ def test_analysis_says_whether_the_run_follows_the_true_pole(tmp_path):
     top = max(s["windows"][0]["peaks"], key=lambda q: q["amplitude"])
     assert top["pole_frequency_hz"] == pytest.approx(f) and top["pole_decay_rate"] == pytest.approx(sigma)
     assert top["follows"] == "true pole"
+
+
+def test_frf_of_a_synthetic_run_matches_the_model(tmp_path):
+    """A run driven by band-limited random force at mid-span, recorded the
+    way the node records it: H1 from the recording against the model FRF."""
+    from geometry_msgs.msg import WrenchStamped
+
+    from fracdamp_ros.analysis.frf import run_frf
+    from fracdamp_ros.analysis.reader import open_run
+    from fracdamp_ros.core.plant import ShaftPlant
+    from fracdamp_ros.core.shaft import Bearing, ShaftGeometry
+    from fracdamp_ros.params import defaults
+    from fracdamp_ros.signals import samples
+    b = Bearing(1e4, 1000.0, 0.5)
+    params = {**defaults(), **{f"bearing_{s}.{q}": getattr(b, q)
+                               for s in ("left", "right") for q in ("k", "c", "alpha")}}
+    rec = Recorder(str(tmp_path / "frf.mcap"), params, "test")
+    plant = ShaftPlant(ShaftGeometry(), b, b, dt=1e-3, substeps=8)
+    _t, u = samples("random", 1000.0, 20.0, amplitude=20.0, f1=200.0, seed=1)
+    for i, f in enumerate(u):
+        m = WrenchStamped()
+        m.header.frame_id = "node_30"
+        m.wrench.force.y = float(f)
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)
+        rec.write("force", m, i * 1_000_000)
+        plant.set_force(30, float(f))
+        out = plant.advance(1)
+        pt = PointStamped()
+        pt.point.y = float(out.end_displacement[0])
+        rec.write("end_displacement", pt, (i + 1) * 1_000_000)
+    rec.close()
+    res = run_frf(open_run(str(tmp_path / "frf.mcap")))
+    assert res["input_node"] == 30 and res["band_hz"][0] < 2 and res["band_hz"][1] > 100
+    band = (res["frequency_hz"] > 2) & (res["frequency_hz"] < 100) & (res["coherence"] > 0.95)
+    err = np.abs(res["H"][band] - res["model"][band]) / np.abs(res["model"][band])
+    fb = res["frequency_hz"][band]
+    # Welch with ~9 averages at coherence 0.95: a few % of random error per bin
+    assert np.median(err) < 0.03, (np.median(err), fb[np.argmax(err)], np.max(err))
+    assert np.max(err[fb < 45]) < 0.1, (fb[np.argmax(err)], np.max(err))   # an antiresonance near 53 Hz

@@ -419,14 +419,20 @@ def summary_table(s: dict) -> str:
     return "\n".join(lines)
 
 
-def analyze(paths, out_dir: str, windows=None, progress: bool | None = None) -> dict:
-    """Analyse runs, write PNGs, ``summary.json`` and ``summary.txt`` to ``out_dir``."""
+def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf: bool = False) -> dict:
+    """Analyse runs, write PNGs, ``summary.json`` and ``summary.txt`` to ``out_dir``;
+    with ``frf``, also the frequency response from the recorded force."""
     os.makedirs(out_dir, exist_ok=True)
     results, files = [], []
     for _k, p in enumerate(paths):
         res = analyze_run(p, windows, progress=progress)
         stem = os.path.splitext(os.path.basename(p))[0]
         files += _plot_run(res, out_dir, stem)
+        if frf:
+            from .frf import frf_summary, plot_frf, run_frf
+            fr = run_frf(open_run(p))
+            res["summary"]["frf"] = frf_summary(fr)
+            files.append(plot_frf(fr, os.path.join(out_dir, f"{stem}_frf.png")))
         results.append(res)
     if len(results) > 1:
         files.append(_plot_comparison(results, out_dir))

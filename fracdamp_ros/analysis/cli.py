@@ -15,7 +15,7 @@ def cmd_analyze(a):
     from .reader import NotAFracdampRun
     try:
         res = analyze(a.runs, a.out, windows=None if a.windows is None else a.windows,
-                      progress=not a.quiet)
+                      progress=not a.quiet, frf=a.frf)
     except NotAFracdampRun as e:
         raise ValueError(str(e)) from None
     if a.json:
@@ -49,6 +49,8 @@ def register(sub):
     p = sub.add_parser("analyze", help="plots, spectra and a summary of recorded runs")
     p.add_argument("runs", nargs="+", help="MCAP files written by shaft_node")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--frf", action="store_true",
+                   help="also the frequency response (H1, coherence) from the recorded force, with the model's")
     p.add_argument("--windows", type=_windows, default=None,
                    help="spectrum windows in seconds from the start of the run, e.g. 0:0.2,0.8:1.0 "
                         "(default: first and last 20%% of the run)")
