@@ -213,8 +213,7 @@ def cmd_sweep(a):
             doc = yaml.safe_load(f) or {}
         if not isinstance(doc, dict) or not isinstance(doc.get("axes", {}), dict):
             raise ValueError(f"{a.spec}: expected a mapping with 'axes' (variable: a:b:n[:log])")
-        opts = {k: doc[k] for k in ("samples", "seed", "modes", "response", "critical", "t_end", "steps",
-                                    "substeps", "elements") if k in doc}
+        opts = {k: doc[k] for k in sweep.SPEC_OPTIONS if k in doc}
         spec = sweep.make_spec(doc.get("axes", {}), **opts)
     else:
         axes = {v: getattr(a, v) for v in sweep.VARIABLES if getattr(a, v) is not None}

@@ -4,7 +4,8 @@ and applies an input only if the function returns without raising.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import bisect
+from dataclasses import dataclass, replace
 import math
 import re
 
@@ -100,9 +101,11 @@ class Applied:
     late: bool            # stamped before the step it could still act from
     superseded: bool      # replaced by a later input for the same key acting from the same step
 
-    def as_dict(self, dt: float) -> dict:
+    def as_dict(self, dt: float, t0: float = 0.0) -> dict:
+        """The record in JSON form; times (s) in run time + ``t0`` (the ROS time of run time 0)."""
         return {"topic": self.topic, "key": list(self.key), "value": list(self.value), "step": self.step,
-                "t": self.step * dt, "stamp": self.stamp, "late": self.late, "superseded": self.superseded}
+                "t": t0 + self.step * dt, "stamp": None if self.stamp is None else t0 + self.stamp,
+                "late": self.late, "superseded": self.superseded}
 
 
 class InputSchedule:
@@ -122,7 +125,7 @@ class InputSchedule:
         self.dt = float(dt)
         self.horizon_s = float(horizon_s)
         self.max_pending = int(max_pending)
-        self._pending = []          # (step, seq, Applied-without-flags)
+        self._pending = []          # (step, seq, Applied), sorted: seq breaks ties, so no Applied is compared
         self._seq = 0
         self.counts = {"received": 0, "applied": 0, "superseded": 0, "late": 0}
 
@@ -144,8 +147,7 @@ class InputSchedule:
             raise InputRejected(f"{self.max_pending} inputs already wait for their steps")
         rec = Applied(topic, key, tuple(value), int(step), stamp, late, False)
         self._seq += 1
-        self._pending.append((rec.step, self._seq, rec))
-        self._pending.sort(key=lambda e: (e[0], e[1]))
+        bisect.insort(self._pending, (rec.step, self._seq, rec))
         self.counts["received"] += 1
         return rec
 
@@ -154,11 +156,10 @@ class InputSchedule:
         return self._pending[0][0] if self._pending else None
 
     def due(self, step: int) -> list[Applied]:
-        """Take every input acting at or before ``step``: per key the last
-        one acts, the earlier ones are returned superseded."""
-        n = 0
-        while n < len(self._pending) and self._pending[n][0] <= step:
-            n += 1
+        """Take every input acting at or before ``step``, returned as acting
+        from ``step`` (where the plant took them): per key the last one
+        acts, the earlier ones are returned superseded."""
+        n = bisect.bisect_right(self._pending, (step, math.inf))
         taken, self._pending = [e[2] for e in self._pending[:n]], self._pending[n:]
         last = {}
         for rec in taken:                       # (step, arrival) order: the last wins
@@ -166,7 +167,7 @@ class InputSchedule:
         out = []
         for rec in taken:
             sup = last[rec.key] is not rec
-            out.append(Applied(rec.topic, rec.key, rec.value, rec.step, rec.stamp, rec.late, sup))
+            out.append(replace(rec, step=step, superseded=sup))
             self.counts["superseded" if sup else "applied"] += 1
             self.counts["late"] += int(rec.late and not sup)
         return out

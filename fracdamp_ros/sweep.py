@@ -65,6 +65,9 @@ def parse_axis(text: str) -> np.ndarray:
     raise ValueError(f"axis {text!r}: expected a:b:n[:log] or one value")
 
 
+SPEC_OPTIONS = ("samples", "seed", "modes", "response", "critical", "t_end", "steps", "substeps", "elements")
+
+
 def make_spec(axes: dict, *, samples: int = 0, seed: int = 0, modes: int = 3, response: bool = True,
               critical: bool = False, t_end: float = 1.0, steps: int = 1000, substeps: int = 32,
               elements: int = 60) -> dict:

@@ -369,7 +369,7 @@ def _plot_comparison(results, out_dir):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(9, 4))
-    for _k, res in enumerate(results):
+    for res in results:
         t, lo, hi = res["arrays"]["env_w"]
         prm = res["summary"]["parameters"]
         lab = (f"α={prm.get('bearing_left.alpha', prm.get('oscillator.alpha'))} "
@@ -424,7 +424,7 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf
     with ``frf``, also the frequency response from the recorded force."""
     os.makedirs(out_dir, exist_ok=True)
     results, files = [], []
-    for _k, p in enumerate(paths):
+    for p in paths:
         res = analyze_run(p, windows, progress=progress)
         stem = os.path.splitext(os.path.basename(p))[0]
         files += _plot_run(res, out_dir, stem)

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ..core.shaft import Bearing, Shaft, ShaftGeometry
+from ..core.shaft import Shaft
 
 
 def model_frf(shaft: Shaft, f_hz: np.ndarray, in_dof: int, out_dof: int) -> np.ndarray:
@@ -35,11 +35,11 @@ def model_frf(shaft: Shaft, f_hz: np.ndarray, in_dof: int, out_dof: int) -> np.n
 
 
 def shaft_of_run(params: dict) -> Shaft:
-    g = ShaftGeometry(params["shaft.length"], params["shaft.diameter"], params["shaft.youngs_modulus"],
-                      params["shaft.density"], int(params["shaft.elements"]))
-    b = [Bearing(params[f"bearing_{s}.k"], params[f"bearing_{s}.c"], params[f"bearing_{s}.alpha"])
-         for s in ("left", "right")]
-    return Shaft(g, b[0], b[1])
+    """The shaft a run recorded, through the node's own plant_config (keys
+    an older file lacks take their defaults)."""
+    from ..params import defaults, plant_config
+    cfg = plant_config({**defaults(), **params})
+    return Shaft(cfg.geometry, bearings=list(cfg.bearings))
 
 
 def run_frf(run, nperseg: int = 4096, min_coherence: float = 0.9) -> dict:

@@ -137,15 +137,15 @@ class PiecedRun:
     topic = RunFile.topic
 
     def messages(self, suffixes, progress: Progress | None = None):
+        latched = {s for s in suffixes if self.topic(s) in self._latched}   # once, not per message
         last = {}
         for p in self.pieces:
             for name, t, msg in p.messages(suffixes, progress):
-                full = p.topic(name)
-                if full in self._latched:
+                if name in latched:
                     key = repr(msg)
-                    if last.get(full) == key:
+                    if last.get(name) == key:
                         continue               # a piece's repeat of a latched message
-                    last[full] = key
+                    last[name] = key
                 yield name, t, msg
 
 

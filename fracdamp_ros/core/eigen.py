@@ -86,8 +86,8 @@ class ModalResults:
 
 
 def _d_of(shaft: Shaft, omega: float) -> np.ndarray:
-    """Damper part of K*_supp: c_j (iω)^α_j (springs are in the basis)."""
-    return np.array([b.c * (1j * omega) ** b.alpha if b.c > 0 else 0j for b in shaft.bearings])
+    """Damper part of K*_supp at the real frequency ω: c_j (iω)^α_j (springs are in the basis)."""
+    return _d_at(shaft, 1j * omega)
 
 
 def _det_adj(A: np.ndarray):
@@ -271,12 +271,7 @@ def true_pole(shaft: Shaft, sec: "_Secular", r: int, lam_r: complex, tol: float 
 def _viscous_real_poles(shaft: Shaft) -> np.ndarray:
     """All real poles of a shaft with viscous bearings (α = 1): the real
     eigenvalues of the linearised quadratic eigenproblem, ascending in |s|."""
-    N = shaft.N
-    C = np.zeros((N, N))
-    C[shaft.bearing_dofs, shaft.bearing_dofs] = shaft.c
-    Minv = np.linalg.inv(shaft.M)
-    A = np.block([[np.zeros((N, N)), np.eye(N)], [-Minv @ shaft.stiffness(), -Minv @ C]])
-    ev = np.linalg.eigvals(A)
+    ev = np.linalg.eigvals(shaft.viscous_state_matrix())
     real = ev[np.abs(ev.imag) <= 1e-9 * np.abs(ev)].real
     return real[np.argsort(np.abs(real))]
 
@@ -303,13 +298,11 @@ def _assign_poles(shaft: Shaft, found: list, n_rigid: int):
     free = [x for x in _viscous_real_poles(shaft) if abs(x) > 1e-9 * max(1.0, abs(x))]
     for r in over:
         pair = []
-        for want in ([found[r]] if found[r] is not None else []) + [None, None]:
-            if len(pair) == 2 or not free:
-                break
-            i = (int(np.argmin([abs(x - want) for x in free])) if want is not None
-                 else int(np.argmin([abs(math.log(abs(x)) - math.log(abs(pair[0]))) for x in free]))
-                 if pair else 0)
+        if free:                                    # the one its secant found, else the slowest left
+            i = 0 if found[r] is None else int(np.argmin([abs(x - found[r]) for x in free]))
             pair.append(free.pop(i))
+        if free and pair:                           # and its partner: the nearest in log|s|
+            pair.append(free.pop(int(np.argmin([abs(math.log(abs(x) / abs(pair[0]))) for x in free]))))
         out[r] = (None, tuple(sorted(pair)))
     return out
 
@@ -331,7 +324,7 @@ def _omega_error(shaft, sec, r, lam, omega) -> float:
     u², so δλ ≈ 2 δ |λ - λ0_r|), plus rounding."""
     lam_chk = sec.root(lam, _d_of(shaft, omega), r)
     iteration = abs(_omega_of(lam_chk) - omega)
-    delta = float(shaft.vector_error[r]) if hasattr(shaft, "vector_error") else 0.0
+    delta = float(shaft.vector_error[r])          # set with the basis by undamped_modes()
     basis = 2.0 * delta * abs(lam - sec.lam0[r]) / (2.0 * max(omega, 1e-300))
     return float(iteration + basis + 4e-16 * omega)
 

@@ -293,7 +293,7 @@ class SOEHistory:
         Σ_j g[j] = 0).  max|z| is the running maximum of the samples the
         stepping sees: every step when stepped one by one; with the
         propagator, every output step and the window at each block end."""
-        tail = np.array([abs(gl_coefficients(a, self.window + 1).sum()) for a in self.alphas])
+        tail = np.abs(1.0 + self.g_win.sum(axis=1))     # |g[0] + ... + g[K]|, g[0] = 1
         return self.rel_error * tail * self.max_abs
 
     def nbytes(self) -> int:

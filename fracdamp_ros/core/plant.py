@@ -6,7 +6,7 @@ exposes its state without copying any history.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -115,12 +115,14 @@ class ShaftPlant(_Plant):
         self._modal_basis = (None, None)
         self.reset()
 
+    def _integrator(self, shaft: Shaft, **state) -> NewmarkGL:
+        """Newmark–GL for ``shaft`` with this plant's step and choices."""
+        return NewmarkGL(shaft.M, shaft.K_shaft, shaft.bearing_dofs, shaft.k, shaft.c, shaft.alpha, self.dt,
+                         history=self.history, form=self.form, max_energy=self.max_energy,
+                         substeps=self.substeps, **state)
+
     def _make_integrator(self, u0):
-        s = self.shaft
-        self._set_integrator(NewmarkGL(s.M, s.K_shaft, s.bearing_dofs, s.k, s.c, s.alpha, self.dt,
-                                       u0=u0, F0=self.force, y0=self.base, history=self.history,
-                                       form=self.form, max_energy=self.max_energy,
-                                       substeps=self.substeps))
+        self._set_integrator(self._integrator(self.shaft, u0=u0, F0=self.force, y0=self.base))
 
     # -- inputs (already validated by the caller) --------------------------
     def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
@@ -139,19 +141,17 @@ class ShaftPlant(_Plant):
     # -- parameters --------------------------------------------------------
     def set_bearing(self, j: int, **changes) -> None:
         """Change k, c and/or α of bearing j (in node order: 0 left); history kept.
-        Invalid values raise before anything changes (``with_bearing``)."""
-        self.shaft = self.shaft.with_bearing(j, **changes)
-        self.integrator.set_support(j, **changes)
-        self.integrator.prepare()
+        Invalid values raise before anything changes (``dataclasses.replace``)."""
+        bearings = list(self.shaft.bearings)
+        bearings[j] = replace(bearings[j], **changes)
+        self.set_bearings(bearings)
 
     def integrator_with(self, bearings) -> NewmarkGL:
         """A prepared integrator of this shaft with other ``bearings`` (one
         Bearing per bearing, in order), built without touching the plant:
         what :meth:`set_bearings` adopts, so that the expensive build (the
         composed propagator) can run on another thread."""
-        s = Shaft(self.shaft.geom, bearings=list(zip(self.shaft.bearing_nodes, bearings)))
-        ig = NewmarkGL(s.M, s.K_shaft, s.bearing_dofs, s.k, s.c, s.alpha, self.dt, history=self.history,
-                       form=self.form, max_energy=self.max_energy, substeps=self.substeps)
+        ig = self._integrator(Shaft(self.shaft.geom, bearings=list(zip(self.shaft.bearing_nodes, bearings))))
         ig.prepare()
         return ig
 
@@ -159,10 +159,11 @@ class ShaftPlant(_Plant):
         """Change every bearing at once (state and history kept, as
         :meth:`set_bearing`); with ``prepared`` (from :meth:`integrator_with`
         for the same bearings) its propagator is taken instead of built."""
-        for j, b in enumerate(bearings):
-            if b != self.shaft.bearings[j]:
-                self.shaft = self.shaft.with_bearing(j, k=b.k, c=b.c, alpha=b.alpha)
-                self.integrator.set_support(j, k=b.k, c=b.c, alpha=b.alpha)
+        for j, (old, b) in enumerate(zip(self.shaft.bearings, bearings)):
+            changes = {q: getattr(b, q) for q in ("k", "c", "alpha") if getattr(b, q) != getattr(old, q)}
+            if changes:         # only what changed: a new k alone invalidates the modal basis
+                self.shaft = self.shaft.with_bearing(j, **changes)
+                self.integrator.set_support(j, **changes)
         self.integrator.adopt_propagator(prepared)
         self.integrator.prepare()            # a no-op when the prepared propagator was taken
 

@@ -182,6 +182,16 @@ class Shaft:
         K[self.bearing_dofs, self.bearing_dofs] += self.k
         return K
 
+    def viscous_state_matrix(self) -> np.ndarray:
+        """A of ẋ = A x, x = (u, u̇), for viscous dampers (the c_j as
+        dashpots): the linearised quadratic eigenproblem of the poles, and
+        the matrix exponential of the exact viscous response."""
+        N = self.N
+        C = np.zeros((N, N))
+        C[self.bearing_dofs, self.bearing_dofs] = self.c
+        Minv = np.linalg.inv(self.M)
+        return np.block([[np.zeros((N, N)), np.eye(N)], [-Minv @ self.stiffness(), -Minv @ C]])
+
     def node_dof(self, node: int, rotation: bool = False) -> int:
         if not 0 <= node <= self.geom.elements:
             raise ValueError(f"node must be in [0, {self.geom.elements}], got {node}")

@@ -29,13 +29,13 @@ TARGETS = ("force", "base")
 class Excite(Node):
     def __init__(self):
         super().__init__("excite")
-        p = {name: self.declare_parameter(name, default).value for name, default in (
+        params = {name: self.declare_parameter(name, default).value for name, default in (
             ("signal", "sine"), ("target", "force"), ("node", 30), ("amplitude", 1.0), ("f0", 1.0),
             ("f1", 100.0), ("duration", 10.0), ("rate", 1000.0), ("lead", 0.05), ("width", 0.001),
             ("period", 1.0), ("seed", 0), ("file", ""), ("scale", 1.0))}
-        if p["signal"] not in SIGNALS or p["target"] not in TARGETS:
+        if params["signal"] not in SIGNALS or params["target"] not in TARGETS:
             raise ValueError(f"signal must be one of {SIGNALS} and target one of {TARGETS}")
-        self.p = p
+        self.params = p = params
         self.tau, self.values = samples(p["signal"], float(p["rate"]), float(p["duration"]),
                                         amplitude=float(p["amplitude"]), f0=float(p["f0"]),
                                         f1=float(p["f1"]), width=float(p["width"]),
@@ -46,14 +46,15 @@ class Excite(Node):
             self.pub = self.create_publisher(WrenchStamped, "force", qos)
         else:
             self.pub = self.create_publisher(Vector3Stamped, "base_excitation_stamped", qos)
+        self.lead_ns = int(float(p["lead"]) * 1e9)   # sent this far ahead of the time it acts
         self.sent = 0
         self.t_start = None        # ROS time of τ = 0
 
     def message(self, k: int, stamp_ns: int):
         v = self.values[k]
-        if self.p["target"] == "force":
+        if self.params["target"] == "force":
             m = WrenchStamped()
-            m.header.frame_id = f"node_{int(self.p['node'])}"
+            m.header.frame_id = f"node_{int(self.params['node'])}"
             m.wrench.force.y = float(v)
         else:
             m = Vector3Stamped()
@@ -67,11 +68,10 @@ class Excite(Node):
         if self.t_start is None:
             if now == 0 or self.pub.get_subscription_count() == 0:
                 return True                  # no clock yet, or no plant yet
-            self.t_start = now + int(float(self.p["lead"]) * 1e9)
-        lead = int(float(self.p["lead"]) * 1e9)
+            self.t_start = now + self.lead_ns
         while self.sent < self.tau.size:
             stamp = self.t_start + int(round(self.tau[self.sent] * 1e9))
-            if stamp - lead > now:
+            if stamp - self.lead_ns > now:
                 break
             self.pub.publish(self.message(self.sent, stamp))
             self.sent += 1
@@ -87,12 +87,12 @@ def main(args=None):
         while rclpy.ok() and node.step():
             rclpy.spin_once(node, timeout_sec=0.0005)
             if tty and node.sent % 200 == 0:
-                print(f"\rexcite {node.p['signal']}: {node.sent}/{node.tau.size}", end="", flush=True)
+                print(f"\rexcite {node.params['signal']}: {node.sent}/{node.tau.size}", end="", flush=True)
         end = node.get_clock().now().nanoseconds + int(0.5e9)   # let the reliable writer deliver
         while rclpy.ok() and node.get_clock().now().nanoseconds < end:
             rclpy.spin_once(node, timeout_sec=0.01)
         if tty:
-            print(f"\rexcite {node.p['signal']}: {node.sent}/{node.tau.size} sent")
+            print(f"\rexcite {node.params['signal']}: {node.sent}/{node.tau.size} sent")
     except ValueError as e:
         print(f"excite: {e}", file=sys.stderr)
         return 2

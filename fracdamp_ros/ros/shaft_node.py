@@ -106,10 +106,6 @@ class _Yield:
         yield
 
 
-def _yield_to_executor():
-    return _Yield()
-
-
 class ShaftNode(Node):
     def __init__(self, **kwargs):
         super().__init__("shaft", automatically_declare_parameters_from_overrides=False, **kwargs)
@@ -159,13 +155,16 @@ class ShaftNode(Node):
         # sim time: the plant is the clock unless told not to be; with
         # use_sim_time and no clock of its own it follows the domain's /clock
         self.follow_clock = self.use_sim_time and not (self.rtf == 0 and self.params["clock.publish"])
-        # The plant is the clock (/clock from 0) except in free mode at
-        # real_time_factor 1, where its stamps are the system time at the
-        # start plus the simulated time, and under an external clock.
-        own_clock = self.lockstep or self.rtf != 1.0
-        self.publish_clock = own_clock and self.params["clock.publish"] and not self.follow_clock
-        # ROS time of run time 0 (set by the external clock's first value when following one)
-        self.stamp_offset = 0.0 if own_clock or self.follow_clock else self.get_clock().now().nanoseconds * 1e-9
+        # Where the stamps' time comes from: "external" (the domain's /clock;
+        # run time 0 = its first value), "own" (the plant's /clock, from 0:
+        # lockstep or a real_time_factor other than 1), or "system" (free
+        # mode at real_time_factor 1: the system time at the start plus the
+        # simulated time).
+        self.clock_source = ("external" if self.follow_clock else
+                             "own" if self.lockstep or self.rtf != 1.0 else "system")
+        self.publish_clock = self.clock_source == "own" and self.params["clock.publish"]
+        # ROS time of run time 0: for "system" set again in start(), when the clock starts
+        self.stamp_offset = self._ros_now() if self.clock_source == "system" else 0.0
 
         self.pub_end = self.create_publisher(PointStamped, "end_displacement", 10)
         self.pub_state = self.create_publisher(JointState, "shaft_state", 10)
@@ -276,7 +275,7 @@ class ShaftNode(Node):
                     # new bearings are solved meanwhile, on their own thread.
                     cfg = plant_config(self.params)
                     self._system_job.submit([b for _n, b in cfg.bearings])
-                    self._modes_job.submit(Shaft(cfg.geometry, bearings=list(cfg.bearings)))
+                    self._update_modes(Shaft(cfg.geometry, bearings=list(cfg.bearings)))
             else:
                 upd = {q: float(changed[f"oscillator.{q}"]) for q in ("c", "k", "alpha")
                        if f"oscillator.{q}" in changed}
@@ -284,8 +283,6 @@ class ShaftNode(Node):
                     self.plant.set_params(**upd)
         if any(k.startswith("oscillator.") for k in changed):
             self._publish_poles()
-        if any(k.startswith("oscillator.") for k in changed) and self.plant.kind != "shaft":
-            self._update_modes()
         if self.recorder is not None:
             self.recorder.log_parameters(changed, int(round(self._now_s() * 1e9)))
 
@@ -318,7 +315,8 @@ class ShaftNode(Node):
             if self.plant.base.size == 1 and v.y != 0.0:
                 raise InputRejected("the oscillator has one base: vector.y must be 0")
             y = parse_base_excitation(values, self.plant.base.size, self.params["limits.max_base"])
-            parse_base_excitation((v.z,), 1, float("inf"))       # finite, even if unused
+            if not math.isfinite(v.z):
+                raise InputRejected(f"vector.z is not finite: {v.z!r}")
         except InputRejected as e:
             return self._reject("base_excitation_stamped", e)
         self._accept("base_excitation_stamped", msg, info, ("base",), y, stamp)
@@ -343,7 +341,7 @@ class ShaftNode(Node):
         s = stamp.sec + 1e-9 * stamp.nanosec
         if s == 0.0:
             return None
-        check_stamp(s, (self.get_clock().now().nanoseconds * 1e-9, self._now_s()))
+        check_stamp(s, (self._ros_now(), self._now_s()))
         return s - self.stamp_offset
 
     def _accept(self, topic, msg, info, key, value, stamp):
@@ -369,8 +367,7 @@ class ShaftNode(Node):
         the sender's source timestamp where the middleware gives it."""
         if self.recorder is not None:
             # the plant's ROS time: the system clock in free real time, else its own clock
-            log_ns = (self.get_clock().now().nanoseconds if self.stamp_offset and not self.follow_clock
-                      else int(round(self._now_s() * 1e9)))
+            log_ns = int(round((self._ros_now() if self.clock_source == "system" else self._now_s()) * 1e9))
             src = (info or {}).get("source_timestamp") or 0
             self.recorder.write(topic, msg, log_ns, publish_time_ns=src or log_ns)
 
@@ -380,15 +377,18 @@ class ShaftNode(Node):
         go back on reset) plus the ROS time of its start under an external clock."""
         return self.stamp_offset + self.t_base + self.plant.t
 
+    def _ros_now(self) -> float:
+        """The node's ROS clock (s): system time, or /clock with use_sim_time."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def _rebase(self):
         """Before a reset: keep the run clock running."""
         self.t_base += self.plant.t
 
     def start(self):
         self._t_start = time.monotonic()
-        if self.stamp_offset and not self.follow_clock:
-            # free real time: the stamps count from now, when the clock starts
-            self.stamp_offset = self.get_clock().now().nanoseconds * 1e-9 - (self.t_base + self.plant.t)
+        if self.clock_source == "system":       # the stamps count from now, when the clock starts
+            self.stamp_offset = self._ros_now() - (self.t_base + self.plant.t)
         self._thread.start()
 
     def stop(self):
@@ -474,12 +474,7 @@ class ShaftNode(Node):
                     self.plant.set_base(*rec.value)
                 else:
                     self.plant.set_force(rec.key[1], *rec.value)
-            doc = rec.as_dict(self.dt)
-            doc["step"] = step                      # the step it acted from (late ones: now)
-            doc["t"] = self.stamp_offset + step * self.dt
-            if doc["stamp"] is not None:
-                doc["stamp"] = self.stamp_offset + doc["stamp"]
-            docs.append(doc)
+            docs.append(rec.as_dict(self.dt, self.stamp_offset))
         self._emit(self.pub_applied, "applied_inputs", String(data=to_json(docs)),
                    self.stamp_offset + step * self.dt)
 
@@ -504,17 +499,16 @@ class ShaftNode(Node):
         false).  Plant time 0 is the first clock value seen, and the stamps
         are that clock: stamp = offset + run time, run time = steps × dt.
         A clock that goes back is waited for (and warned about)."""
-        clock = self.get_clock()
-        warned = False
+        warned = started = False
         while not self._stop.is_set():
             self._wake.wait(0.002)
             self._wake.clear()
-            now = clock.now().nanoseconds * 1e-9
+            now = self._ros_now()
             if now <= 0.0:
                 continue                       # no /clock yet
             with self.lock:
-                if self.stamp_offset == 0.0:
-                    self.stamp_offset = now
+                if not started:
+                    started, self.stamp_offset = True, now
                 run = self.t_base + self.plant.t
             owed = int((now - self.stamp_offset - run) / self.dt + 1e-9)
             if owed < -1 and not warned:
@@ -572,9 +566,8 @@ class ShaftNode(Node):
                     self.stats["sync_timeouts"] += 1
                 return True                            # go on with the held inputs
             if now - last >= 0.5:                      # a controller that started late gets it
-                last = now
-                if self._last_end_msg is not None:
-                    self.pub_end.publish(self._last_end_msg)     # not recorded twice
+                last = now                             # (_publish_sample set the message)
+                self.pub_end.publish(self._last_end_msg)         # not recorded twice
                 if self.pub_clock is not None:
                     self.pub_clock.publish(Clock(clock=self._last_end_msg.header.stamp))
             self._sync.wait(0.05)
@@ -779,12 +772,13 @@ class ShaftNode(Node):
             self.get_logger().error(f"poles: {e}")
             return None
 
-    def _update_modes(self):
-        """Queue the eigen solve for the current bearings (returns at once)."""
+    def _update_modes(self, shaft=None):
+        """Queue the eigen solve for ``shaft`` (default: the plant's) and return at once."""
         if self.plant.kind != "shaft":
             return
-        with self.lock:
-            shaft = self.plant.shaft
+        if shaft is None:
+            with self.lock:
+                shaft = self.plant.shaft
         self._modes_job.submit(shaft)
 
     def _build_system(self, bearings):        # on the system thread
@@ -852,7 +846,7 @@ class ShaftNode(Node):
             return self._answer(resp, {"error": "model is oscillator: use compute_poles"}, ok=False)
         gen = self._modes_job.generation
         while not self._modes_job.ready(gen):
-            await _yield_to_executor()
+            await _Yield()
         modes, err = self._modes_job.result()
         if err is not None:
             return self._answer(resp, {"error": f"eigenmodes: {err}"}, ok=False)
