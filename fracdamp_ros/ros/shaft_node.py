@@ -58,11 +58,12 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # drops all but ten of a burst of 50 concurrent calls).
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
-# Inputs: reliable and KEEP_ALL, so that a command stream is never cut when
-# the executor falls behind (the simulation thread shares the interpreter):
-# a sender outrunning the plant is slowed by flow control instead of having
-# its commands dropped (KEEP_LAST 1000 lost 5-15 % of a 1 kHz stream here).
-INPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
+# Inputs: reliable, 3000 deep (3 s at 1 kHz): a 1 kHz command stream is not
+# cut when the executor falls behind (the simulation thread shares the
+# interpreter; 1000 lost 5-15 % of one under load), and a flood stays
+# bounded (KEEP_ALL queued ~50 000 of a 10 kHz flood, which then acted
+# seconds late; 10 000 still left it draining after 5 s).
+INPUT_QOS = QoSProfile(depth=3000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 MODAL_FIELDS = ("omega", "loss_factor", "q", "q_dot", "energy")
 # pole_re/pole_im: the true pole s_r when pole_oscillatory = 1; otherwise the
 # first real pole found (rigid body: 0) and pole_im = 0.  Never NaN.
