@@ -34,6 +34,45 @@ def cmd_replay(a):
     return f"replayed {n} messages from {a.run}"
 
 
+def _fix(text):
+    """--fix k=2e4 (every bearing) or --fix left.alpha=0.5 (one)."""
+    name, sep, value = text.partition("=")
+    if not sep:
+        raise ValueError(f"--fix {text!r}: expected NAME=VALUE, e.g. k=2e4 or left.alpha=0.5")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise ValueError(f"--fix {text!r}: {value!r} is not a number") from None
+
+
+def cmd_identify(a):
+    import os
+
+    from .identify import identify, load_run, plot_fit, public, summary_text
+    from .reader import NotAFracdampRun
+    if a.symmetric and a.per_bearing:
+        raise ValueError("--symmetric and --per-bearing exclude each other")
+    try:
+        fixed = dict(_fix(t) for t in a.fix)
+        band = None
+        if a.band:
+            lo, _, hi = a.band.partition(":")
+            band = (float(lo), float(hi))
+            if not 0 <= band[0] < band[1]:
+                raise ValueError(f"--band {a.band}: expected F0:F1 with 0 <= F0 < F1 (Hz)")
+        data = load_run(a.run)
+    except NotAFracdampRun as e:
+        raise ValueError(str(e)) from None
+    res = identify(data, symmetric=a.symmetric, per_bearing=a.per_bearing, fixed=fixed, band=band)
+    out_dir = a.out or os.path.dirname(os.path.abspath(a.run))
+    os.makedirs(out_dir, exist_ok=True)
+    stem = os.path.splitext(os.path.basename(a.run))[0]
+    res["plot"] = plot_fit(res, data, os.path.join(out_dir, f"{stem}_identify.png"))
+    if a.json:
+        return public(res)
+    return summary_text(res) + f"\nplot: {res['plot']}"
+
+
 def cmd_paper(a):
     from .paper import make_paper
     res = make_paper(a.out, quick=a.quick, progress=not a.quiet)
@@ -57,6 +96,19 @@ def register(sub):
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_analyze)
+    p = sub.add_parser("identify", help="fit the bearings' k, c, alpha from a recorded run "
+                                         "(applied_inputs and end_displacement)")
+    p.add_argument("run", help="MCAP file of an excited run (e.g. by `excite`)")
+    p.add_argument("--symmetric", action="store_true", help="one set (k, c, alpha) for every bearing")
+    p.add_argument("--per-bearing", action="store_true",
+                   help="fit each bearing even where the run cannot tell them apart")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a value: k=2e4 (every bearing) or left.alpha=0.5; repeatable")
+    p.add_argument("--band", default=None, metavar="F0:F1",
+                   help="frequency band of the fit in Hz (default: where the input carries 99%% of its power)")
+    p.add_argument("--out", default=None, help="directory of the plot (default: beside the run)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_identify)
     p = sub.add_parser("replay", help="publish a recorded run back onto its topics")
     p.add_argument("run")
     p.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
