@@ -64,12 +64,38 @@ def render_substeps(sub) -> list:
     return L
 
 
+def render_identify(r) -> list:
+    draws = next(iter(r["cases"].values()))["noisy_fits"] // 2
+    L = [f"Identification (`bench/bench_identify.py`, {r['date']}: 20 s chirp runs 1-200 Hz, 20 N, stepped by "
+         f"the integrator as the node steps them; 1 % output noise, worst of {draws} "
+         f"draws; errors k and c in %, α absolute):", "",
+         "| run | fit | noise-free: worst error k / c / α | 1 % noise: worst k / c / α | truth in 95 % CI | time (s) |",
+         "|---|---|---|---|---:|---:|"]
+    for name, c in r["cases"].items():
+        nf = c["noise_free"]
+        worst_nf = [max((nf[s][q] for s in nf), key=abs) for q in ("k_pct", "c_pct", "alpha")]
+        nw = c["noisy_worst"]
+        worst_n = [max((nw[s][q] for s in nw), key=abs) for q in ("k_pct", "c_pct", "alpha")]
+        L.append(f"| {name} | {c['fit']} | {worst_nf[0]:+.1e} / {worst_nf[1]:+.1e} / {worst_nf[2]:+.1e} | "
+                 f"{worst_n[0]:+.2f} / {worst_n[1]:+.2f} / {worst_n[2]:+.4f} | "
+                 f"{c['noisy_truth_in_ci']}/{c['noisy_fits']} | {c['noisy_median_seconds']:.1f} |")
+    b = r["bias_at_substeps_1"]
+    L += ["", "The model must be the plant as stepped: the (1e4, 1000, 0.3) run at the paper's single step "
+          "(substeps 1), fitted as one set: " + "; ".join(
+              f"{label}: k {v['k_pct']:+.2g} %, c {v['c_pct']:+.2g} %, α {v['alpha']:+.2g}" for label, v in b.items())
+          + ".", ""]
+    return L
+
+
 def render() -> str:
     core, node, peers, sub = _load("core"), _load("node"), _load("peers"), _load("substeps")
     sw = _load("sweep")
     cl = _load("closed_loop")
     bc = _load("bearing_changes")
+    ident = _load("identify")
     L = []
+    if ident:
+        L += render_identify(ident)
     if bc:
         L += [f"Live bearing changes (`bench/bench_bearing_changes.py`, {bc['date']}, default config): " + "; ".join(
             f"{r['changes']} changes {r['gap_s']:g} s apart: {r['late_ticks']} late ticks, answered in "
@@ -165,7 +191,7 @@ def render() -> str:
 def main():
     text = render()
     merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep", "closed_loop",
-                                    "bearing_changes")}
+                                    "bearing_changes", "identify")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

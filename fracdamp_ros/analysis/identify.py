@@ -184,6 +184,12 @@ class Problem:
         E = np.fft.rfft(e, axis=-1)[..., self.bins] * math.sqrt(2.0 / e.shape[-1])
         return np.concatenate((E.real, E.imag), axis=-1)
 
+    def frf_model(self, f_hz, row: int) -> SteppedResponse:
+        """The stepped model of input ``row`` at real frequencies (the FRF, no FFT)."""
+        d = self.data
+        return SteppedResponse(d.shaft.M, d.shaft.K_shaft, d.shaft.bearing_dofs, d.dt, d.substeps,
+                               self.out_dof, [d.channels[row]], n_fft=None, omega=2 * np.pi * np.asarray(f_hz))
+
     def output(self, bearings) -> np.ndarray:
         """The model's end displacement at the recorded steps for bearings ((k, c, α) per bearing)."""
         k, c, a = (np.array(q) for q in zip(*bearings))
@@ -258,26 +264,30 @@ class Parametrisation:
         return [f"{q}" if g == ("all",) else f"{q}_{g[0]}" for g, q in self.free]
 
 
-def _start(problem: Problem, fixed: dict, per_bearing: bool) -> tuple[dict, dict | None]:
-    """First estimates from the H1 FRF of the run (cheap: ~120 frequencies):
-    one set (a grid, then log-FRF least squares from its best points) and,
-    if asked, each bearing's from there."""
+def _empirical_frf(problem: Problem, points: int):
+    """(input row, f, H) of the strongest input: the empirical transfer Y/U
+    of the whole record (a run from rest: Y = H U but for the response still
+    ringing at its end), averaged over ±2 bins, at ``points`` frequencies
+    spaced logarithmically over the band."""
     d = problem.data
     row = int(np.argmax(np.sum(d.u**2, axis=1)))
     y = np.zeros(d.n_steps)
     y[d.steps] = d.y        # decimated outputs are zero-filled: only a start
-    # the empirical transfer Y/U of the whole record (a run from rest: Y = H U but for the
-    # response still ringing at its end), averaged over ±2 bins
     U, Y = np.fft.rfft(d.u[row]), np.fft.rfft(y)
     f_all = np.fft.rfftfreq(d.n_steps, d.dt)
     inband = np.flatnonzero((f_all >= problem.band[0]) & (f_all <= problem.band[1]))
-    pick = inband[np.unique(np.geomspace(1, inband.size, 120).astype(int) - 1)]
+    pick = inband[np.unique(np.geomspace(1, inband.size, points).astype(int) - 1)]
     YU, UU = np.cumsum(Y * U.conj()), np.cumsum(np.abs(U) ** 2)
     lo_i, hi_i = np.clip(pick - 2, 1, None), np.clip(pick + 2, None, f_all.size - 1)
-    f, H1 = f_all[pick], (YU[hi_i] - YU[lo_i - 1]) / (UU[hi_i] - UU[lo_i - 1])
-    # H1 relates y to u sampled at the same steps: the model's H_Δ at real frequencies
-    model = SteppedResponse(d.shaft.M, d.shaft.K_shaft, d.shaft.bearing_dofs, d.dt, d.substeps,
-                            problem.out_dof, [d.channels[row]], n_fft=None, omega=2 * np.pi * f)
+    return row, f_all[pick], (YU[hi_i] - YU[lo_i - 1]) / (UU[hi_i] - UU[lo_i - 1])
+
+
+def _start(problem: Problem, fixed: dict, per_bearing: bool) -> tuple[dict, dict | None]:
+    """First estimates from the H1 FRF of the run (cheap: ~120 frequencies):
+    one set (a grid, then log-FRF least squares from its best points) and,
+    if asked, each bearing's from there."""
+    row, f, H1 = _empirical_frf(problem, 120)
+    model = problem.frf_model(f, row)
 
     def residual_of(par):
         def frf_residual(theta):
@@ -439,16 +449,26 @@ def identify(data: RunData, *, symmetric: bool | None = None, per_bearing: bool 
     return out
 
 
+def _digits(v, lo, hi):
+    """Significant digits that show the interval's width beside the value."""
+    width = abs(hi - lo) / max(abs(v), 1e-300)
+    return int(min(12, max(3, 2 - math.floor(math.log10(width)) if width > 0 else 12)))
+
+
 def summary_text(res: dict) -> str:
     lines = [f"identified ({res['fit']}) in {res['seconds']:.1f} s from {res['samples']} samples, "
              f"band {res['band_hz'][0]:.2f}-{res['band_hz'][1]:.1f} Hz, relative residual {res['residual']:.2e}"]
     for side, b in res["bearings"].items():
         parts = []
-        for q, unit in (("k", "N/m"), ("c", "N s^a/m"), ("alpha", "")):
-            lo_hi = b["ci"].get(q)
-            span = "fixed" if lo_hi is None else f"[{lo_hi[0]:.5g}, {lo_hi[1]:.5g}]"
-            parts.append(f"{q} = {b[q]:.5g} {unit} {span}".replace("  ", " "))
+        for q, unit in (("k", " N/m"), ("c", " N s^a/m"), ("alpha", "")):
+            ci = b["ci"].get(q)
+            if ci is None:
+                parts.append(f"{q} = {b[q]:.6g}{unit} (fixed)")
+            else:
+                n = _digits(b[q], *ci)
+                parts.append(f"{q} = {b[q]:.{n}g}{unit} [{ci[0]:.{n}g}, {ci[1]:.{n}g}]")
         lines.append(f"  {side:>5}: " + "; ".join(parts))
+    lines.append("  (95 % intervals)")
     if res["note"]:
         lines.append("  note: " + res["note"])
     return "\n".join(lines)
@@ -468,16 +488,14 @@ def plot_fit(res: dict, data: RunData, path: str) -> str:
     ax[0].set_ylabel("end displacement (µm)")
     ax[0].legend(loc="upper left")
     prob = res["_problem"]
-    if prob.uniform:
+    if prob.uniform:       # what the fit compares: the DFT of the recorded and fitted outputs in the band
         f = np.fft.rfftfreq(data.y.size, prob.stride * data.dt)
-        Y, Yf = np.abs(np.fft.rfft(data.y)), np.abs(np.fft.rfft(y_fit))
-        E = np.abs(np.fft.rfft(data.y - y_fit))
         sel = (f >= prob.band[0]) & (f <= prob.band[1])
-        ax[1].loglog(f[sel], Y[sel], lw=0.6, label="recorded")
-        ax[1].loglog(f[sel], Yf[sel], lw=0.6, ls="--", label="fitted model")
-        ax[1].loglog(f[sel], E[sel], lw=0.6, label="difference")
+        for series, label, style in ((data.y, "recorded", "-"), (y_fit, "fitted model", "--"),
+                                     (data.y - y_fit, "difference", "-")):
+            ax[1].loglog(f[sel], np.abs(np.fft.rfft(series))[sel] * data.dt, lw=0.6, ls=style, label=label)
         ax[1].set_xlabel("frequency (Hz)")
-        ax[1].set_ylabel("|DFT| of end displacement")
+        ax[1].set_ylabel("|DFT| of end displacement (m s)")
         ax[1].legend(loc="lower left")
     title = "; ".join(f"{s}: k={b['k']:.4g}, c={b['c']:.4g}, α={b['alpha']:.3f}"
                       for s, b in res["bearings"].items())
