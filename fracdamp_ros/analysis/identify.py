@@ -43,6 +43,7 @@ QUANTITIES = ("k", "c", "alpha")
 # bounds of the fitted quantities (k, c on a log scale)
 BOUNDS = {"k": (1.0, 1e12), "c": (1e-3, 1e9), "alpha": (1e-3, 1.0)}
 CONFOUNDED = 0.99          # |correlation| of a left/right pair above which one set is fitted
+COARSE_SUBSTEPS = 4       # the model of the start's search (Problem.coarse)
 MAX_CONDITION = 1e8        # or a condition number of the (column-scaled) per-bearing Jacobian above this
 Z95 = 1.959963984540054
 
@@ -153,8 +154,9 @@ class Problem:
     (ln k, ln c, α per fitted bearing, shared by all bearings for one set),
     the model and the residual."""
 
-    def __init__(self, data: RunData, band=None):
+    def __init__(self, data: RunData, band=None, substeps: int | None = None):
         self.data = d = data
+        self.substeps = d.substeps if substeps is None else int(substeps)
         if d.steps.size > 1:
             gaps = np.diff(d.steps)
             self.stride = int(np.median(gaps))
@@ -166,7 +168,7 @@ class Problem:
         n = d.n_steps
         n_fft = sfft.next_fast_len(int(1.25 * n) + 16, real=True)
         self.out_dof = d.shaft.end_dof if d.out_dof is None else d.out_dof
-        self.model = SteppedResponse(d.shaft.M, d.shaft.K_shaft, d.shaft.bearing_dofs, d.dt, d.substeps,
+        self.model = SteppedResponse(d.shaft.M, d.shaft.K_shaft, d.shaft.bearing_dofs, d.dt, self.substeps,
                                      self.out_dof, d.channels, n_fft)
         self.U = self.model.spectra(d.u)
         self.n = n
@@ -183,6 +185,11 @@ class Problem:
             return e
         E = np.fft.rfft(e, axis=-1)[..., self.bins] * math.sqrt(2.0 / e.shape[-1])
         return np.concatenate((E.real, E.imag), axis=-1)
+
+    def coarse(self) -> "Problem":
+        """The same problem through a model of COARSE_SUBSTEPS internal steps:
+        ~8× cheaper, the same landscape to a few 0.1 %, for the search of a start."""
+        return Problem(self.data, self.band, substeps=min(COARSE_SUBSTEPS, self.data.substeps))
 
     def frf_model(self, f_hz, row: int) -> SteppedResponse:
         """The stepped model of input ``row`` at real frequencies (the FRF, no FFT)."""
@@ -283,60 +290,59 @@ def _empirical_frf(problem: Problem, points: int):
 
 
 def _start(problem: Problem, fixed: dict, per_bearing: bool) -> tuple[dict, dict | None]:
-    """First estimates from the H1 FRF of the run (cheap: ~120 frequencies):
-    one set (a grid, then log-FRF least squares from its best points) and,
-    if asked, each bearing's from there."""
+    """First estimates: one set on a grid against the run's empirical FRF
+    (cheap and global: ~120 frequencies), then the run's own residual
+    through a coarse model (:meth:`Problem.coarse`) from the best grid
+    points, and, if asked, each bearing from each of those pulled apart
+    (a stiffer, more damped left or right: the one set of unequal bearings
+    is an average that may lie between basins).  The empirical FRF is only a
+    guide: where the input is weak or the run ends ringing it is off."""
     row, f, H1 = _empirical_frf(problem, 120)
     model = problem.frf_model(f, row)
-
-    def residual_of(par):
-        def frf_residual(theta):
-            k, c, a = (np.array(q) for q in zip(*par.bearings(theta)[0]))
-            r = np.log(model.transfer(k, c, a)[0] / H1)
-            return np.concatenate((r.real, r.imag))
-        return frf_residual
-
-    def fit(par, starts):
-        fun, (lo, hi) = residual_of(par), par.bounds()
-        # soft L1: a few bins at sharp anti-resonances must not decide the start
-        best = min((least_squares(fun, np.clip(th, lo, hi), bounds=(lo, hi), max_nfev=200, loss="soft_l1",
-                                  f_scale=0.05) for th in starts), key=lambda r: r.cost)
-        return par.bearings(best.x)[1]
-
     one = Parametrisation(problem.data.sides, True, fixed)
     one.start = _nominal(one.sides)
+
+    def frf_residual(theta):
+        k, c, a = (np.array(q) for q in zip(*one.bearings(theta)[0]))
+        r = np.log(model.transfer(k, c, a)[0] / H1)
+        return np.concatenate((r.real, r.imag))
+
     grids = {"k": np.log(np.logspace(2, 9, 15)), "c": np.log(np.logspace(-1, 6, 15)),
              "alpha": np.array([0.1, 0.3, 0.5, 0.7, 0.9])}
-    axes = [grids[q] for _g, q in one.free]
-    mesh = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T
-    fun = residual_of(one)
-    costs = np.array([np.sum(fun(th) ** 2) for th in mesh])
-    best = mesh[np.argsort(costs)[:3]]
-    vals = fit(one, best)
+    mesh = np.array(np.meshgrid(*[grids[q] for _g, q in one.free], indexing="ij")).reshape(len(one.free), -1).T
+    costs = np.array([np.sum(frf_residual(th) ** 2) for th in mesh])
+    coarse = problem.coarse()
+    ones = sorted((_fit(coarse, one, one.bearings(th)[1], rough=True) for th in mesh[np.argsort(costs)[:3]]),
+                  key=lambda r: r[0].cost)
+    one_vals = ones[0][1]
     if not per_bearing:
-        return vals, None
-    # each bearing from the one set and from it pulled apart (a stiffer, more damped left or
-    # right): the one set of unequal bearings is an average that may lie between basins
+        return one_vals, None
     per = Parametrisation(problem.data.sides, False, fixed)
-    per.start = vals
-    base = per.theta(vals)
-    starts = [base]
-    for sign in (1, -1):
-        for q, step in (("k", 0.7), ("c", 1.0), ("alpha", 0.15)):
-            th = base.copy()
-            for i, (g, qq) in enumerate(per.free):
-                if qq == q:
-                    th[i] += step * (sign if g == (per.sides[0],) else -sign)
-            starts.append(th)
-    return vals, fit(per, starts)
+    starts = []
+    for _res, vals in ones:
+        per.start = vals
+        base = per.theta(vals)
+        starts.append(base)
+        for sign in (1, -1):
+            for q, step in (("k", 0.7), ("c", 1.0), ("alpha", 0.15)):
+                th = base.copy()
+                for i, (g, qq) in enumerate(per.free):
+                    if qq == q:
+                        th[i] += step * (sign if g == (per.sides[0],) else -sign)
+                starts.append(th)
+    lo, hi = per.bounds()
+    cost = [np.sum(coarse.residual(per.bearings(np.clip(th, lo, hi), start=one_vals)[0]) ** 2) for th in starts]
+    best = [per.bearings(np.clip(starts[i], lo, hi), start=one_vals)[1] for i in np.argsort(cost)[:3]]
+    return one_vals, min((_fit(coarse, per, v, rough=True) for v in best), key=lambda r: r[0].cost)[1]
 
 
 def _nominal(sides):
     return {s: {"k": 1e4, "c": 10.0, "alpha": 0.5} for s in sides}
 
 
-def _fit(problem: Problem, par: Parametrisation, start: dict):
-    """The fit (time domain, analytic Jacobian) from ``start``."""
+def _fit(problem: Problem, par: Parametrisation, start: dict, rough: bool = False):
+    """The fit (time domain, analytic Jacobian) from ``start``; ``rough``:
+    loose tolerances (a start for another fit)."""
     lo, hi = par.bounds()
     theta0 = np.clip(par.theta(start), np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     par.start = start
@@ -345,7 +351,8 @@ def _fit(problem: Problem, par: Parametrisation, start: dict):
         return problem.residual(par.bearings(theta)[0])
 
     res = least_squares(fun, theta0, jac=lambda th: problem.jacobian(par, th), bounds=(lo, hi),
-                        x_scale="jac", xtol=1e-9, ftol=1e-11, gtol=1e-11, max_nfev=100)
+                        x_scale="jac", **(dict(xtol=1e-4, ftol=1e-5, gtol=1e-8, max_nfev=30) if rough else
+                                          dict(xtol=1e-9, ftol=1e-11, gtol=1e-11, max_nfev=100)))
     return res, par.bearings(res.x, start=start)[1]
 
 

@@ -66,6 +66,7 @@ class StepRecord:
     t: np.ndarray
     u: np.ndarray          # (n, len(dofs)) displacements of the recorded dofs
     support_force: np.ndarray  # (n, B) spring + damper force of each support
+    states: np.ndarray | None = None   # (len(at), 2N): [u, v] after each step of ``at``
 
 
 def _check_positive(name, x, allow_zero=False):
@@ -242,11 +243,13 @@ class NewmarkGL:
             self.u, self.v, self.a, self.fd, self.yprev = u1, v1, acc1, fd1, y.copy()
         self.n += 1
 
-    def advance(self, n: int, F=None, y=None, record_dofs=None):
+    def advance(self, n: int, F=None, y=None, record_dofs=None, at=()):
         """Advance ``n`` steps with F and y held (zero-order hold).
 
         Returns a :class:`StepRecord` of the ``record_dofs`` displacements and
-        the support forces at every step when ``record_dofs`` is given.
+        the support forces at every step when ``record_dofs`` is given, and
+        the full displacement and velocity after each step number in ``at``
+        (1..n, increasing: a node's publish ticks inside a long advance).
         On divergence the state is rolled back and NumericalDivergence raised.
         """
         n = int(n)
@@ -259,28 +262,34 @@ class NewmarkGL:
             # a few explicit steps (35 µs each) cost less than one product with
             # the 604-dimensional propagator (105 µs); with substeps an output
             # step is many explicit steps, and the composed map is cheaper
+            at = [int(a) for a in at]
+            if at and (rec is None or any(not 0 < a <= n for a in at) or at != sorted(set(at))):
+                raise ValueError(f"at must be increasing step numbers in 1..{n} (with record_dofs)")
             if self.history_kind == "soe" and (n > 3 or self.substeps > 1):
-                out = self._propagator().advance(n, F, y, rec)
+                out = self._propagator().advance(n, F, y, rec, at)
             else:
-                out = self._loop(n, F, y, rec)
+                out = self._loop(n, F, y, rec, at)
             self._check()
         except NumericalDivergence:
             self._restore(saved)
             raise
         return out
 
-    def _loop(self, n, F, y, rec):
+    def _loop(self, n, F, y, rec, at=()):
         t0 = self.n
         us = np.empty((n, 0 if rec is None else rec.size))
         fs = np.empty((n, self.B))
+        states, wanted = np.empty((len(at), 2 * self.N)), {a: j for j, a in enumerate(at)}
         for i in range(n):
             self._step(F, y)
             if rec is not None:
                 us[i] = self.u[rec]
                 fs[i] = self.support_forces()
+            if i + 1 in wanted:
+                states[wanted[i + 1]] = np.concatenate((self.u, self.v))
         if rec is None:
             return None
-        return StepRecord((t0 + 1 + np.arange(n)) * self.dt, us, fs)
+        return StepRecord((t0 + 1 + np.arange(n)) * self.dt, us, fs, states)
 
     # --------------------------------------------------------------- outputs
     def support_forces(self) -> np.ndarray:
@@ -394,6 +403,7 @@ class SOEPropagator:
         self.powers = pw
         self.block = max(self.BLOCKS)
         self._out_cache = {}
+        self._w, self._gw, self._pw = None, {}, {}   # the held input and its products (_input_terms)
 
     def _split(self, X):
         """The parts of X (or of a stack of states, one per column), in PARTS order."""
@@ -452,31 +462,48 @@ class SOEPropagator:
             self._out_cache[key] = (np.vstack(O), np.vstack(P), R.shape[0])
         return self._out_cache[key]
 
-    def advance(self, n, F, y, rec):
+    def _input_terms(self, w):
+        """G_m w per block size m, and P w of the outputs: reused while the
+        input is held (most advances of a node), computed when it changes."""
+        if self._w is None or not np.array_equal(self._w, w):
+            self._w, self._gw, self._pw = w, {}, {}
+        return self._gw, self._pw
+
+    def advance(self, n, F, y, rec, at=()):
         ig = self.ig
         w = np.concatenate((F, y, ig.offset))
+        gws, pws = self._input_terms(w)
         X = self.pack()
         B, K = ig.B, self.K
         window = self.part["window"]
         zmax = np.zeros(B)
         if rec is not None:
             O, P, nr = self._outputs(rec)
-            Pw = P @ w
+            key = tuple(rec)
+            if key not in pws:
+                pws[key] = P @ w
+            Pw = pws[key]
             out = np.empty((n, nr))
+        states = np.empty((len(at), 2 * ig.N))
         done = 0
-        for m in self.BLOCKS:
-            Tm, Gm = self.powers[m]
-            if n - done < m:
-                continue
-            gw = Gm @ w
-            while n - done >= m:
-                if rec is not None:
-                    out[done:done + m] = (O[:m * nr] @ X + Pw[:m * nr]).reshape(m, nr)
-                X = Tm @ X + gw
-                done += m
-                # the window: the last min(K, m·substeps) internal samples of z
-                win = X[window].reshape(B, K)[:, :min(K, m * ig.substeps)]
-                zmax = np.maximum(zmax, np.abs(win).max(axis=1))
+        for j, target in enumerate(list(at) + [n]):     # the blocks end at every step of ``at``
+            for m in self.BLOCKS:
+                if target - done < m:
+                    continue
+                Tm, Gm = self.powers[m]
+                if m not in gws:
+                    gws[m] = Gm @ w
+                gw = gws[m]
+                while target - done >= m:
+                    if rec is not None:
+                        out[done:done + m] = (O[:m * nr] @ X + Pw[:m * nr]).reshape(m, nr)
+                    X = Tm @ X + gw
+                    done += m
+                    # the window: the last min(K, m·substeps) internal samples of z
+                    win = X[window].reshape(B, K)[:, :min(K, m * ig.substeps)]
+                    zmax = np.maximum(zmax, np.abs(win).max(axis=1))
+            if j < len(at):
+                states[j] = X[:2 * ig.N]
         t0 = ig.n
         if rec is not None:        # and z at every output step, from the outputs
             r = len(rec)
@@ -485,4 +512,4 @@ class SOEPropagator:
         if rec is None:
             return None
         forces = ig.k * out[:, r:r + B] + out[:, r + B:r + 2 * B]
-        return StepRecord((t0 + 1 + np.arange(n)) * ig.dt, out[:, :r], forces)
+        return StepRecord((t0 + 1 + np.arange(n)) * ig.dt, out[:, :r], forces, states)

@@ -30,6 +30,8 @@ class Advance:
     t: np.ndarray               # (n,) simulation time (s)
     end_displacement: np.ndarray  # (n,)
     bearing_forces: np.ndarray  # (n, B)
+    u_at: np.ndarray | None = None   # (len(at), N) displacements after the steps asked for
+    v_at: np.ndarray | None = None   # (len(at), N) velocities
 
 
 class _Plant:
@@ -63,9 +65,13 @@ class _Plant:
     def max_energy(self, value: float) -> None:
         self._max_energy = self.integrator.max_energy = float(value)
 
-    def advance(self, n: int) -> Advance:
-        rec = self.integrator.advance(n, self.force, self.base, record_dofs=[self.end_dof])
-        return Advance(rec.t, rec.u[:, 0], rec.support_force)
+    def advance(self, n: int, at=()) -> Advance:
+        """n steps with the held inputs: every step's end displacement and
+        bearing forces, and the full state after each step number in ``at``
+        (1..n, increasing)."""
+        rec = self.integrator.advance(n, self.force, self.base, record_dofs=[self.end_dof], at=at)
+        N = self.integrator.N
+        return Advance(rec.t, rec.u[:, 0], rec.support_force, rec.states[:, :N], rec.states[:, N:])
 
     @property
     def n_steps(self) -> int:
@@ -182,15 +188,17 @@ class ShaftPlant(_Plant):
         return u0
 
     # -- state ---------------------------------------------------------------
-    def modal(self):
+    def modal(self, u=None, v=None):
         """Modal displacement q, velocity q̇ and energy of the first n_modal
-        mass-normalised undamped modes: q = Φᵀ M u, E = ½(q̇² + ω² q²)."""
+        mass-normalised undamped modes: q = Φᵀ M u, E = ½(q̇² + ω² q²), of
+        the current state or of a given one (u, v)."""
         lam0, Phi = self.shaft.undamped_modes()
         key, P = self._modal_basis
         if key is not Phi:                      # the basis changes only with k
             P = Phi[:, :self.n_modal].T @ self.shaft.M
             self._modal_basis = (Phi, P)
-        q, qd = P @ self.integrator.u, P @ self.integrator.v
+        q = P @ (self.integrator.u if u is None else u)
+        qd = P @ (self.integrator.v if v is None else v)
         return q, qd, 0.5 * (qd**2 + lam0[:self.n_modal] * q**2)
 
 

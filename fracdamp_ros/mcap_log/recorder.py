@@ -30,7 +30,9 @@ so at most the last chunk (about a second at 1 kHz) is lost.
 from __future__ import annotations
 
 import datetime as _dt
+import heapq
 import json
+import math
 import os
 import queue
 import threading
@@ -39,7 +41,7 @@ import uuid
 
 from mcap.writer import CompressionType, Writer
 
-from .schemas import exact_cdr, full_definition, msg_type_name
+from .schemas import Raw, exact_cdr, full_definition, msg_type_name
 
 _DUR_INF = "    sec: 2147483647\n    nsec: 4294967295"
 # version of what the files carry (metadata keys, channels); readers accept
@@ -58,6 +60,7 @@ def qos_yaml(reliability: int = 1, durability: int = 2, depth: int = 10, history
 
 
 class Recorder:
+    REORDER_NS = 100_000_000     # log time a message may arrive late and still be written in order
     def __init__(self, path: str, run_params: dict, version: str, chunk_size: int = 256 * 1024,
                  queue_size: int = 20000, namespace: str = "/", latched_topics=(),
                  max_duration_s: float = 0.0, max_size_bytes: int = 0):
@@ -113,8 +116,8 @@ class Recorder:
         self._finish_piece()
         self._open_piece()
         self._piece_start_ns = t_ns
-        for topic, (msg, data) in self._last_latched.items():
-            self._w.add_message(self._channel(topic, msg), log_time=t_ns, data=data, publish_time=t_ns)
+        for topic, (msg_type, data) in self._last_latched.items():
+            self._w.add_message(self._channel(topic, msg_type), log_time=t_ns, data=data, publish_time=t_ns)
 
     def _due(self, t_ns) -> bool:
         if self._piece_start_ns is None:
@@ -140,7 +143,9 @@ class Recorder:
 
     # -- producer side (any thread, never blocks) --------------------------
     def write(self, topic: str, msg, log_time_ns: int, publish_time_ns: int | None = None) -> None:
-        """Queue a message: log_time = ``log_time_ns``; publish_time =
+        """Queue a message (a message object, serialised on the writer
+        thread, or anything with ``type`` and ``data``: CDR bytes written as
+        they are): log_time = ``log_time_ns``; publish_time =
         ``publish_time_ns`` (the sender's source time of an input) or the
         log time (outputs: both are their stamp)."""
         if self._closed or self.error:
@@ -150,6 +155,16 @@ class Recorder:
             self._q.put_nowait((topic, msg, int(log_time_ns), pub))
         except queue.Full:
             self.dropped += 1
+
+    def write_many(self, items) -> None:
+        """Queue several (topic, msg, log_time_ns) at once (one queue operation:
+        a node's tick of outputs); publish_time = log time."""
+        if self._closed or self.error:
+            return
+        try:
+            self._q.put_nowait([(topic, msg, int(t), int(t)) for topic, msg, t in items])
+        except queue.Full:
+            self.dropped += len(items)
 
     def log_parameters(self, changed: dict, log_time_ns: int) -> None:
         from rcl_interfaces.msg import ParameterEvent
@@ -177,10 +192,10 @@ class Recorder:
     def _full_topic(self, topic):
         return topic if topic.startswith("/") else f"{self.ns}/{topic}"
 
-    def _channel(self, topic, msg):
+    def _channel(self, topic, msg_type):
         ch = self._channels.get(topic)
         if ch is None:
-            tname = msg_type_name(msg)
+            tname = msg_type_name(msg_type)
             sid = self._schemas.get(tname)
             if sid is None:
                 sid = self._w.register_schema(tname, "ros2msg", full_definition(tname).encode())
@@ -193,39 +208,51 @@ class Recorder:
         return ch
 
     def _run(self):
+        """Write what is queued in log-time order: messages wait in a heap
+        until REORDER_NS of log time newer ones have arrived (a tick's
+        outputs, an input received during a catch-up), then go out sorted."""
         last_flush = time.monotonic()
-        while True:
+        heap, seq, newest, done = [], 0, -math.inf, False
+        while not done:
             batch = [self._q.get()]
             while True:              # drain what is queued, then write it in one go
                 try:
                     batch.append(self._q.get_nowait())
                 except queue.Empty:
                     break
-            for item in batch:
-                if item is None:
-                    return
-                if self.error:
-                    continue
-                topic, msg, t, pub_t = item
-                try:
-                    if self.split and self._due(t):
-                        self._roll(t)
-                    ch = self._channel(topic, msg)
-                    data = exact_cdr(msg)
-                    self._w.add_message(ch, log_time=t, data=data, publish_time=pub_t)
-                    if self._full_topic(topic) in self.latched:
-                        self._last_latched[topic] = (msg, data)
-                    self.written += 1
-                except OSError as e:      # disk full, I/O error: stop logging only
-                    self.error = f"{e} (file readable up to its last complete chunk)"
+            for entry in batch:
+                if entry is None:
+                    done = True
+                    break
+                for item in entry if isinstance(entry, list) else (entry,):
+                    seq += 1
+                    heapq.heappush(heap, (item[2], seq, item))
+                    newest = max(newest, item[2])
+            while heap and (done or heap[0][0] <= newest - self.REORDER_NS):
+                self._write_one(heapq.heappop(heap)[2])
             try:
                 if time.monotonic() - last_flush > 1.0 and not self.error:
                     self._f.flush()
                     last_flush = time.monotonic()
             except OSError as e:
                 self.error = f"{e} (file readable up to its last complete chunk)"
-            # yield the interpreter to the real-time threads between batches
-            time.sleep(0.005)
+            if not done:             # yield the interpreter to the real-time threads between batches
+                time.sleep(0.005)
+
+    def _write_one(self, item):
+        if self.error:
+            return
+        topic, msg, t, pub_t = item
+        try:
+            if self.split and self._due(t):
+                self._roll(t)
+            msg_type, data = (msg.type, msg.data) if isinstance(msg, Raw) else (type(msg), exact_cdr(msg))
+            self._w.add_message(self._channel(topic, msg_type), log_time=t, data=data, publish_time=pub_t)
+            if self._full_topic(topic) in self.latched:
+                self._last_latched[topic] = (msg_type, data)
+            self.written += 1
+        except OSError as e:      # disk full, I/O error: stop logging only
+            self.error = f"{e} (file readable up to its last complete chunk)"
 
     def close(self) -> None:
         """Drain the queue and finish the file (summary, statistics, indexes)."""
@@ -251,6 +278,8 @@ class _Disabled:
 
     def write(self, *a, **k):
         pass
+
+    write_many = write
 
     def log_parameters(self, *a, **k):
         pass

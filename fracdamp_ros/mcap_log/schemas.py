@@ -10,8 +10,10 @@
 """
 from __future__ import annotations
 
+import functools
 import os
 import re
+from typing import NamedTuple
 
 from ament_index_python.packages import get_package_share_directory
 
@@ -22,6 +24,14 @@ PRIMITIVE_SIZES = {
 }
 MSG_PRIMITIVES = set(PRIMITIVE_SIZES) | {"string", "wstring", "time", "duration"}
 SEPARATOR = "=" * 80
+
+
+class Raw(NamedTuple):
+    """A message already serialised: its type (for the schema) and its CDR
+    bytes (with the encapsulation header), published and recorded as is."""
+
+    type: type
+    data: bytes
 
 
 def msg_type_name(msg_or_cls) -> str:
@@ -84,12 +94,57 @@ def _align(pos: int, n: int) -> int:
     return pos + (-pos % n)
 
 
+_SEQ = re.compile(r"^sequence<(.+?)(?:, \d+)?>$")
+_ARR = re.compile(r"^(.+)\[(\d+)\]$")
+
+
+@functools.lru_cache(maxsize=None)
+def _plan(cls):
+    """Per message class: (field, container, element type) with container
+    "seq", "array" or None, parsed once (the walk below runs per message)."""
+    out = []
+    for fname, ftype in cls.get_fields_and_field_types().items():
+        m = _SEQ.match(ftype)
+        if m:
+            out.append((fname, "seq", m.group(1)))
+            continue
+        m = _ARR.match(ftype)
+        out.append((fname, "array", m.group(1)) if m else (fname, None, ftype))
+    return tuple(out)
+
+
+@functools.lru_cache(maxsize=None)
+def _fixed(cls):
+    """For a class of primitives only (Point, Quaternion, ColorRGBA, ...):
+    its size from each start residue mod 8, so that a sequence of 61 Points
+    costs 61 additions instead of 183 field visits; None otherwise."""
+    inst = cls()
+    for fname, container, typ in _plan(cls):
+        if container == "seq" or typ not in PRIMITIVE_SIZES and not (
+                container is None and hasattr(getattr(inst, fname), "get_fields_and_field_types")
+                and _fixed(type(getattr(inst, fname))) is not None):
+            return None
+    return tuple(_walk(inst, r) - r for r in range(8))
+
+
+def _walk(value, pos):
+    for fname, container, typ in _plan(type(value)):
+        v = getattr(value, fname)
+        if container == "seq":
+            pos = _size_elems(v, typ, _align(pos, 4) + 4)
+        elif container == "array":
+            pos = _size_elems(v, typ, pos)
+        else:
+            pos = _size_scalar(v, typ, pos)
+    return pos
+
+
 def _size_of(value, typ: str, pos: int) -> int:
-    m = re.match(r"^sequence<(.+?)(?:, \d+)?>$", typ)
+    m = _SEQ.match(typ)
     if m:
         pos = _align(pos, 4) + 4
         return _size_elems(value, m.group(1), pos)
-    m = re.match(r"^(.+)\[(\d+)\]$", typ)
+    m = _ARR.match(typ)
     if m:
         return _size_elems(value, m.group(1), pos)
     return _size_scalar(value, typ, pos)
@@ -115,10 +170,8 @@ def _size_scalar(value, typ, pos):
         return _align(pos, 4) + 4 + len(value.encode("utf-8")) + 1
     if typ == "wstring" or typ.startswith("wstring<"):
         raise NotImplementedError("wstring fields are not supported")
-    # nested message
-    for fname, ftype in value.get_fields_and_field_types().items():
-        pos = _size_of(getattr(value, fname), ftype, pos)
-    return pos
+    table = _fixed(type(value))          # nested message
+    return pos + table[pos % 8] if table is not None else _walk(value, pos)
 
 
 def cdr_size(msg) -> int:
@@ -128,9 +181,7 @@ def cdr_size(msg) -> int:
 
 
 def _msg_size(msg) -> int:
-    pos = 0
-    for fname, ftype in msg.get_fields_and_field_types().items():
-        pos = _size_of(getattr(msg, fname), ftype, pos)
+    pos = _walk(msg, 0)
     if pos == 0:
         pos = 1  # an empty struct is sent as one dummy byte
     return pos

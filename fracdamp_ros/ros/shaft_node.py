@@ -39,7 +39,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension, String
+from std_msgs.msg import ColorRGBA, Float64MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -50,7 +50,9 @@ from ..core.newmark import NumericalDivergence
 from ..core.oscillator import poles
 from ..core.shaft import Shaft
 from ..inputs import InputRejected, InputSchedule, check_stamp, parse_base_excitation, parse_force
+from ..mcap_log.schemas import Raw
 from ..params import PARAMS, build_plant, plant_config, validate_changes
+from . import messages
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -64,6 +66,8 @@ SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 # bounded (KEEP_ALL queued ~50 000 of a 10 kHz flood, which then acted
 # seconds late; 10 000 still left it draining after 5 s).
 INPUT_QOS = QoSProfile(depth=3000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+MARKER_PERIOD = 0.1  # s of wall time between markers (10 Hz: what RViz shows, at any real_time_factor)
+FAST_TICKS = 10     # sim-time mode: publish ticks per advance (per-tick cost 0.26 -> 0.15 ms in the core)
 MODAL_FIELDS = ("omega", "loss_factor", "q", "q_dot", "energy")
 # pole_re/pole_im: the true pole s_r when pole_oscillatory = 1; otherwise the
 # first real pole found (rigid body: 0) and pole_im = 0.  Never NaN.
@@ -87,6 +91,11 @@ def to_json(doc) -> str:
 
 def _fr(lo, hi):
     return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+
+
+def _ns(t: float) -> int:
+    """A time in seconds (float) as integer nanoseconds."""
+    return int(round(t * 1e9))
 
 
 def _stamp(t: float) -> TimeMsg:
@@ -141,7 +150,7 @@ class ShaftNode(Node):
         self._answered = {t: -math.inf for t in self.sync_topics}   # newest stamp (run time) per topic
         self._answer_seen = False    # lockstep: the timeout counts only once a controller has answered
         self._sync = threading.Event()
-        self._last_end_msg = None    # lockstep: the pending sample, republished while waiting
+        self._last_end = None        # lockstep: the pending sample (Raw, stamp s), republished while waiting
         self._stop = threading.Event()
         self._restart_clock = False  # set by reset services: the sim loop restarts its clock
         self._diag_t0, self._diag_sim0, self._diag_late = time.monotonic(), 0.0, 0
@@ -150,6 +159,9 @@ class ShaftNode(Node):
                                  for q in ("w", "theta")]
         else:
             self._joint_names = ["x"]
+        self._joint_states = messages.JointStates(self._joint_names, "shaft")
+        self._length = float(self.params["shaft.length"]) if self.plant.kind == "shaft" else 0.0
+        self._next_markers = 0.0     # wall time (monotonic) of the next markers message
         self.recorder = None
         self._recorder_wanted = bool(self.params["mcap.enabled"])
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -520,8 +532,12 @@ class ShaftNode(Node):
                 self._run(owed)
 
     def _loop_fast(self):
+        """As fast as the core goes: FAST_TICKS publish ticks per advance
+        (the Python cost of an advance shared by them; inputs still act from
+        their steps, and parameter changes, resets and signals are served
+        between advances, every ~FAST_TICKS × 0.3 ms of wall time)."""
         while not self._stop.is_set():
-            if not self._run(self.steps_per_pub):
+            if not self._run(self.steps_per_pub * FAST_TICKS):
                 self._stop.wait(0.01)      # paused, or at run.duration
             time.sleep(0)  # let the executor thread take the GIL
 
@@ -568,9 +584,10 @@ class ShaftNode(Node):
                 return True                            # go on with the held inputs
             if now - last >= 0.5:                      # a controller that started late gets it
                 last = now                             # (_publish_sample set the message)
-                self.pub_end.publish(self._last_end_msg)         # not recorded twice
+                raw, t_pending = self._last_end                  # (_publish_sample set it)
+                self.pub_end.publish(raw.data)                   # not recorded twice
                 if self.pub_clock is not None:
-                    self.pub_clock.publish(Clock(clock=self._last_end_msg.header.stamp))
+                    self.pub_clock.publish(messages.clock(_ns(t_pending)).data)
             self._sync.wait(0.05)
             self._sync.clear()
         return False
@@ -580,17 +597,14 @@ class ShaftNode(Node):
         the state just set by a reset)."""
         with self.lock:
             t = self._now_s()
-            msg = PointStamped()
-            msg.header.stamp = _stamp(t)
-            msg.header.frame_id = "shaft"
-            L = self.params["shaft.length"] if self.plant.kind == "shaft" else 0.0
-            msg.point = Point(x=float(L), y=float(self.plant.end_displacement), z=0.0)
-            self._last_end_msg = msg
+            end = self._end_msg(t, self.plant.end_displacement)
+            self._last_end = (end, t)
+            out = []
             if self.pub_clock is not None:
-                self._emit(self.pub_clock, "/clock", Clock(clock=_stamp(t)), t)
-            self._emit(self.pub_end, "end_displacement", msg, t)
-            self._publish_forces(t, self.plant.bearing_forces())
-            self._publish_state(t)
+                out.append((t, self.pub_clock, "/clock", messages.clock(_ns(t))))
+            out.append((t, self.pub_end, "end_displacement", end))
+            out += self._state_msgs(t, self.plant.bearing_forces(), self.plant.u, self.plant.v)
+            self._emit_all(out)
 
     def _step(self, n) -> int:
         """n steps with the plant's current inputs, and their outputs; returns
@@ -605,8 +619,9 @@ class ShaftNode(Node):
                     return 0
             t_start = time.perf_counter()
             steps_before = self.plant.n_steps
+            first = self.steps_per_pub - steps_before % self.steps_per_pub   # the publish ticks in it
             try:
-                out = self.plant.advance(n)
+                out = self.plant.advance(n, at=range(first, n + 1, self.steps_per_pub))
                 out = dataclasses.replace(out, t=out.t + self.t_base + self.stamp_offset)  # stamps
             except NumericalDivergence as e:
                 self.stats["divergences"] += 1
@@ -626,66 +641,68 @@ class ShaftNode(Node):
 
     # ----------------------------------------------------------- publishing
     def _publish_steps(self, out, steps_before):
+        """The outputs of an advance, in stamp order: end_displacement at its
+        rate, and at every publish tick the bearing forces, state, modal
+        quantities (and markers); /clock at every tick and at the end."""
         idx = np.arange(1, out.t.size + 1) + steps_before
-        L = self.params["shaft.length"] if self.plant.kind == "shaft" else 0.0
         sel = idx % self.steps_per_end == 0
         if self._respond_next:           # free mode: the first step that saw a new input
             sel[0] = True
             self._respond_next = False
+        msgs = []
         for i in np.nonzero(sel)[0]:
-            msg = PointStamped()
-            msg.header.stamp = _stamp(out.t[i])
-            msg.header.frame_id = "shaft"
-            msg.point = Point(x=float(L), y=float(out.end_displacement[i]), z=0.0)
-            self._emit(self.pub_end, "end_displacement", msg, out.t[i])
-            self._last_end_msg = msg
-        last = out.t[-1]
-        pub_steps = np.nonzero(idx % self.steps_per_pub == 0)[0]
-        # bearing forces are known at every step: one message per publish
-        # period even when a late tick catches up several periods at once;
-        # the rest of the state only at the end of the advance
-        for i in pub_steps:
-            self._publish_forces(out.t[i], out.bearing_forces[i])
-        if pub_steps.size:
-            self._publish_state(last)
+            t = out.t[i]
+            end = self._end_msg(t, out.end_displacement[i])
+            self._last_end = (end, t)
+            msgs.append((t, self.pub_end, "end_displacement", end))
+        ticks = np.nonzero(idx % self.steps_per_pub == 0)[0]
+        for j, i in enumerate(ticks):
+            msgs += self._state_msgs(out.t[i], out.bearing_forces[i], out.u_at[j], out.v_at[j])
         if self.pub_clock is not None:
-            self._emit(self.pub_clock, "/clock", Clock(clock=_stamp(last)), last)
+            for i in list(ticks) + ([out.t.size - 1] if not ticks.size or ticks[-1] != out.t.size - 1 else []):
+                msgs.append((out.t[i], self.pub_clock, "/clock", messages.clock(_ns(out.t[i]))))
+        self._emit_all(msgs)
+
+    def _emit_all(self, msgs):
+        """Publish and record (t, publisher, topic, message) in stamp order
+        (stable: at one stamp, in the order given)."""
+        msgs = sorted(msgs, key=lambda m: m[0])
+        for _t, pub, _topic, msg in msgs:
+            pub.publish(msg.data if isinstance(msg, Raw) else msg)
+        if self.recorder is not None:
+            self.recorder.write_many([(topic, msg, _ns(t)) for t, _pub, topic, msg in msgs])
 
     def _emit(self, pub, topic, msg, t):
-        """The one output path: publish, and record with log time = stamp ``t`` (s)."""
-        pub.publish(msg)
+        """The one output path: publish, and record with log time = stamp ``t``
+        (s); ``msg`` a message or a Raw (its bytes published as they are)."""
+        pub.publish(msg.data if isinstance(msg, Raw) else msg)
         if self.recorder is not None:
-            self.recorder.write(topic, msg, int(round(t * 1e9)))
+            self.recorder.write(topic, msg, _ns(t))
 
-    def _publish_state(self, t):
-        st = _stamp(t)
-        js = JointState(name=self._joint_names)
-        js.header.stamp = st
-        js.header.frame_id = "shaft"
-        js.position = self.plant.u.tolist()
-        js.velocity = self.plant.v.tolist()
-        self._emit(self.pub_state, "shaft_state", js, t)
+    def _end_msg(self, t, w):
+        return messages.point_stamped(_ns(t), "shaft", self._length, float(w))
+
+    def _state_msgs(self, t, forces, u, v):
+        """The messages of one publish tick at stamp t: bearing forces, the
+        state (u, v), the modal quantities, and the markers at MARKER_PERIOD."""
+        msgs = [(t, self.pub_forces, "bearing_forces", messages.table([("bearing", len(forces))], forces)),
+                (t, self.pub_state, "shaft_state", self._joint_states.build(_ns(t), u, v))]
         if self.plant.kind == "shaft" and self.modes is not None:
-            q, qd, e = self.plant.modal()
-            n_modes = q.size
-            rows = np.column_stack((self.modes.omega[:n_modes], self.modes.loss_factor[:n_modes], q, qd, e))
-            mm = Float64MultiArray(data=rows.ravel().tolist())
-            nf = len(MODAL_FIELDS)
-            mm.layout.dim = [MultiArrayDimension(label="mode", size=n_modes, stride=n_modes * nf),
-                             MultiArrayDimension(label="quantity:" + ",".join(MODAL_FIELDS), size=nf, stride=nf)]
-            self._emit(self.pub_modal, "modal", mm, t)
-            if self.stats["ticks"] % 10 == 0:
-                self._publish_markers(st, t)
+            q, qd, e = self.plant.modal(u, v)
+            n = q.size
+            rows = np.column_stack((self.modes.omega[:n], self.modes.loss_factor[:n], q, qd, e))
+            msgs.append((t, self.pub_modal, "modal", messages.table(
+                [("mode", n), ("quantity:" + ",".join(MODAL_FIELDS), len(MODAL_FIELDS))], rows)))
+            now = time.monotonic()
+            if now >= self._next_markers:       # RViz's rate, in wall time (costly: a MarkerArray of objects)
+                self._next_markers = now + MARKER_PERIOD
+                msgs.append((t, self.pub_markers, "markers", self._markers(_stamp(t), u)))
+        return msgs
 
-    def _publish_forces(self, t, forces):
-        fm = Float64MultiArray(data=[float(f) for f in forces])
-        fm.layout.dim = [MultiArrayDimension(label="bearing", size=len(forces), stride=len(forces))]
-        self._emit(self.pub_forces, "bearing_forces", fm, t)
-
-    def _publish_markers(self, st, t):
+    def _markers(self, st, u) -> MarkerArray:
         g = self.plant.shaft.geom
         x = g.nodes_x
-        w = self.plant.u[0::2]
+        w = u[0::2]
         scale = 0.1 / max(float(np.max(np.abs(w))), 1e-6) if np.any(w) else 1.0
         scale = min(scale, 100.0)
         line = Marker()
@@ -704,7 +721,7 @@ class ShaftNode(Node):
             b.scale = Vector3(x=2 * g.diameter, y=2 * g.diameter, z=2 * g.diameter)
             b.color = ColorRGBA(r=0.2, g=0.4, b=0.8, a=0.8)
             arr.markers.append(b)
-        self._emit(self.pub_markers, "markers", arr, t)
+        return arr
 
     def _publish_diagnostics(self):
         with self.lock:
@@ -761,10 +778,8 @@ class ShaftNode(Node):
             return
         vals = [doc["poles"][0][0], doc["poles"][0][1], doc["poles"][1][0], doc["poles"][1][1],
                 doc["omega_d"], doc["decay_rate"], doc["residual"]]
-        m = Float64MultiArray(data=[float(v) for v in vals])
-        m.layout.dim = [MultiArrayDimension(
-            label="re1,im1,re2,im2,omega_d,decay_rate,residual", size=len(vals), stride=len(vals))]
-        self._emit(self.pub_poles, "poles", m, self._now_s())
+        self._emit(self.pub_poles, "poles", messages.table(
+            [("re1,im1,re2,im2,omega_d,decay_rate,residual", len(vals))], vals), self._now_s())
 
     def _poles_doc(self):
         try:
@@ -815,11 +830,9 @@ class ShaftNode(Node):
         self.modes, self.modes_error = modes, ""
         rows = np.array([[m.omega, m.loss_factor, m.lam.real, m.lam.imag, m.iterations, m.residual,
                           float(m.rigid_body), *_pole_columns(m)] for m in modes.modes], float)
-        arr = Float64MultiArray(data=rows.ravel().tolist())
-        nf = len(EIGEN_FIELDS)
-        arr.layout.dim = [MultiArrayDimension(label="mode", size=len(rows), stride=len(rows) * nf),
-                          MultiArrayDimension(label="quantity:" + ",".join(EIGEN_FIELDS), size=nf, stride=nf)]
-        self._emit(self.pub_eigen, "eigenmodes", arr, self._now_s())
+        self._emit(self.pub_eigen, "eigenmodes", messages.table(
+            [("mode", len(rows)), ("quantity:" + ",".join(EIGEN_FIELDS), len(EIGEN_FIELDS))], rows),
+            self._now_s())
 
     # ------------------------------------------------------------- services
     @staticmethod

@@ -1,0 +1,147 @@
+"""The node's output messages, serialised once: CDR bytes built from numpy
+arrays, published as they are (``Publisher.publish(bytes)``) and recorded
+as they are (the recorder writes them without serialising again).
+
+Building a JointState of 122 positions and velocities as a message object
+costs a Python float per value, its serialisation a second pass, and the
+recorder's a third; here it is one ``tobytes`` per array.  The bytes are
+what rclpy's ``serialize_message`` produces, cut to the CDR length, with
+the alignment padding zeroed where rclpy leaves it uninitialised
+(test_messages.py compares them for every type), so subscribers and MCAP
+readers cannot tell the difference.
+
+CDR (XCDR1, little endian): a 4-byte encapsulation header, then every
+primitive aligned to its size relative to the end of that header; strings
+are a uint32 length (with the NUL) and the bytes; sequences a uint32 count
+and the elements.
+"""
+from __future__ import annotations
+
+import struct
+
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import PointStamped
+import numpy as np
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from ..mcap_log.schemas import Raw
+
+ENCAPSULATION = b"\x00\x01\x00\x00"     # CDR, little endian
+
+
+class _Writer:
+    """Appends CDR fields, keeping the alignment."""
+
+    def __init__(self, start: bytes = ENCAPSULATION):
+        self.buf = bytearray(start)
+
+    def align(self, n: int) -> None:
+        self.buf += b"\0" * (-(len(self.buf) - 4) % n)
+
+    def u32(self, v: int) -> None:
+        self.align(4)
+        self.buf += struct.pack("<I", v)
+
+    def stamp(self, ns: int) -> None:
+        self.align(4)
+        sec, nsec = divmod(int(ns), 1_000_000_000)
+        self.buf += struct.pack("<iI", sec, nsec)
+
+    def string(self, s: str) -> None:
+        b = s.encode() + b"\0"
+        self.u32(len(b))
+        self.buf += b
+
+    def f64(self, *values) -> None:
+        self.align(8)
+        self.buf += struct.pack(f"<{len(values)}d", *values)
+
+    def f64_seq(self, values) -> None:
+        a = np.ascontiguousarray(values, dtype="<f8").ravel()
+        self.u32(a.size)
+        if a.size:
+            self.align(8)
+            self.buf += a.tobytes()
+
+    def bytes(self) -> bytes:
+        return bytes(self.buf)
+
+
+def stamp_msg(ns: int) -> TimeMsg:
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return TimeMsg(sec=sec, nanosec=nsec)
+
+
+_PREFIX = {}      # (kind, key) -> the constant bytes after the stamp (or the whole layout)
+
+
+def point_stamped(stamp_ns: int, frame_id: str, x: float, y: float, z: float = 0.0) -> Raw:
+    key = ("point", frame_id)
+    if key not in _PREFIX:
+        w = _Writer()
+        w.stamp(0)
+        w.string(frame_id)
+        w.align(8)
+        _PREFIX[key] = bytes(w.buf[12:])
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return Raw(PointStamped, ENCAPSULATION + struct.pack("<iI", sec, nsec) + _PREFIX[key]
+               + struct.pack("<3d", x, y, z))
+
+
+def table(dims, data) -> Raw:
+    """A Float64MultiArray: ``dims`` a list of (label, size), row-major
+    strides (the first dimension's stride is the whole table); data_offset 0.
+    The layout's bytes are built once per ``dims``."""
+    key = ("table", tuple((str(label), int(size)) for label, size in dims))
+    layout = _PREFIX.get(key)
+    if layout is None:
+        w = _Writer()
+        w.u32(len(dims))
+        sizes = [int(s) for _l, s in dims]
+        for i, (label, size) in enumerate(dims):
+            w.string(label)
+            w.u32(int(size))
+            w.u32(int(np.prod(sizes[i:])))
+        w.u32(0)                            # data_offset
+        layout = _PREFIX[key] = bytes(w.buf)
+    a = np.ascontiguousarray(data, dtype="<f8").ravel()
+    pad = b"\0" * (-len(layout) % 8) if a.size else b""     # layout starts with the 4-byte header
+    return Raw(Float64MultiArray, layout + struct.pack("<I", a.size) + pad + a.tobytes())
+
+
+def clock(stamp_ns: int) -> Raw:
+    w = _Writer()
+    w.stamp(stamp_ns)
+    return Raw(Clock, w.bytes())
+
+
+def string(text: str) -> Raw:
+    w = _Writer()
+    w.string(text)
+    return Raw(String, w.bytes())
+
+
+class JointStates:
+    """JointState messages of fixed names: the names' bytes built once."""
+
+    def __init__(self, names, frame_id: str):
+        w = _Writer()
+        w.stamp(0)
+        self._head = len(w.buf)           # the stamp's bytes end here
+        w.string(frame_id)
+        w.u32(len(names))
+        for n in names:
+            w.string(n)
+        self._tail = bytes(w.buf[self._head:])
+        self._start = len(w.buf)
+        self.n = len(names)
+
+    def build(self, stamp_ns: int, position, velocity) -> Raw:
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        w = _Writer(ENCAPSULATION + struct.pack("<iI", sec, nsec) + self._tail)
+        w.f64_seq(position)
+        w.f64_seq(velocity)
+        w.f64_seq(())                       # effort
+        return Raw(JointState, w.bytes())
