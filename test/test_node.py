@@ -158,6 +158,35 @@ def test_sim_time_mode_publishes_clock_faster_than_real_time(install, tmp_path, 
         ros.destroy_subscription(sub)
 
 
+def test_sim_time_run_records_every_tick_in_log_time_order(install, tmp_path, ros):
+    """Sim-time mode advances several publish ticks per call: each tick's
+    state still goes out (equal to the library's at that time), and the
+    file is written in log-time order across channels."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with running_node(install, tmp_path, ros, "real_time_factor:=0.0", "run.duration:=2.0",
+                      "seismic.start_on_launch:=true", ns="/order", stop_signal=signal.SIGINT) as proc:
+        proc.wait(timeout=60)                   # run.duration: it stops by itself
+    path = next(tmp_path.glob("*.mcap"))
+    with open(path, "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        rows = [(ch.topic, msg.log_time, ros_msg)
+                for _s, ch, msg, ros_msg in r.iter_decoded_messages(log_time_order=False)]
+    times = [t for _topic, t, _m in rows]
+    assert all(a <= b for a, b in zip(times, times[1:])), "file not in log-time order"
+    states = {round(t * 1e-6): m for topic, t, m in rows if topic == "/order/shaft_state"}
+    assert sorted(states) == list(range(10, 2001, 10))         # every 10 ms tick to 2 s
+    plant = ShaftPlant(ShaftGeometry(), dt=1e-3, substeps=DEFAULT_SUBSTEPS)
+    plant.seismic_start(3e-3)
+    done = 0
+    for ms in (10, 370, 1230, 2000):
+        plant.advance(ms - done)
+        done = ms
+        np.testing.assert_allclose(states[ms].position, plant.u, rtol=0, atol=1e-12)
+        # other block products than the library's one call: velocities agree to round-off of T^m
+        np.testing.assert_allclose(states[ms].velocity, plant.v, rtol=0, atol=1e-6 * np.max(np.abs(plant.v)))
+
+
 def test_unknown_parameter_in_file_refuses_to_start(install, tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("shaft:\n  ros__parameters:\n    bearing_left:\n      stiffnes: 1.0\n")
