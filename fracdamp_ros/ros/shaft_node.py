@@ -52,6 +52,7 @@ from ..core.shaft import Shaft
 from ..inputs import InputRejected, InputSchedule, check_stamp, parse_base_excitation, parse_force
 from ..mcap_log.schemas import Raw
 from ..params import PARAMS, build_plant, plant_config, validate_changes
+from ..scheduler import Answers, RealTime, steps_until
 from . import messages
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -134,6 +135,7 @@ class ShaftNode(Node):
         edr = self.params["end_displacement_rate"]
         self.steps_per_end = self.steps_per_pub if edr <= 0 else max(1, int(round(1.0 / (edr * self.dt))))
         self.plant = build_plant(plant_config(self.params))
+        self._schedule = None           # the real-time schedule (scheduler.RealTime), set by its loop
         self.stats = dict(rejected=0, late_ticks=0, late_wakes=0, ticks=0, steps=0, divergences=0,
                           step_cost_us=0.0, sync_timeouts=0)
         self.paused_reason = ""
@@ -147,8 +149,7 @@ class ShaftNode(Node):
         self._respond_next = False   # free mode: publish the first step after an input
         self.lockstep = self.params["sync.mode"] == "lockstep"
         self.sync_topics = tuple(self.params["sync.inputs"])
-        self._answered = {t: -math.inf for t in self.sync_topics}   # newest stamp (run time) per topic
-        self._answer_seen = False    # lockstep: the timeout counts only once a controller has answered
+        self._answers = Answers(self.sync_topics, self.dt)   # lockstep: who answered which sample
         self._sync = threading.Event()
         self._last_end = None        # lockstep: the pending sample (Raw, stamp s), republished while waiting
         self._stop = threading.Event()
@@ -366,11 +367,7 @@ class ShaftNode(Node):
                 self.stats["rejected"] += 1
                 self._warn(f"{topic} rejected: {e}")
                 return
-            if topic in self._answered:
-                # a stamp ≥ t_n answers sample n; a zero stamp ("now") can
-                # only answer sample 0, whose stamp is 0 in lockstep
-                self._answered[topic] = max(self._answered[topic], 0.0 if stamp is None else stamp)
-                self._answer_seen = True
+            self._answers.answer(topic, stamp)
         self._record_input(topic, msg, info)
         self._sync.set()
         self._wake.set()
@@ -424,45 +421,34 @@ class ShaftNode(Node):
             self.get_logger().error(f"simulation thread stopped: {e!r}")
 
     def _loop_realtime(self):
-        """Steps owed = wall time elapsed × rtf / dt since the start (no drift).
-        Wakes at every publish tick, and when an input arrives: then it first
-        completes the elapsed steps with the old input, then takes one step
-        with the new one and publishes it (zero-order hold, lowest latency)."""
-        # A fast end_displacement is published in bursts of a tick.  Ticks of
-        # 5 steps keep those bursts (and the latency they add) short; waking
-        # every step was measured at 74 % of a core.
-        tick = min(self.steps_per_pub, max(self.steps_per_end, 5)) * self.dt / self.rtf
-        pub_period = self.steps_per_pub * self.dt / self.rtf
-        t0 = time.monotonic()
-        done = 0
-        next_wake = t0 + tick
+        """Steps owed = wall time elapsed × rtf / dt since the start (no drift,
+        scheduler.RealTime).  Wakes at every tick, and when an input arrives:
+        then it first completes the elapsed steps with the old input, then
+        takes one step with the new one and publishes it (zero-order hold,
+        lowest latency)."""
+        clock = self._schedule = RealTime(self.dt, self.rtf, self.steps_per_pub, self.steps_per_end,
+                                       time.monotonic())
         while not self._stop.is_set():
-            timeout = next_wake - time.monotonic()
+            timeout = clock.timeout(time.monotonic())
             if timeout > 0:
                 self._wake.wait(timeout)     # a tick, or an input
                 self._wake.clear()
             if self._stop.is_set():
                 break
             now = time.monotonic()
-            owed = int((now - t0) * self.rtf / self.dt + 1e-9) - done
-            late = now - next_wake
-            if late > pub_period:          # a publish period missed: a late tick
-                self.stats["late_ticks"] += 1
-            if late > tick:                # woken more than one wake period late
-                self.stats["late_wakes"] += 1
+            owed = clock.woke(now)
             if owed > 0:
-                done += self._run(owed)      # the time already elapsed, each input from its step
-            if self._input_due_now() and done <= int((now - t0) * self.rtf / self.dt + 1e-9):
+                clock.took(self._run(owed))  # the time already elapsed, each input from its step
+            if self._input_due_now() and clock.may_lead(now):
                 # the first step with a new input, now: the simulation may
                 # lead the wall clock by one step, never more (a flood of
                 # inputs does not run it ahead; they act at the next tick)
                 self._respond_next = True
-                done += self._run(1)
-            k = math.floor((now - t0) / tick) + 1
-            next_wake = t0 + k * tick
+                clock.took(self._run(1))
+            clock.schedule(now)
             if self._restart_clock:
                 self._restart_clock = False
-                t0, done = time.monotonic(), 0
+                clock.restart(time.monotonic())
 
     def _next_step(self) -> int:
         """The run step the plant takes next (run steps do not restart on reset)."""
@@ -574,11 +560,10 @@ class ShaftNode(Node):
         start = last = time.monotonic()
         while not self._stop.is_set() and not self._restart_clock:
             with self.lock:
-                if all(self._answered[t] >= t_n - 0.5 * self.dt for t in self.sync_topics):
+                if self._answers.answered(t_n):
                     return True
-                seen = self._answer_seen
             now = time.monotonic()
-            if seen and timeout > 0 and now - start > timeout:
+            if self._answers.timed_out(now - start, timeout):
                 with self.lock:
                     self.stats["sync_timeouts"] += 1
                 return True                            # go on with the held inputs
@@ -613,10 +598,9 @@ class ShaftNode(Node):
             if self.paused_reason:
                 return 0
             dur = self.params["run.duration"]
-            if dur > 0:
-                n = min(n, int(round((dur - self.t_base - self.plant.t) / self.dt)))
-                if n <= 0:
-                    return 0
+            n = steps_until(dur, self.t_base + self.plant.t, self.dt, n)
+            if n <= 0:
+                return 0
             t_start = time.perf_counter()
             steps_before = self.plant.n_steps
             first = self.steps_per_pub - steps_before % self.steps_per_pub   # the publish ticks in it
@@ -726,6 +710,8 @@ class ShaftNode(Node):
     def _publish_diagnostics(self):
         with self.lock:
             s = dict(self.stats)
+            if self._schedule is not None:         # real time: the schedule counts the late ticks
+                s["late_ticks"], s["late_wakes"] = self._schedule.late_ticks, self._schedule.late_wakes
             ic = dict(self.inputs.counts)
             hist = self.plant.history_info()
             t = self.t_base + self.plant.t          # run time: simulated seconds since the start
