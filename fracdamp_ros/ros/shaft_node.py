@@ -147,6 +147,7 @@ class ShaftNode(Node):
         self._wake = threading.Event()
         self.inputs = InputSchedule(self.dt)   # accepted inputs waiting for the step they act from
         self._respond_next = False   # free mode: publish the first step after an input
+        self._now_input = False      # an unstamped input ("now") arrived: step at once
         self.lockstep = self.params["sync.mode"] == "lockstep"
         self.sync_topics = tuple(self.params["sync.inputs"])
         self._answers = Answers(self.sync_topics, self.dt)   # lockstep: who answered which sample
@@ -368,6 +369,7 @@ class ShaftNode(Node):
                 self._warn(f"{topic} rejected: {e}")
                 return
             self._answers.answer(topic, stamp)
+            self._now_input = self._now_input or stamp is None
         self._record_input(topic, msg, info)
         self._sync.set()
         self._wake.set()
@@ -423,9 +425,12 @@ class ShaftNode(Node):
     def _loop_realtime(self):
         """Steps owed = wall time elapsed × rtf / dt since the start (no drift,
         scheduler.RealTime).  Wakes at every tick, and when an input arrives:
-        then it first completes the elapsed steps with the old input, then
-        takes one step with the new one and publishes it (zero-order hold,
-        lowest latency)."""
+        then it first completes the elapsed steps, each input from its step.
+        An unstamped input ("now") then gets one step of its own, published
+        at once (zero-order hold, lowest latency).  A stamped one waits for
+        the tick: the simulation trails the clock by less than a tick, so it
+        acts from its stamp's step all the same, and a 1 kHz controller does
+        not cost a thousand small advances a second."""
         clock = self._schedule = RealTime(self.dt, self.rtf, self.steps_per_pub, self.steps_per_end,
                                        time.monotonic())
         while not self._stop.is_set():
@@ -436,14 +441,16 @@ class ShaftNode(Node):
             if self._stop.is_set():
                 break
             now = time.monotonic()
+            if clock.timeout(now) > 0 and not self._now_input and not self._restart_clock:
+                continue                     # woken early by a stamped input: it acts from its step at the tick
             owed = clock.woke(now)
             if owed > 0:
                 clock.took(self._run(owed))  # the time already elapsed, each input from its step
-            if self._input_due_now() and clock.may_lead(now):
+            if self._now_input and self._input_due_now() and clock.may_lead(now):
                 # the first step with a new input, now: the simulation may
                 # lead the wall clock by one step, never more (a flood of
                 # inputs does not run it ahead; they act at the next tick)
-                self._respond_next = True
+                self._respond_next, self._now_input = True, False
                 clock.took(self._run(1))
             clock.schedule(now)
             if self._restart_clock:
