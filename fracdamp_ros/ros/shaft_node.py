@@ -11,10 +11,18 @@ physics lives in ``fracdamp_ros.core``.  Threads:
   diagnostics timer (on the steady clock, so it runs without any /clock);
 * ``modes``: the complex eigenmodes, re-solved off both of the above when a
   bearing changes (:class:`fracdamp_ros.background.LatestJob`);
-* ``mcap-writer``: the recorder.
+* ``system``: a bearing change's new propagator, built off the simulation
+  and swapped in under the lock at a step boundary;
+* ``mcap-writer``: the recorder (in log-time order, behind a bounded queue).
 
-``self.lock`` guards the plant, the pending inputs, the counters in
-``self.stats`` and ``paused_reason``: everything the sim thread mutates.
+``self.lock`` guards the plant (its state, inputs and integrator: a step,
+a swap of the system, a reset), the pending inputs (``self.inputs``), the
+lockstep answers, the counters in ``self.stats`` and ``paused_reason``:
+everything the sim thread mutates and another thread reads or changes.
+The sim thread holds it for one advance and its publishing; the executor
+for one input, parameter change or service; the system thread for a swap
+(~3 ms).  When the plant steps is decided by ``fracdamp_ros.scheduler``;
+the output messages are built by ``ros.messages``.
 """
 from __future__ import annotations
 
@@ -655,8 +663,10 @@ class ShaftNode(Node):
         self._emit_all(msgs)
 
     def _emit_all(self, msgs):
-        """Publish and record (t, publisher, topic, message) in stamp order
-        (stable: at one stamp, in the order given)."""
+        """The one output path: publish and record (t, publisher, topic,
+        message) in stamp order (stable: at one stamp, in the order given),
+        log time = the stamp t (s); a message object or a Raw (its bytes
+        published as they are)."""
         msgs = sorted(msgs, key=lambda m: m[0])
         for _t, pub, _topic, msg in msgs:
             pub.publish(msg.data if isinstance(msg, Raw) else msg)
@@ -664,11 +674,7 @@ class ShaftNode(Node):
             self.recorder.write_many([(topic, msg, _ns(t)) for t, _pub, topic, msg in msgs])
 
     def _emit(self, pub, topic, msg, t):
-        """The one output path: publish, and record with log time = stamp ``t``
-        (s); ``msg`` a message or a Raw (its bytes published as they are)."""
-        pub.publish(msg.data if isinstance(msg, Raw) else msg)
-        if self.recorder is not None:
-            self.recorder.write(topic, msg, _ns(t))
+        self._emit_all([(t, pub, topic, msg)])
 
     def _end_msg(self, t, w):
         return messages.point_stamped(_ns(t), "shaft", self._length, float(w))
