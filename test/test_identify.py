@@ -184,3 +184,36 @@ def test_identify_cli_json_and_fix(recorded, tmp_path):
     bad = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "identify", str(recorded["unequal"]),
                           "--fix", "middle.k=3"], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert bad.returncode == 2 and "middle.k" in bad.stderr
+
+
+def test_identify_refuses_a_run_it_cannot_fit(tmp_path):
+    """A run without applied_inputs, and one whose bearings changed while it
+    ran, are refused with a message (not fitted wrongly)."""
+    from geometry_msgs.msg import PointStamped
+
+    from fracdamp_ros.mcap_log.recorder import Recorder
+    from fracdamp_ros.params import defaults
+    from fracdamp_ros.ros import messages
+
+    def run(name, with_inputs, change):
+        rec = Recorder(str(tmp_path / name), defaults(), "test")
+        for i in range(200):
+            if with_inputs and i == 0:
+                doc = [{"topic": "force", "key": ["force", 30], "value": [5.0, 0.0], "step": 0, "t": 0.0,
+                        "stamp": None, "late": False, "superseded": False}]
+                rec.write("applied_inputs", messages.string(json.dumps(doc)), 0)
+            pt = PointStamped()
+            pt.header.stamp.sec, pt.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)
+            pt.point.y = 1e-6 * i
+            rec.write("end_displacement", pt, i * 1_000_000)
+            if change and i == 100:
+                rec.log_parameters({"bearing_left.c": 80.0}, i * 1_000_000)
+        rec.close()
+        return str(tmp_path / name)
+
+    with pytest.raises(ValueError, match="no applied_inputs"):
+        load_run(run("quiet.mcap", False, False))
+    with pytest.raises(ValueError, match="bearing_left.c was changed during the run"):
+        load_run(run("changed.mcap", True, True))
+    data = load_run(run("fine.mcap", True, False))
+    assert data.channels == [("dof", 60)] and data.u[0, 0] == 5.0 and data.y.size == 200

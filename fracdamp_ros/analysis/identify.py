@@ -86,8 +86,12 @@ def load_run(path: str) -> RunData:
     shaft = Shaft(cfg.geometry, bearings=list(cfg.bearings))
     sides = sorted(BEARING_SIDES, key=lambda s: bearing_node(s, cfg.geometry.elements))
     records, ts, ys, t0 = [], [], [], None
-    for name, _t, msg in run.messages(["applied_inputs", "end_displacement"]):
-        if name == "applied_inputs":
+    changed = []
+    for name, t_log, msg in run.messages(["applied_inputs", "end_displacement", "/parameter_events"]):
+        if name == "/parameter_events":
+            changed += [(t_log, p.name) for p in msg.changed_parameters
+                        if p.name.startswith(("bearing_", "time_step", "substeps", "shaft."))]
+        elif name == "applied_inputs":
             for rec in json.loads(msg.data):
                 if t0 is None:
                     t0 = rec["t"] - rec["step"] * dt
@@ -96,6 +100,9 @@ def load_run(path: str) -> RunData:
         else:
             ts.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
             ys.append(msg.point.y)
+    if changed:
+        raise ValueError(f"{path}: {changed[0][1]} was changed during the run (log time {changed[0][0]:.3f} s): "
+                         f"identify fits bearings that stay as they are over the whole run")
     if not records:
         raise ValueError(f"{path}: no applied_inputs records: nothing to identify from "
                          f"(a run of a plant from before applied_inputs, or one that was never driven)")
