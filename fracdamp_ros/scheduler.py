@@ -13,9 +13,10 @@ from __future__ import annotations
 import math
 
 # Ticks of 5 steps keep the bursts of a fast end_displacement (and the
-# latency they add) short.  Waking at every step of a 1 kHz end_displacement
-# was measured worse beside a 1 kHz controller: the plant at a full core,
-# its commands received 2 s late (median), against 0.1 s with 5-step ticks.
+# latency they add) short.  Shorter ticks were measured worse beside the
+# 1 kHz velocity-feedback example (answers received 3.1 / 8.5 ms after
+# their sample, median / p99, with 5 steps): 2 steps 3.7 / 60 ms at 93 %
+# of a core, every step a full core and answers seconds late.
 MIN_WAKE_STEPS = 5
 
 
