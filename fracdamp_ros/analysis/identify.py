@@ -8,22 +8,27 @@ stepped (:mod:`fracdamp_ros.core.stepped`: its Δt, substeps and held
 inputs), so a run recorded at a coarse step is not biased by the
 discretisation, and it is started from rest at step 0.
 
-Two stages:
+Stages:
 
-1. a global start: the H1 frequency response of the run (Welch) against the
-   stepped model on a grid of (k, c, α) and a log-FRF least-squares fit
-   from the best grid points (cheap: ~100 frequencies);
+1. a start: one set (k, c, α) on a grid against the run's empirical FRF
+   (Y/U of the whole record; cheap and global), then the run's own residual
+   through a coarse model (4 internal steps) from the best grid points and,
+   per bearing, from each of those pulled apart (stiffer, more damped left
+   or right);
 2. the fit: the model's end displacement, driven by the recorded inputs
    from rest, against the recorded one, least squares on the DFT bins of
    the residual inside the excited band (out-of-band noise does not
-   enter); the confidence intervals (95 %) come from the Jacobian there,
-   with the residual variance as the noise variance (white in frequency).
+   enter), with the model's analytic derivatives; the confidence intervals
+   (95 %) come from the Jacobian there, with the residual variance as the
+   noise variance (white in frequency).
 
-Per bearing or one set: without ``symmetric`` the tool fits one set first,
-then looks at the conditioning of the per-bearing problem at that point;
-when left and right parameters are confounded (a symmetric rig: left and
-right c correlate near -1) it keeps the one set and says why, unless
-``per_bearing`` forces the per-bearing fit.
+One set or per bearing: without ``symmetric`` the tool looks at the
+conditioning of the per-bearing problem at the one-set estimate; when a
+left/right pair is confounded (|correlation| > CONFOUNDED, or the scaled
+Jacobian's condition number > MAX_CONDITION: a rig that cannot tell its
+bearings apart) it fits one set and says why, unless ``per_bearing``
+forces the per-bearing fit.  A run whose bearings changed while it ran is
+refused (its /parameter_events say so).
 """
 from __future__ import annotations
 
@@ -363,16 +368,34 @@ def _fit(problem: Problem, par: Parametrisation, start: dict, rough: bool = Fals
     return res, par.bearings(res.x, start=start)[1]
 
 
+def _correlation(cov):
+    sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
+    return sd, cov / np.outer(sd, sd)
+
+
 def _covariance(res):
+    """Of the fitted θ: the residual variance times (JᵀJ)⁻¹, its standard
+    deviations and correlations."""
     J = res.jac
     m, p = J.shape
-    s2 = 2 * res.cost / max(m - p, 1)
-    JtJ = J.T @ J
-    cov = s2 * np.linalg.pinv(JtJ)
-    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(sd, sd)
-    return cov, sd, corr
+    cov = 2 * res.cost / max(m - p, 1) * np.linalg.pinv(J.T @ J)
+    return (cov, *_correlation(cov))
+
+
+def _conditioning(problem: Problem, per: "Parametrisation", vals: dict) -> dict:
+    """How well a per-bearing fit is posed at ``vals``: the correlation of
+    each left/right pair and the condition number of the column-scaled
+    Jacobian."""
+    per.start = vals
+    J = problem.jacobian(per, per.theta(vals))
+    _sd, corr = _correlation(np.linalg.pinv(J.T @ J))
+    names, sides = per.names(), per.sides
+    pairs = {}
+    for q in QUANTITIES:
+        idx = [names.index(f"{q}_{s}") for s in sides if f"{q}_{s}" in names]
+        if len(idx) == 2:
+            pairs[f"{q}_{sides[0]},{q}_{sides[1]}"] = float(corr[idx[0], idx[1]])
+    return {"pair_correlation": pairs, "condition_number": float(np.linalg.cond(J / np.linalg.norm(J, axis=0)))}
 
 
 def identify(data: RunData, *, symmetric: bool | None = None, per_bearing: bool = False,
@@ -401,21 +424,10 @@ def identify(data: RunData, *, symmetric: bool | None = None, per_bearing: bool 
         res, vals = _fit(problem, one, one_vals)
     else:
         per = Parametrisation(data.sides, False, fixed)
-        # the conditioning of the per-bearing problem at the one set: where the bearings are
-        # alike (the question asked) and where a symmetric rig shows its degeneracy
-        per.start = one_vals
-        J = problem.jacobian(per, per.theta(one_vals))
-        cov = np.linalg.pinv(J.T @ J)
-        sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
-        corr = cov / np.outer(sd, sd)
-        names = per.names()
-        pairs = {}
-        for q in QUANTITIES:
-            idx = [names.index(f"{q}_{s}") for s in data.sides if f"{q}_{s}" in names]
-            if len(idx) == 2:
-                pairs[f"{q}_{data.sides[0]},{q}_{data.sides[1]}"] = float(corr[idx[0], idx[1]])
-        conditioning = {"pair_correlation": pairs,
-                        "condition_number": float(np.linalg.cond(J / np.linalg.norm(J, axis=0)))}
+        # posed at the one set: where the bearings are alike (the question asked), and where
+        # a symmetric rig shows its degeneracy
+        conditioning = _conditioning(problem, per, one_vals)
+        pairs = conditioning["pair_correlation"]
         worst = max(pairs.items(), key=lambda kv: abs(kv[1])) if pairs else None
         confounded = (worst is not None and abs(worst[1]) > CONFOUNDED) or \
             conditioning["condition_number"] > MAX_CONDITION
