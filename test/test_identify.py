@@ -217,3 +217,26 @@ def test_identify_refuses_a_run_it_cannot_fit(tmp_path):
         load_run(run("changed.mcap", True, True))
     data = load_run(run("fine.mcap", True, False))
     assert data.channels == [("dof", 60)] and data.u[0, 0] == 5.0 and data.y.size == 200
+
+
+def test_identify_from_a_decimated_end_displacement():
+    """end_displacement at 100 Hz of a 1 kHz plant (the default rates): the
+    model is compared at the recorded steps only, the band stops below the
+    output's Nyquist frequency."""
+    from fracdamp_ros.signals import samples
+    b = Bearing(1e4, 1000.0, 0.3)
+    p = ShaftPlant(GEOM, dt=1e-3, substeps=4, bearings=[(0, b), (GEOM.elements, b)])
+    _tau, f = samples("chirp", 1000.0, 10.0, amplitude=20.0, f0=1.0, f1=40.0)
+    u = np.concatenate((np.zeros(200), f, np.zeros(500)))
+    y = np.zeros(u.size)
+    for i in range(u.size - 1):
+        p.set_force(MID, u[i])
+        p.advance(1)
+        y[i + 1] = p.end_displacement
+    steps = np.arange(0, u.size, 10)
+    sh = Shaft(GEOM, bearings=[(0, Bearing()), (GEOM.elements, Bearing())])
+    data = RunData(sh, ["left", "right"], 1e-3, 4, [("dof", sh.node_dof(MID))], ["force"], u[None], steps, y[steps])
+    res = identify(data, symmetric=True)
+    assert res["band_hz"][1] <= 45.0 and res["samples"] == steps.size
+    for q, v in zip(("k", "c", "alpha"), (1e4, 1000.0, 0.3)):
+        assert res["bearings"]["left"][q] == pytest.approx(v, rel=1e-5)

@@ -290,10 +290,13 @@ def _empirical_frf(problem: Problem, points: int):
     spaced logarithmically over the band."""
     d = problem.data
     row = int(np.argmax(np.sum(d.u**2, axis=1)))
-    y = np.zeros(d.n_steps)
-    y[d.steps] = d.y        # decimated outputs are zero-filled: only a start
-    U, Y = np.fft.rfft(d.u[row]), np.fft.rfft(y)
-    f_all = np.fft.rfftfreq(d.n_steps, d.dt)
+    if problem.uniform:      # on the output's grid: every stride-th step (the input sampled there)
+        y, u = d.y, d.u[row][np.minimum(d.steps, d.u.shape[1] - 1)]
+    else:                    # gaps: zero-filled, only a start
+        y, u = np.zeros(d.n_steps), d.u[row][:d.n_steps]
+        y[d.steps] = d.y
+    U, Y = np.fft.rfft(u), np.fft.rfft(y)
+    f_all = np.fft.rfftfreq(y.size, (problem.stride if problem.uniform else 1) * d.dt)
     inband = np.flatnonzero((f_all >= problem.band[0]) & (f_all <= problem.band[1]))
     pick = inband[np.unique(np.geomspace(1, inband.size, points).astype(int) - 1)]
     YU, UU = np.cumsum(Y * U.conj()), np.cumsum(np.abs(U) ** 2)
@@ -323,8 +326,16 @@ def _start(problem: Problem, fixed: dict, per_bearing: bool) -> tuple[dict, dict
              "alpha": np.array([0.1, 0.3, 0.5, 0.7, 0.9])}
     mesh = np.array(np.meshgrid(*[grids[q] for _g, q in one.free], indexing="ij")).reshape(len(one.free), -1).T
     costs = np.array([np.sum(frf_residual(th) ** 2) for th in mesh])
+    # the best grid point of each α (a small α makes the damper a spring that fits a
+    # magnitude well: the overall best points all lie there), else the best three
+    names = [q for _g, q in one.free]
+    if "alpha" in names:
+        col = mesh[:, names.index("alpha")]
+        picks = [np.flatnonzero(col == a)[np.argmin(costs[col == a])] for a in np.unique(col)]
+    else:
+        picks = list(np.argsort(costs)[:3])
     coarse = problem.coarse()
-    ones = sorted((_fit(coarse, one, one.bearings(th)[1], rough=True) for th in mesh[np.argsort(costs)[:3]]),
+    ones = sorted((_fit(coarse, one, one.bearings(mesh[i])[1], rough=True) for i in picks),
                   key=lambda r: r[0].cost)
     one_vals = ones[0][1]
     if not per_bearing:
