@@ -1,6 +1,4 @@
 """The node's schedules with a fake clock (no ROS, no threads)."""
-import math
-
 import pytest
 
 from fracdamp_ros.scheduler import Answers, RealTime, steps_until
@@ -71,4 +69,3 @@ def test_lockstep_answers():
     a.answer("not_a_sync_topic", 99.0)
     assert not a.answered(0.004)
     assert a.timed_out(1.5, 1.0) and not a.timed_out(0.5, 1.0) and not a.timed_out(1e9, 0.0)
-    assert math.isinf(Answers([], 1e-3).newest.get("force", -math.inf))

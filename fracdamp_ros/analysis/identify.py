@@ -238,6 +238,7 @@ class Parametrisation:
 
     def __init__(self, sides, one_set: bool, fixed: dict):
         self.sides, self.one_set, self.fixed = list(sides), one_set, dict(fixed)
+        self.start = None       # values of what θ leaves out (set by the fit that uses it)
         groups = [("all",)] if one_set else [(s,) for s in sides]
         self.free = [(g, q) for g in groups for q in QUANTITIES if not self._fixed_value(g, q)]
         if not self.free:
@@ -263,7 +264,7 @@ class Parametrisation:
 
     def bearings(self, theta, start=None):
         """(k, c, α) per side from θ (fixed values and ``start`` for the rest)."""
-        start = start or getattr(self, "start", None)
+        start = start or self.start
         vals = {s: dict(start[s]) if start else {} for s in self.sides}
         for s in self.sides:
             for q in QUANTITIES:

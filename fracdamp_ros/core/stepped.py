@@ -67,8 +67,7 @@ class SteppedResponse:
         self.E = np.asarray(bearing_dofs, dtype=int)
         self.B = self.E.size
         self.out = int(out_dof)
-        self.M, self.K_shaft = np.asarray(M, float), np.asarray(K_shaft, float)
-        w2, Phi = scipy.linalg.eigh(self.K_shaft, self.M)     # Φᵀ M Φ = I, Φᵀ K Φ = diag(ω²)
+        w2, Phi = scipy.linalg.eigh(np.asarray(K_shaft, float), np.asarray(M, float))   # Φᵀ M Φ = I, Φᵀ K Φ = diag(ω²)
         # z = r e^{iωΔt}, r^-n_fft = TAIL: the FFT's wrap-around of a slowly
         # decaying (fractional, power-law) response is damped by TAIL
         if omega is None:

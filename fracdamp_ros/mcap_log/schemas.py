@@ -139,17 +139,6 @@ def _walk(value, pos):
     return pos
 
 
-def _size_of(value, typ: str, pos: int) -> int:
-    m = _SEQ.match(typ)
-    if m:
-        pos = _align(pos, 4) + 4
-        return _size_elems(value, m.group(1), pos)
-    m = _ARR.match(typ)
-    if m:
-        return _size_elems(value, m.group(1), pos)
-    return _size_scalar(value, typ, pos)
-
-
 def _size_elems(values, typ, pos):
     if typ in PRIMITIVE_SIZES:
         n = len(values)

@@ -33,7 +33,6 @@ import signal
 import threading
 import time
 
-from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped, Pose, Quaternion, Vector3, Vector3Stamped, WrenchStamped
 import numpy as np
@@ -105,11 +104,6 @@ def _fr(lo, hi):
 def _ns(t: float) -> int:
     """A time in seconds (float) as integer nanoseconds."""
     return int(round(t * 1e9))
-
-
-def _stamp(t: float) -> TimeMsg:
-    sec = int(math.floor(t))
-    return TimeMsg(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
 
 
 class StartupError(RuntimeError):
@@ -658,7 +652,8 @@ class ShaftNode(Node):
         for j, i in enumerate(ticks):
             msgs += self._state_msgs(out.t[i], out.bearing_forces[i], out.u_at[j], out.v_at[j])
         if self.pub_clock is not None:
-            for i in list(ticks) + ([out.t.size - 1] if not ticks.size or ticks[-1] != out.t.size - 1 else []):
+            last = out.t.size - 1                        # every tick, and the end of the advance
+            for i in ticks if ticks.size and ticks[-1] == last else np.append(ticks, last):
                 msgs.append((out.t[i], self.pub_clock, "/clock", messages.clock(_ns(out.t[i]))))
         self._emit_all(msgs)
 
@@ -693,7 +688,7 @@ class ShaftNode(Node):
             now = time.monotonic()
             if now >= self._next_markers:       # RViz's rate, in wall time (costly: a MarkerArray of objects)
                 self._next_markers = now + MARKER_PERIOD
-                msgs.append((t, self.pub_markers, "markers", self._markers(_stamp(t), u)))
+                msgs.append((t, self.pub_markers, "markers", self._markers(messages.stamp_msg(_ns(t)), u)))
         return msgs
 
     def _markers(self, st, u) -> MarkerArray:
@@ -760,7 +755,7 @@ class ShaftNode(Node):
                 "mcap_status": self.recorder.status() if self.recorder else "disabled"}
         st.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
         da = DiagnosticArray(status=[st])
-        da.header.stamp = _stamp(stamp_t)
+        da.header.stamp = messages.stamp_msg(_ns(stamp_t))
         self._emit(self.pub_diag, "/diagnostics", da, stamp_t)
 
     def _recorder_problem(self) -> str:
