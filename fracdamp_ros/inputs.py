@@ -55,6 +55,16 @@ def parse_base_excitation(data, n_bearings: int = 2, max_base: float = DEFAULT_M
     return tuple(_finite(f"base_excitation[{i}]", v, max_base) for i, v in enumerate(values))
 
 
+def parse_base_vector(x, y, z, n_bearings: int = 2, max_base: float = DEFAULT_MAX_BASE):
+    """base_excitation_stamped's vector: x = y_left, y = y_right (m); z must
+    be finite (unused); a one-bearing plant (the oscillator) takes x, y = 0."""
+    if n_bearings == 1 and y != 0.0:
+        raise InputRejected("the oscillator has one base: vector.y must be 0")
+    values = parse_base_excitation((x,) if n_bearings == 1 else (x, y), n_bearings, max_base)
+    _finite("vector.z", z, math.inf)
+    return values
+
+
 def parse_force(frame_id: str, force_y, torque_z, *, default_node: int, n_nodes: int,
                 max_force: float = DEFAULT_MAX_FORCE, max_moment: float = DEFAULT_MAX_MOMENT,
                 other_components=()) -> ForceInput:

@@ -14,7 +14,7 @@ from fracdamp_ros.core.eigen import complex_modes
 from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS
 from fracdamp_ros.core.oscillator import OscillatorParams, poles
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
-from fracdamp_ros.inputs import InputRejected, parse_base_excitation, parse_force
+from fracdamp_ros.inputs import InputRejected, parse_base_excitation, parse_base_vector, parse_force
 
 
 def test_force_frames_and_limits():
@@ -37,6 +37,15 @@ def test_base_excitation_lengths():
     for bad in ([], [0, 0, 0], [math.nan, 0], [1.0, 0.0]):
         with pytest.raises(InputRejected):
             parse_base_excitation(bad)
+
+
+def test_stamped_base_vector():
+    assert parse_base_vector(1e-3, -2e-3, 0.0) == (1e-3, -2e-3)
+    assert parse_base_vector(1e-3, 0.0, 5.0, n_bearings=1) == (1e-3,)
+    for args, kw, why in (((1e-3, 1e-3, 0.0), {"n_bearings": 1}, "one base"), ((0.0, 0.0, math.nan), {}, "vector.z"),
+                          ((1.0, 0.0, 0.0), {}, "exceeds the limit")):
+        with pytest.raises(InputRejected, match=why):
+            parse_base_vector(*args, **kw)
 
 
 @settings(max_examples=400, deadline=None)

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import signal
 import threading
 import time
@@ -56,7 +55,7 @@ from ..core.eigen import complex_modes
 from ..core.newmark import NumericalDivergence
 from ..core.oscillator import poles
 from ..core.shaft import Shaft
-from ..inputs import InputRejected, InputSchedule, check_stamp, parse_base_excitation, parse_force
+from ..inputs import InputRejected, InputSchedule, check_stamp, parse_base_excitation, parse_base_vector, parse_force
 from ..mcap_log.schemas import Raw
 from ..params import PARAMS, build_plant, plant_config, validate_changes
 from ..scheduler import Answers, RealTime, steps_until
@@ -328,12 +327,7 @@ class ShaftNode(Node):
         v = msg.vector
         try:
             stamp = self._stamp_run(msg.header.stamp)
-            values = (v.x,) if self.plant.base.size == 1 else (v.x, v.y)
-            if self.plant.base.size == 1 and v.y != 0.0:
-                raise InputRejected("the oscillator has one base: vector.y must be 0")
-            y = parse_base_excitation(values, self.plant.base.size, self.params["limits.max_base"])
-            if not math.isfinite(v.z):
-                raise InputRejected(f"vector.z is not finite: {v.z!r}")
+            y = parse_base_vector(v.x, v.y, v.z, self.plant.base.size, self.params["limits.max_base"])
         except InputRejected as e:
             return self._reject("base_excitation_stamped", e)
         self._accept("base_excitation_stamped", msg, info, ("base",), y, stamp)
