@@ -12,27 +12,27 @@ from __future__ import annotations
 
 import math
 
-# Ticks of 5 steps keep the bursts of a fast end_displacement (and the
-# latency they add) short.  Shorter ticks were measured worse beside the
-# 1 kHz velocity-feedback example (answers received 3.1 / 8.5 ms after
-# their sample, median / p99, with 5 steps): 2 steps 3.7 / 60 ms at 93 %
-# of a core, every step a full core and answers seconds late.
-MIN_WAKE_STEPS = 5
+# A fast end_displacement is published as it happens: the plant wakes at
+# every sample (a 1 kHz controller then sees each sample ~0.3 ms after its
+# stamp; with 5-sample bursts it was 3 ms), but not more often than every
+# MIN_TICK_S of wall time (a 10 kHz output comes in bursts of 10).
+MIN_TICK_S = 1e-3
 
 
 class RealTime:
     """Steps owed = (now - t0) · rtf / dt - steps done, for a clock ``now``
     in seconds (time.monotonic in the node).
 
-    It wakes every ``tick`` (the publish period, or shorter for a fast
-    end_displacement: at most every MIN_WAKE_STEPS steps); a wake later
-    than a publish period counts as a late tick, one later than a tick as a
-    late wake.
+    It wakes every ``tick``: the publish period, or the end_displacement
+    period when that is shorter, but at least MIN_TICK_S of wall time; a
+    wake later than a publish period counts as a late tick, one later than
+    a tick as a late wake.
     """
 
     def __init__(self, dt: float, rtf: float, steps_per_pub: int, steps_per_end: int, now: float):
         self.dt, self.rtf = float(dt), float(rtf)
-        self.tick = min(steps_per_pub, max(steps_per_end, MIN_WAKE_STEPS)) * self.dt / self.rtf
+        floor = math.ceil(MIN_TICK_S * self.rtf / self.dt - 1e-9)       # steps in MIN_TICK_S
+        self.tick = min(steps_per_pub, max(steps_per_end, floor)) * self.dt / self.rtf
         self.pub_period = steps_per_pub * self.dt / self.rtf
         self.late_ticks = self.late_wakes = 0
         self.restart(now)

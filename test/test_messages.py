@@ -68,3 +68,50 @@ def test_clock_and_string():
     for text in ["", "x", '[{"topic": "force", "step": 12}]', "ünïcode"]:
         assert same_cdr(messages.string(text).data, String(data=text))
         assert deserialize_message(messages.string(text).data, String).data == text
+
+
+# ------------------------------------------------------------- the readers
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+
+
+@pytest.mark.parametrize("frame", ["", "node_60", "ünïcode_frame"])
+def test_read_wrench_and_vector_stamped_equal_rclpy(frame):
+    rng = np.random.default_rng(2)
+    for ns in STAMPS:
+        w = WrenchStamped()
+        w.header.stamp, w.header.frame_id = messages.stamp_msg(ns), frame
+        vals = rng.standard_normal(6)
+        (w.wrench.force.x, w.wrench.force.y, w.wrench.force.z,
+         w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z) = vals
+        assert messages.read_wrench_stamped(serialize_message(w)) == (
+            (w.header.stamp.sec, w.header.stamp.nanosec), frame, tuple(vals))
+        v = Vector3Stamped()
+        v.header.stamp, v.header.frame_id = messages.stamp_msg(ns), frame
+        v.vector.x, v.vector.y, v.vector.z = vals[:3]
+        assert messages.read_vector3_stamped(serialize_message(v)) == (
+            (v.header.stamp.sec, v.header.stamp.nanosec), frame, tuple(vals[:3]))
+
+
+@pytest.mark.parametrize("n,dims", [(0, []), (1, []), (2, [("bearing", 2)]), (7, [("x", 7), ("y", 1)])])
+def test_read_float64_array_equals_rclpy(n, dims):
+    data = np.random.default_rng(3).standard_normal(n).tolist()
+    m = Float64MultiArray(data=data)
+    m.layout.dim = [MultiArrayDimension(label=label, size=s, stride=s) for label, s in dims]
+    m.layout.data_offset = 3
+    assert messages.read_float64_array(serialize_message(m)) == tuple(data)
+
+
+def test_readers_refuse_bytes_that_are_not_their_type():
+    w = serialize_message(WrenchStamped())
+    with pytest.raises(messages.CdrError):        # cut short
+        messages.read_wrench_stamped(w[:-8])
+    with pytest.raises(messages.CdrError):        # no encapsulation header
+        messages.read_wrench_stamped(b"\x07" + w[1:])
+    s = serialize_message(String(data="not a wrench"))
+    with pytest.raises(messages.CdrError):
+        messages.read_wrench_stamped(s)
+    big = serialize_message(Float64MultiArray(data=[1.0, 2.0]))
+    lying = big[:12] + (10**6).to_bytes(4, "little") + big[16:]     # a count past the end
+    with pytest.raises(messages.CdrError):
+        messages.read_float64_array(lying)

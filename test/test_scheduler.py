@@ -21,16 +21,25 @@ def test_steps_owed_follow_the_clock_without_drift():
 
 def test_late_ticks_and_wakes_are_counted_and_not_made_up_twice():
     clock = RealTime(dt=1e-3, rtf=2.0, steps_per_pub=10, steps_per_end=1, now=0.0)
-    assert clock.tick == pytest.approx(5e-3 / 2) and clock.pub_period == pytest.approx(5e-3)
-    assert clock.woke(0.0030) == 6 and clock.late_wakes == 0           # 0.5 ms late: fine
-    clock.took(6)
-    clock.schedule(0.0030)
-    assert clock.next_wake == pytest.approx(0.0050)
-    owed = clock.woke(0.0200)                                          # a 15 ms stall
-    assert (clock.late_ticks, clock.late_wakes, owed) == (1, 1, 34)
+    # samples every 0.5 ms of wall time: woken every 1 ms (MIN_TICK_S), two at a time
+    assert clock.tick == pytest.approx(1e-3) and clock.pub_period == pytest.approx(5e-3)
+    assert clock.woke(0.0015) == 3 and clock.late_wakes == 0           # 0.5 ms late: fine
+    clock.took(3)
+    clock.schedule(0.0015)
+    assert clock.next_wake == pytest.approx(0.0020)
+    owed = clock.woke(0.0200)                                          # an 18 ms stall
+    assert (clock.late_ticks, clock.late_wakes, owed) == (1, 1, 37)
     clock.took(owed)
     clock.schedule(0.0200)
-    assert clock.next_wake == pytest.approx(0.0225)                    # the next boundary, not the missed ones
+    assert clock.next_wake == pytest.approx(0.0210)                    # the next boundary, not the missed ones
+
+
+@pytest.mark.parametrize("dt,rtf,spp,spe,tick", [(1e-3, 1.0, 10, 1, 1e-3),     # 1 kHz samples: every sample
+                                                 (1e-4, 1.0, 100, 1, 1e-3),    # 10 kHz: bursts of 10
+                                                 (1e-3, 1.0, 10, 10, 1e-2),    # the publish period
+                                                 (1e-3, 0.1, 10, 1, 1e-2)])    # slowed down: every sample
+def test_the_tick_is_the_sample_period_but_at_least_a_millisecond(dt, rtf, spp, spe, tick):
+    assert RealTime(dt, rtf, spp, spe, now=0.0).tick == pytest.approx(tick)
 
 
 def test_an_input_may_lead_the_clock_by_one_step_only():

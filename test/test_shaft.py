@@ -173,6 +173,59 @@ def test_propagator_equals_explicit_step():
     np.testing.assert_allclose(rec.bearing_forces[-1], e.bearing_forces(), rtol=1e-9)
 
 
+def test_deferred_blocks_equal_explicit_steps_with_inputs_changing_every_step():
+    """One output step at a time with a new input at every step (a
+    controller in the loop), as deferred blocks: outputs at every step and
+    the state wherever it is read (mid-block, at ``at`` steps, at a bearing
+    change) equal the explicit step, substeps included."""
+    b = Bearing(1e4, 800.0, 0.7)
+    a, e = ShaftPlant(left=b, substeps=4), ShaftPlant(left=b, substeps=4)
+    rng = np.random.default_rng(7)
+    for p in (a, e):
+        p.seismic_start(2e-3)
+    ends, ref = [], []
+    for i in range(230):
+        node, f = int(rng.integers(0, 61)), float(rng.normal(0, 50))
+        y = rng.normal(0, 1e-4, 2) if i % 17 == 0 else None
+        for p in (a, e):
+            p.set_force(node, f, 0.3 * f if i % 5 == 0 else 0.0)
+            if y is not None:
+                p.set_base(*y)
+        if i == 150:                                  # the system changes mid-block
+            for p in (a, e):
+                p.set_bearing(1, alpha=0.4, c=300.0)
+        n = 1 if i % 23 else 3
+        out = a.advance(n, at=[n] if i % 40 == 39 else ())
+        for _ in range(n):
+            e.integrator.step(e.force, e.base)
+            ref.append((e.end_displacement, *e.bearing_forces()))
+        ends += [(w, *fb) for w, fb in zip(out.end_displacement, out.bearing_forces)]
+        if i % 40 == 39:
+            np.testing.assert_allclose(out.u_at[-1], e.u, atol=1e-15, rtol=1e-10)
+        if i % 31 == 30:       # a read mid-block forms the state (v: the composed map's rounding, ~1e-9)
+            np.testing.assert_allclose(a.v, e.v, atol=1e-7 * np.abs(e.v).max())
+    ends, ref = np.array(ends), np.array(ref)
+    err = np.abs(ends - ref).max(axis=0) / np.abs(ref).max(axis=0)
+    assert np.all(err < 1e-9), err
+    np.testing.assert_allclose(a.u, e.u, atol=1e-15, rtol=1e-10)
+    assert a.integrator.n == e.integrator.n
+
+
+def test_divergence_inside_a_deferred_block_rolls_back_to_it():
+    p, q = ShaftPlant(ShaftGeometry(elements=6)), ShaftPlant(ShaftGeometry(elements=6))
+    for x in (p, q):
+        x.seismic_start(1e-3)
+        x.advance(5)                                  # 5 steps into a deferred block
+    p.integrator.max_energy = 1e-2
+    p.set_force(3, 1e5)
+    with pytest.raises(NumericalDivergence):
+        p.advance(200)
+    p.integrator.max_energy = 1e12
+    p.set_force(3, 0.0)
+    a, b = p.advance(60).end_displacement, q.advance(60).end_displacement
+    np.testing.assert_array_equal(a, b)               # exactly where it was
+
+
 def test_parameter_change_keeps_history_and_matches_full():
     res = []
     for h in ("full", "soe"):

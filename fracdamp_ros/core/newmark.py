@@ -28,6 +28,24 @@ and ``soe`` (bounded: exact window + sum of exponentials, see
 map of a fixed-size state, so ``advance`` applies precomputed powers of that
 map: one matrix-vector product per block of steps.
 
+Deferred state (``soe``).  A plant stepped one output step at a time (a
+controller in the loop at the output rate) would pay that product, ~80 µs
+for the 618-dimensional state of the default shaft, at every step.  The
+outputs (end displacement, support forces) are a few rows of it, and rows
+are cheap: from the state X_0 at the start of a block, with the input w_0
+held and increments δ_j from steps j,
+
+    y_k = O_k X_0 + P_k w_0 + Σ_j P_{k-j} δ_j,
+    X_k = T^k X_0 + G_k w_0 + Σ_j G_{k-j} δ_j,
+
+so a step of a block costs the rows of its outputs, and the full state is
+formed once, when the block ends (40 steps), when it is asked for (the
+node's publish ticks, any read of ``u``, ``v``, ...) or when the system
+changes.  An input that changes one node is a sparse δ: its G columns are
+computed once per propagator.  Same arithmetic, other rounding (~1e-15).
+The energy check runs whenever the state is formed (at least every block);
+every step's outputs are checked to be finite.
+
 Substeps.  The GL term is first order in the step, so a lightly damped mode
 accumulates phase error over a run (seismic case 4 at Δt = 1 ms: 23 % of the
 release).  With ``substeps = s`` the scheme runs at h = Δt/s internally, the
@@ -73,6 +91,23 @@ def _check_positive(name, x, allow_zero=False):
     return check_number(name, x, positive=not allow_zero, nonnegative=allow_zero)
 
 
+def _state(name: str):
+    """An attribute of the integrator's state: reading or setting it first
+    forms a deferred block's state (see the module docstring)."""
+    attr = "_" + name
+
+    def get(self):
+        if self._deferred is not None:
+            self._settle()
+        return getattr(self, attr)
+
+    def set(self, value):
+        if self._deferred is not None:
+            self._settle()
+        setattr(self, attr, value)
+    return property(get, set, doc=f"the integrator's {name} (state)")
+
+
 class NewmarkGL:
     """Newmark–GL integrator of ``M ü + Σ_j c_j D^α_j z_j e_j + K u = F``.
 
@@ -98,9 +133,12 @@ class NewmarkGL:
         Internal steps per output step ``dt`` (inputs held over ``dt``).
     """
 
+    u, v, a, fd, yprev, hist = (_state(n) for n in ("u", "v", "a", "fd", "yprev", "hist"))
+
     def __init__(self, M, K_struct, dofs, k, c, alpha, dt, *, u0=None, v0=None,
                  F0=None, y0=None, history="soe", form="caputo",
                  max_energy=1e12, history_opts=None, substeps=1):
+        self._deferred = None      # steps taken but not yet formed into the state (_Deferred)
         self.M = np.array(M, dtype=float)
         self.K_struct = np.array(K_struct, dtype=float)
         N = self.M.shape[0]
@@ -131,7 +169,7 @@ class NewmarkGL:
         self.E = np.zeros((N, B))
         self.E[self.dofs, np.arange(B)] = 1.0
         dt_ = self.h
-        self._a = (1 / (BETA * dt_**2), GAMMA / (BETA * dt_), 1 / (BETA * dt_),
+        self._coef = (1 / (BETA * dt_**2), GAMMA / (BETA * dt_), 1 / (BETA * dt_),
                    1 / (2 * BETA) - 1, GAMMA / BETA - 1, dt_ * (GAMMA / (2 * BETA) - 1))
         self._rebuild_matrices()
         self._init_state(u0, v0, F0, y0)
@@ -141,7 +179,7 @@ class NewmarkGL:
         self.K = self.K_struct + (self.E * self.k) @ self.E.T
         self.h_neg_alpha = self.h ** (-self.alpha)     # h^(-α) per support (h = Δt without substeps)
         self.cbar = self.c * self.h ** (1.0 - self.alpha)   # (21)
-        a0, a1 = self._a[0], self._a[1]
+        a0, a1 = self._coef[0], self._coef[1]
         Keff = self.K + a0 * self.M + a1 * (self.E * self.cbar) @ self.E.T
         self.Keff_inv = np.linalg.inv(Keff)
         # the solve of a step, folded into products: u1 = K⁻¹F + K⁻¹M p + K⁻¹E s
@@ -181,6 +219,7 @@ class NewmarkGL:
 
     def set_support(self, j: int, *, k=None, c=None, alpha=None):
         """Change a support's parameters between steps; the history is kept."""
+        self._settle()                # a deferred block belongs to the old system
         newk = self.k[j] if k is None else _check_positive("k", k, True)
         newc = self.c[j] if c is None else _check_positive("c", c, True)
         newa = self.alpha[j] if alpha is None else check_alpha(alpha)
@@ -201,7 +240,7 @@ class NewmarkGL:
         Works on single states (N,) or on column stacks (N, ncols), which is
         how the SOE propagator is assembled from this very code.
         """
-        a0, a1, a2, a3, a4, a5 = self._a
+        a0, a1, a2, a3, a4, a5 = self._coef
         col = (slice(None),) + (None,) * (u.ndim - 1)
         d = self.dofs
         s_supp = (self.k[col] * y + self.cbar[col] * (a1 * u[d] + a4 * v[d] + a5 * a[d])
@@ -275,6 +314,12 @@ class NewmarkGL:
             raise
         return out
 
+    def _settle(self) -> None:
+        """Form the state of a deferred block (a no-op without one)."""
+        d, self._deferred = self._deferred, None
+        if d is not None:
+            d.prop.form(d)
+
     def _loop(self, n, F, y, rec, at=()):
         t0 = self.n
         us = np.empty((n, 0 if rec is None else rec.size))
@@ -307,6 +352,8 @@ class NewmarkGL:
         return float(np.max(self.c * self.h_neg_alpha * self.hist.error_bound()))
 
     def _check(self):
+        if self._deferred is not None:       # not formed yet: the propagator checked its outputs
+            return
         if not (np.all(np.isfinite(self.u)) and np.all(np.isfinite(self.v))):
             raise NumericalDivergence(f"non-finite state at step {self.n}")
         e = self.energy()
@@ -316,12 +363,14 @@ class NewmarkGL:
 
     def _snapshot(self):
         # arrays are replaced, never mutated, by a step: references suffice,
-        # except for the history, whose own snapshot copies what it mutates
-        return (self.u, self.v, self.a, self.fd, self.yprev, self.n, self.hist.snapshot())
+        # except for the history and a deferred block, which are copied
+        d = self._deferred
+        return (self._u, self._v, self._a, self._fd, self._yprev, self.n, self._hist.snapshot(),
+                None if d is None else d.copy())
 
     def _restore(self, s):
-        self.u, self.v, self.a, self.fd, self.yprev, self.n, hs = s
-        self.hist.restore(hs)
+        self._u, self._v, self._a, self._fd, self._yprev, self.n, hs, self._deferred = s
+        self._hist.restore(hs)
 
     def _system_key(self):
         """What T and Bw depend on: the system and its parameters, not the state."""
@@ -332,6 +381,7 @@ class NewmarkGL:
         """Reuse the SOE propagator of another integrator of the same system
         (a reset: new state), instead of rebuilding it."""
         if other is not None and other._prop is not None and other._system_key() == self._system_key():
+            self._settle()
             self._prop = other._prop
             self._prop.ig = self
 
@@ -404,6 +454,7 @@ class SOEPropagator:
         self.block = max(self.BLOCKS)
         self._out_cache = {}
         self._w, self._gw, self._pw = None, {}, {}   # the held input and its products (_input_terms)
+        self._gcols = {}        # input column c -> G_m[:, c] for m = 0..block (deferred blocks)
 
     def _split(self, X):
         """The parts of X (or of a stack of states, one per column), in PARTS order."""
@@ -428,15 +479,16 @@ class SOEPropagator:
         return np.concatenate((ig.u, ig.v, ig.a, ig.yprev, ig.fd, h.W.ravel(), h.S.ravel()))
 
     def unpack(self, X, n_steps, zmax):
+        """X into the integrator's state, ``n_steps`` output steps after the
+        state it was formed from (the step counter is the caller's)."""
         ig = self.ig
         u, v, a, yprev, fd, W, S = self._split(X)
-        ig.u, ig.v, ig.a, ig.yprev, ig.fd = u.copy(), v.copy(), a.copy(), yprev.copy(), fd.copy()
-        h = ig.hist
+        ig._u, ig._v, ig._a, ig._yprev, ig._fd = u.copy(), v.copy(), a.copy(), yprev.copy(), fd.copy()
+        h = ig._hist
         h.W = W.reshape(ig.B, self.K).copy()
         h.S = S.reshape(ig.B, self.L).copy()
         h._n += n_steps * ig.substeps
         h.max_abs = np.maximum(h.max_abs, zmax)
-        ig.n += n_steps
 
     def _outputs(self, rec):
         """Rows giving, at each step k = 1..40 of a block, u[rec], u_d - y_prev
@@ -470,46 +522,131 @@ class SOEPropagator:
         return self._gw, self._pw
 
     def advance(self, n, F, y, rec, at=()):
+        """n output steps with F and y held, as steps of deferred blocks (the
+        module docstring): each step's outputs from the rows O, P; the state
+        formed at the end of a block and at every step of ``at``."""
         ig = self.ig
         w = np.concatenate((F, y, ig.offset))
-        gws, pws = self._input_terms(w)
-        X = self.pack()
-        B, K = ig.B, self.K
-        window = self.part["window"]
-        zmax = np.zeros(B)
-        if rec is not None:
-            O, P, nr = self._outputs(rec)
-            key = tuple(rec)
-            if key not in pws:
-                pws[key] = P @ w
-            Pw = pws[key]
-            out = np.empty((n, nr))
+        key = () if rec is None else tuple(int(i) for i in rec)
+        O, P, nr = self._outputs(key)
+        out = np.empty((n, nr))
         states = np.empty((len(at), 2 * ig.N))
         done = 0
-        for j, target in enumerate(list(at) + [n]):     # the blocks end at every step of ``at``
-            for m in self.BLOCKS:
-                if target - done < m:
-                    continue
-                Tm, Gm = self.powers[m]
-                if m not in gws:
-                    gws[m] = Gm @ w
-                gw = gws[m]
-                while target - done >= m:
-                    if rec is not None:
-                        out[done:done + m] = (O[:m * nr] @ X + Pw[:m * nr]).reshape(m, nr)
-                    X = Tm @ X + gw
-                    done += m
-                    # the window: the last min(K, m·substeps) internal samples of z
-                    win = X[window].reshape(B, K)[:, :min(K, m * ig.substeps)]
-                    zmax = np.maximum(zmax, np.abs(win).max(axis=1))
+        for j, target in enumerate(list(at) + [n]):
+            while done < target:
+                d = ig._deferred
+                if d is None or d.key != key:
+                    ig._settle()
+                    d = ig._deferred = self._begin(w, key)
+                elif not np.array_equal(w, d.w):      # a new input from step d.k of the block
+                    d.step_input(w)
+                m = min(target - done, self.block - d.k)
+                out[done:done + m] = d.take(m)
+                done += m
+                if d.k == self.block:
+                    ig._settle()
+                    ig._check()                    # the energy, whenever the state is formed
             if j < len(at):
-                states[j] = X[:2 * ig.N]
+                ig._settle()
+                ig._check()
+                states[j] = np.concatenate((ig._u, ig._v))
+        if not np.all(np.isfinite(out)):
+            raise NumericalDivergence(f"non-finite output before step {ig.n + n}")
         t0 = ig.n
-        if rec is not None:        # and z at every output step, from the outputs
-            r = len(rec)
-            zmax = np.maximum(zmax, np.abs(out[:, r:r + B] - ig.offset).max(axis=0))
-        self.unpack(X, n, zmax)
+        ig.n += n
+        r, B = len(key), ig.B
+        h = ig._hist                       # z at every output step (and the window's when formed)
+        h.max_abs = np.maximum(h.max_abs, np.abs(out[:, r:r + B] - ig.offset).max(axis=0))
         if rec is None:
             return None
         forces = ig.k * out[:, r:r + B] + out[:, r + B:r + 2 * B]
         return StepRecord((t0 + 1 + np.arange(n)) * ig.dt, out[:, :r], forces, states)
+
+    def _begin(self, w, key) -> "_Deferred":
+        """A deferred block from the integrator's (formed) state, input w."""
+        O, P, nr = self._outputs(key)
+        _gws, pws = self._input_terms(w)
+        if key not in pws:
+            pws[key] = P @ w
+        return _Deferred(self, key, self.pack(), w, (O, P, nr), pws[key])
+
+    def _g_columns(self, c: int) -> np.ndarray:
+        """G_m[:, c] for m = 0..block (row m), G_m = Σ_{i<m} T^i Bw: what a
+        unit input in column c from step j adds to the state at step j + m."""
+        g = self._gcols.get(c)
+        if g is None:
+            g = np.zeros((self.block + 1, self.dim))
+            b = self.Bw[:, c]
+            for m in range(1, self.block + 1):
+                g[m] = b + self.T @ g[m - 1]
+            self._gcols[c] = g
+        return g
+
+    def form(self, d: "_Deferred") -> None:
+        """The state d.k steps into the deferred block d, into the integrator."""
+        ig = self.ig
+        X, left = d.X0, d.k
+        gws, _pws = self._input_terms(d.w0)
+        for m in self.BLOCKS:                       # T^k X_0 + G_k w_0, as binary-ish blocks
+            while left >= m:
+                Tm, Gm = self.powers[m]
+                if m not in gws:
+                    gws[m] = Gm @ d.w0
+                X = Tm @ X + gws[m]
+                left -= m
+        for j, cols, vals in d.deltas:              # + Σ_j G_{k-j} δ_j, column by column
+            for c, v in zip(cols, vals):
+                X = X + v * self._g_columns(c)[d.k - j]
+        win = X[self.part["window"]].reshape(ig.B, self.K)[:, :min(self.K, d.k * ig.substeps)]
+        self.unpack(X, d.k, np.abs(win).max(axis=1) if d.k else np.zeros(ig.B))
+
+
+class _Deferred:
+    """Steps of a block taken but not yet formed into the state: the block's
+    start state X0 and input w0, the input increments (step, columns,
+    values), and Y, the outputs of the block's steps (rows of nr), formed
+    CHUNK steps at a time as the block goes on (a node's block ends at its
+    publish tick, 10 steps in)."""
+
+    CHUNK = 10
+    __slots__ = ("prop", "key", "X0", "w0", "w", "O", "P", "nr", "Pw0", "Y", "ny", "k", "deltas")
+
+    def __init__(self, prop, key, X0, w0, rows, Pw0):
+        self.prop, self.key, self.X0, self.w0, self.w = prop, key, X0, w0, w0
+        self.O, self.P, self.nr = rows
+        self.Pw0 = Pw0
+        self.Y = np.empty(prop.block * self.nr)
+        self.ny = 0               # steps of Y formed
+        self.k, self.deltas = 0, []
+
+    def step_input(self, w) -> None:
+        """Input w from step k on: y_i += P_{i-k} (w - w_prev) for the steps i > k."""
+        delta = w - self.w
+        cols = np.flatnonzero(delta)
+        vals = delta[cols]
+        nr, k = self.nr, self.k
+        if self.ny > k:
+            self.Y[k * nr:self.ny * nr] += self.P[:(self.ny - k) * nr, cols] @ vals
+        self.deltas.append((k, cols.tolist(), vals.tolist()))
+        self.w = w
+
+    def take(self, m: int) -> np.ndarray:
+        """The outputs of the next m steps, (m, nr)."""
+        nr, end = self.nr, self.k + m
+        while self.ny < end:                      # the next chunk of Y
+            a, b = self.ny, min(self.prop.block, self.ny + self.CHUNK)
+            y = self.O[a * nr:b * nr] @ self.X0 + self.Pw0[a * nr:b * nr]
+            for j, cols, vals in self.deltas:
+                y += self.P[(a - j) * nr:(b - j) * nr, cols] @ np.asarray(vals)
+            self.Y[a * nr:b * nr] = y
+            self.ny = b
+        rows = self.Y[self.k * nr:end * nr].reshape(m, nr)
+        self.k = end
+        return rows
+
+    def copy(self) -> "_Deferred":
+        c = _Deferred.__new__(_Deferred)
+        for name in self.__slots__:
+            setattr(c, name, getattr(self, name))
+        c.Y, c.deltas = self.Y.copy(), list(self.deltas)
+        return c

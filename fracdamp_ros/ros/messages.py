@@ -1,6 +1,10 @@
-"""The node's output messages, serialised once: CDR bytes built from numpy
+"""The node's messages as CDR bytes: its outputs built once from numpy
 arrays, published as they are (``Publisher.publish(bytes)``) and recorded
-as they are (the recorder writes them without serialising again).
+as they are (the recorder writes them without serialising again); its
+inputs read straight from the bytes taken off the wire (:func:`read_wrench_stamped`,
+:func:`read_vector3_stamped`, :func:`read_float64_array`: ~5 µs, where
+rclpy's deserialiser builds a message object of nested Python objects in
+~90 µs, most of a 1 kHz command stream's cost).
 
 Building a JointState of 122 positions and velocities as a message object
 costs a Python float per value, its serialisation a second pass, and the
@@ -67,6 +71,75 @@ class _Writer:
 
     def bytes(self) -> bytes:
         return bytes(self.buf)
+
+
+class CdrError(ValueError):
+    """Bytes that are not a CDR encoding of the expected type."""
+
+
+class _Reader:
+    """Reads CDR fields, keeping the alignment; either byte order (the
+    encapsulation header says which); raises CdrError past the end."""
+
+    def __init__(self, data: bytes):
+        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+            raise CdrError("no CDR encapsulation header")
+        self.data, self.pos = data, 4
+        self.end = "<" if data[1] == 1 else ">"
+
+    def _take(self, fmt: str, size: int, align: int):
+        self.pos += -(self.pos - 4) % align
+        if self.pos + size > len(self.data):
+            raise CdrError(f"truncated at byte {self.pos} (of {len(self.data)})")
+        v = struct.unpack_from(self.end + fmt, self.data, self.pos)
+        self.pos += size
+        return v
+
+    def u32(self) -> int:
+        return self._take("I", 4, 4)[0]
+
+    def stamp(self) -> tuple[int, int]:
+        return self._take("iI", 8, 4)
+
+    def string(self) -> str:
+        n = self.u32()
+        if n == 0 or self.pos + n > len(self.data) or self.data[self.pos + n - 1] != 0:
+            raise CdrError("malformed string")
+        s = bytes(self.data[self.pos:self.pos + n - 1])
+        self.pos += n
+        try:
+            return s.decode()
+        except UnicodeDecodeError:
+            raise CdrError("string is not UTF-8") from None
+
+    def f64(self, n: int) -> tuple:
+        return self._take(f"{n}d", 8 * n, 8)
+
+
+def read_wrench_stamped(data: bytes):
+    """geometry_msgs/WrenchStamped: ((sec, nanosec), frame_id, (fx, fy, fz, tx, ty, tz))."""
+    r = _Reader(data)
+    return r.stamp(), r.string(), r.f64(6)
+
+
+def read_vector3_stamped(data: bytes):
+    """geometry_msgs/Vector3Stamped: ((sec, nanosec), frame_id, (x, y, z))."""
+    r = _Reader(data)
+    return r.stamp(), r.string(), r.f64(3)
+
+
+def read_float64_array(data: bytes) -> tuple:
+    """std_msgs/Float64MultiArray: its data (the layout is read past)."""
+    r = _Reader(data)
+    for _ in range(r.u32()):
+        r.string()
+        r.u32()
+        r.u32()
+    r.u32()                                  # data_offset
+    n = r.u32()
+    if n > (len(data) - r.pos) // 8:
+        raise CdrError(f"{n} values announced, {len(data) - r.pos} bytes left")
+    return r.f64(n) if n else ()
 
 
 def stamp_msg(ns: int) -> TimeMsg:

@@ -60,6 +60,7 @@ from ..mcap_log.schemas import Raw
 from ..params import PARAMS, build_plant, plant_config, validate_changes
 from ..scheduler import Answers, RealTime, steps_until
 from . import messages
+from .inbox import Inbox
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -145,14 +146,13 @@ class ShaftNode(Node):
         self.modes = None
         self.modes_error = ""
         self._last_warn = 0.0
-        self._wake = threading.Event()
         self.inputs = InputSchedule(self.dt)   # accepted inputs waiting for the step they act from
+        self._applied = []           # records of inputs that acted, for the next applied_inputs message
         self._respond_next = False   # free mode: publish the first step after an input
         self._now_input = False      # an unstamped input ("now") arrived: step at once
         self.lockstep = self.params["sync.mode"] == "lockstep"
         self.sync_topics = tuple(self.params["sync.inputs"])
         self._answers = Answers(self.sync_topics, self.dt)   # lockstep: who answered which sample
-        self._sync = threading.Event()
         self._last_end = None        # lockstep: the pending sample (Raw, stamp s), republished while waiting
         self._stop = threading.Event()
         self._restart_clock = False  # set by reset services: the sim loop restarts its clock
@@ -193,9 +193,12 @@ class ShaftNode(Node):
         self.pub_applied = self.create_publisher(String, "applied_inputs", 1000)
         self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
 
-        self.create_subscription(Float64MultiArray, "base_excitation", self._on_base, INPUT_QOS)
-        self.create_subscription(Vector3Stamped, "base_excitation_stamped", self._on_base_stamped, INPUT_QOS)
-        self.create_subscription(WrenchStamped, "force", self._on_force, INPUT_QOS)
+        # the inputs: taken by the simulation thread between its steps (ros.inbox)
+        self.inbox = Inbox(self)
+        for msg_type, topic, parse in ((Float64MultiArray, "base_excitation", self._on_base),
+                                       (Vector3Stamped, "base_excitation_stamped", self._on_base_stamped),
+                                       (WrenchStamped, "force", self._on_force)):
+            self.inbox.subscribe(msg_type, topic, INPUT_QOS, self._taker(topic, msg_type, parse))
         for name, cb in (("compute_poles", self._srv_poles), ("compute_eigenmodes", self._srv_eigen),
                          ("reset", self._srv_reset), ("set_initial_deflection", self._srv_seismic)):
             self.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS)
@@ -314,42 +317,46 @@ class ShaftNode(Node):
             self._last_warn = now
             self.get_logger().warning(f"{text} ({self.stats['rejected']} rejected so far)")
 
-    def _on_base(self, msg, info=None):
+    def _taker(self, topic, msg_type, parse):
+        """The inbox handler of one input topic: CDR bytes -> ``parse(bytes)``
+        -> (key, value, stamp) -> queued; the bytes are what the recording
+        keeps."""
+        def handler(raw, info):
+            try:
+                key, value, stamp = parse(raw)
+            except messages.CdrError as e:     # bytes that are not the topic's type
+                return self._reject(topic, f"undecodable {msg_type.__name__}: {e}")
+            except InputRejected as e:
+                return self._reject(topic, e)
+            self._accept(topic, Raw(msg_type, raw), info, key, value, stamp)
+        return handler
+
+    def _on_base(self, raw):
         """Unstamped: acts from the next step ("now")."""
-        try:
-            y = parse_base_excitation(msg.data, self.plant.base.size, self.params["limits.max_base"])
-        except InputRejected as e:
-            return self._reject("base_excitation", e)
-        self._accept("base_excitation", msg, info, ("base",), y, None)
+        y = parse_base_excitation(messages.read_float64_array(raw), self.plant.base.size,
+                                  self.params["limits.max_base"])
+        return ("base",), y, None
 
-    def _on_base_stamped(self, msg, info=None):
+    def _on_base_stamped(self, raw):
         """x = y_left, y = y_right (m), acting from its stamp."""
-        v = msg.vector
-        try:
-            stamp = self._stamp_run(msg.header.stamp)
-            y = parse_base_vector(v.x, v.y, v.z, self.plant.base.size, self.params["limits.max_base"])
-        except InputRejected as e:
-            return self._reject("base_excitation_stamped", e)
-        self._accept("base_excitation_stamped", msg, info, ("base",), y, stamp)
+        stamp, _frame, (x, y, z) = messages.read_vector3_stamped(raw)
+        run = self._stamp_run(stamp)
+        return ("base",), parse_base_vector(x, y, z, self.plant.base.size, self.params["limits.max_base"]), run
 
-    def _on_force(self, msg, info=None):
+    def _on_force(self, raw):
         n_nodes = self.params["shaft.elements"] + 1 if self.plant.kind == "shaft" else 1
         default = self.params["force.node"] if self.params["force.node"] >= 0 else n_nodes - 1
-        w = msg.wrench
-        try:
-            stamp = self._stamp_run(msg.header.stamp)
-            f = parse_force(msg.header.frame_id, w.force.y, w.torque.z, default_node=default,
-                            n_nodes=n_nodes, max_force=self.params["limits.max_force"],
-                            max_moment=self.params["limits.max_moment"],
-                            other_components=(w.force.x, w.force.z, w.torque.x, w.torque.y))
-        except InputRejected as e:
-            return self._reject("force", e)
-        self._accept("force", msg, info, ("force", f.node), (f.force, f.moment), stamp)
+        stamp, frame, (fx, fy, fz, tx, ty, tz) = messages.read_wrench_stamped(raw)
+        run = self._stamp_run(stamp)
+        f = parse_force(frame, fy, tz, default_node=default, n_nodes=n_nodes,
+                        max_force=self.params["limits.max_force"], max_moment=self.params["limits.max_moment"],
+                        other_components=(fx, fz, tx, ty))
+        return ("force", f.node), (f.force, f.moment), run
 
     def _stamp_run(self, stamp):
-        """A header stamp as plant run time (s); None for a zero stamp ("now").
-        Raises InputRejected for a stamp far from both clocks."""
-        s = stamp.sec + 1e-9 * stamp.nanosec
+        """A header stamp (sec, nanosec) as plant run time (s); None for a
+        zero stamp ("now").  Raises InputRejected for a stamp far from both clocks."""
+        s = stamp[0] + 1e-9 * stamp[1]
         if s == 0.0:
             return None
         check_stamp(s, (self._ros_now(), self._now_s()))
@@ -367,8 +374,6 @@ class ShaftNode(Node):
             self._answers.answer(topic, stamp)
             self._now_input = self._now_input or stamp is None
         self._record_input(topic, msg, info)
-        self._sync.set()
-        self._wake.set()
 
     def _record_input(self, topic, msg, info=None):
         """Inputs: log time = the plant's ROS time at receipt, publish time =
@@ -401,7 +406,7 @@ class ShaftNode(Node):
 
     def stop(self):
         self._stop.set()
-        self._wake.set()
+        self.inbox.wake()
         if self._thread.is_alive():
             self._thread.join(timeout=5.0)
 
@@ -432,8 +437,7 @@ class ShaftNode(Node):
         while not self._stop.is_set():
             timeout = clock.timeout(time.monotonic())
             if timeout > 0:
-                self._wake.wait(timeout)     # a tick, or an input
-                self._wake.clear()
+                self.inbox.wait(timeout)     # a tick, or an input (handled here, between steps)
             if self._stop.is_set():
                 break
             now = time.monotonic()
@@ -464,21 +468,22 @@ class ShaftNode(Node):
 
     def _apply_due(self, step: int) -> None:
         """Hand the inputs acting from ``step`` to the plant (under the lock)
-        and say what acted on ``applied_inputs``: one message per step with
-        inputs, a JSON list of records, times in ROS time."""
-        recs = self.inputs.due(step)
-        if not recs:
-            return
-        docs = []
-        for rec in recs:
+        and keep their records (times in ROS time) for ``applied_inputs``,
+        published with the next publish tick."""
+        for rec in self.inputs.due(step):
             if not rec.superseded:
                 if rec.key[0] == "base":
                     self.plant.set_base(*rec.value)
                 else:
                     self.plant.set_force(rec.key[1], *rec.value)
-            docs.append(rec.as_dict(self.dt, self.stamp_offset))
-        self._emit(self.pub_applied, "applied_inputs", String(data=to_json(docs)),
-                   self.stamp_offset + step * self.dt)
+            self._applied.append(rec.as_dict(self.dt, self.stamp_offset))
+
+    def _applied_msg(self, t):
+        """The applied_inputs message of the records kept since the last one
+        (a JSON list; one message per publish tick, not one per step: at a
+        1 kHz command rate that was a thousand messages a second)."""
+        docs, self._applied = self._applied, []
+        return (t, self.pub_applied, "applied_inputs", messages.string(to_json(docs)))
 
     def _run(self, n: int) -> int:
         """Advance up to n steps, each input from the step it acts from;
@@ -503,8 +508,7 @@ class ShaftNode(Node):
         A clock that goes back is waited for (and warned about)."""
         warned = started = False
         while not self._stop.is_set():
-            self._wake.wait(0.002)
-            self._wake.clear()
+            self.inbox.wait(0.002)
             now = self._ros_now()
             if now <= 0.0:
                 continue                       # no /clock yet
@@ -528,7 +532,7 @@ class ShaftNode(Node):
         while not self._stop.is_set():
             if not self._run(self.steps_per_pub * FAST_TICKS):
                 self._stop.wait(0.01)      # paused, or at run.duration
-            time.sleep(0)  # let the executor thread take the GIL
+            self.inbox.wait(0.0)           # the inputs that came meanwhile (and the executor gets the GIL)
 
     def _loop_lockstep(self):
         """Sample n (every end_displacement period) is published, then held
@@ -576,8 +580,7 @@ class ShaftNode(Node):
                 self.pub_end.publish(raw.data)                   # not recorded twice
                 if self.pub_clock is not None:
                     self.pub_clock.publish(messages.clock(_ns(t_pending)).data)
-            self._sync.wait(0.05)
-            self._sync.clear()
+            self.inbox.wait(0.05)                      # answers are taken here
         return False
 
     def _publish_sample(self):
@@ -645,6 +648,8 @@ class ShaftNode(Node):
         ticks = np.nonzero(idx % self.steps_per_pub == 0)[0]
         for j, i in enumerate(ticks):
             msgs += self._state_msgs(out.t[i], out.bearing_forces[i], out.u_at[j], out.v_at[j])
+        if self._applied and ticks.size:
+            msgs.append(self._applied_msg(out.t[ticks[-1]]))
         if self.pub_clock is not None:
             last = out.t.size - 1                        # every tick, and the end of the advance
             for i in ticks if ticks.size and ticks[-1] == last else np.append(ticks, last):
@@ -865,6 +870,7 @@ class ShaftNode(Node):
             self.paused_reason = ""
             self._restart_clock = True
             t = self.plant.t
+        self.inbox.wake()                # the sim thread restarts its clock now, not at its next tick
         resp.success, resp.message = True, json.dumps({"reset": True, "t": t})
         return resp
 
@@ -879,6 +885,7 @@ class ShaftNode(Node):
             u0 = self.plant.seismic_start(d)
             self.paused_reason = ""
             self._restart_clock = True
+        self.inbox.wake()
         resp.success = True
         resp.message = json.dumps({"end_displacement": d, "w0": u0[0::2].tolist(),
                                    "theta0": u0[1::2].tolist()})
@@ -902,6 +909,9 @@ class ShaftNode(Node):
 
     def close(self):
         self.stop()
+        with self.lock:
+            if self._applied:             # what acted since the last publish tick
+                self._emit_all([self._applied_msg(self._now_s())])
         self._system_job.close()
         self._modes_job.close()
         if self.recorder is not None:

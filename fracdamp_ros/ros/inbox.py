@@ -1,0 +1,103 @@
+"""The plant's input topics, taken by the simulation thread itself.
+
+Why not the executor: a spin of rclpy's executor over the shaft node (about
+twenty entities: its services, the parameter services, the timer, the
+subscriptions) costs ~0.9 ms of Python per wake-up, so a 1 kHz command
+stream alone took most of a core, and the executor thread then fought the
+simulation thread for the interpreter; answers reached the plant several
+milliseconds late.  Here the input subscriptions belong to the node (they
+are in its graph: ``ros2 node info``, ``ros2 topic info``), but to a
+callback group that no executor runs (:class:`OwnThread`), and the
+simulation thread waits on them with a wait set of its own: one wait for
+its next tick *and* the next input, the way ``rclpy.wait_for_message``
+waits on a subscription.  An input is handled between two steps, in the
+thread that steps, so the plant's state needs no hand-over.
+
+The messages are taken as CDR bytes: deserialised once for the handler, and
+recorded as they crossed the wire.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+
+class OwnThread(CallbackGroup):
+    """A callback group that no executor runs: its entities are served by
+    the thread that owns them (an executor leaves out every entity whose
+    group says it cannot execute)."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+def _never(_msg):               # the executor never calls it (OwnThread)
+    raise AssertionError("an OwnThread subscription was executed by an executor")
+
+
+class Inbox:
+    """Subscriptions of ``node`` served by one thread through :meth:`wait`.
+
+    ``subscribe(msg_type, topic, qos, handler)``: ``handler(raw, info)``
+    gets the CDR bytes and the middleware's message info (a dict with
+    ``source_timestamp``, ns).  :meth:`wake` (any thread) ends a wait early.
+    Not thread-safe otherwise: only the owning thread calls :meth:`wait`.
+    """
+
+    # at most this many messages of one topic per wait: a flood cannot keep
+    # the owner from its next step (the rest stay queued in the middleware)
+    MAX_TAKE = 500
+
+    def __init__(self, node):
+        self._node = node
+        self.group = OwnThread()
+        self._subs: list = []          # (subscription, handler)
+        self._guard = node.create_guard_condition(lambda: None, callback_group=self.group)
+        self._ws = None
+
+    def subscribe(self, msg_type, topic: str, qos, handler: Callable[[bytes, dict], None]) -> None:
+        sub = self._node.create_subscription(msg_type, topic, _never, qos,
+                                             callback_group=self.group, raw=True)
+        self._subs.append((sub, handler))
+        self._ws = None
+
+    def wake(self) -> None:
+        """End the owner's current (or next) wait at once."""
+        self._guard.trigger()
+
+    def wait(self, timeout_s: float) -> int:
+        """Wait up to ``timeout_s`` (≤ 0: just look) for an input or a wake,
+        then hand every input waiting to its handler; returns how many."""
+        if self._ws is None:
+            self._ws = _rclpy.WaitSet(len(self._subs), 1, 0, 0, 0, 0, self._node.context.handle)
+        ws = self._ws
+        ws.clear_entities()
+        for sub, _h in self._subs:
+            ws.add_subscription(sub.handle)
+        ws.add_guard_condition(self._guard.handle)
+        ws.wait(max(0, int(timeout_s * 1e9)))        # releases the interpreter while it waits
+        ready = ws.get_ready_entities("subscription")
+        taken = 0
+        if ready:
+            for sub, handler in self._subs:
+                if sub.handle.pointer in ready:
+                    taken += self._drain(sub, handler)
+        return taken
+
+    def _drain(self, sub, handler) -> int:
+        n = 0
+        while n < self.MAX_TAKE:
+            got = sub.handle.take_message(sub.msg_type, True)
+            if got is None:
+                break
+            n += 1
+            handler(got[0], got[1])
+        return n
