@@ -5,9 +5,10 @@ and applies an input only if the function returns without raising.
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 import math
 import re
+from typing import NamedTuple
 
 # Limits that separate a plausible input from garbage.  A 1 m, 40 mm steel
 # shaft deflects ~0.1 mm under 100 N; 1e5 N (10 t) or 0.05 m of base motion
@@ -99,9 +100,9 @@ def check_stamp(stamp_s: float, clocks, tolerance_s: float = 3600.0) -> None:
                             f"the plant clocks ({', '.join(f'{c:.3f}' for c in clocks)} s)")
 
 
-@dataclass(frozen=True)
-class Applied:
-    """An input as it acted (or was superseded): the applied_inputs record."""
+class Applied(NamedTuple):
+    """An input as it acted (or was superseded): the applied_inputs record
+    (a NamedTuple: one per command, at 1 kHz)."""
 
     topic: str            # "force", "base_excitation", "base_excitation_stamped"
     key: tuple            # what it sets: ("force", node) or ("base",)
@@ -177,7 +178,7 @@ class InputSchedule:
         out = []
         for rec in taken:
             sup = last[rec.key] is not rec
-            out.append(replace(rec, step=step, superseded=sup))
+            out.append(rec._replace(step=step, superseded=sup))
             self.counts["superseded" if sup else "applied"] += 1
             self.counts["late"] += int(rec.late and not sup)
         return out

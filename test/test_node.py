@@ -13,9 +13,10 @@ from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from rosutil import Diag, _env, call, running_node, spin_until, step_response  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from fracdamp_ros.core.eigen import complex_modes  # noqa: E402
@@ -117,7 +118,11 @@ def test_malformed_inputs_rejected_and_plant_keeps_running(ros, plant):
     m2.wrench.force.y = 1.0
     fpub.publish(m2)
     bpub.publish(Float64MultiArray(data=[0.0, 0.0, 0.0]))
-    assert spin_until(ros, lambda: int(d.values["inputs_rejected"]) >= before + 3, 10)
+    # bytes that are not a WrenchStamped (a String's CDR) and a cut-short one:
+    # the plant reads its inputs from the bytes, and refuses these
+    fpub.publish(serialize_message(String(data="not a wrench")))
+    fpub.publish(serialize_message(m2)[:-12])
+    assert spin_until(ros, lambda: int(d.values["inputs_rejected"]) >= before + 5, 10)
     assert spin_until(ros, lambda: int(d.values["steps"]) > steps_before + 500, 10)
     for x in (fpub, bpub):
         ros.destroy_publisher(x)

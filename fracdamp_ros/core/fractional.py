@@ -267,7 +267,8 @@ class SOEHistory:
         return np.concatenate((z[:, None], W[:, :-1]), axis=1), S1
 
     def snapshot(self):
-        return (self.W.copy(), self.S.copy(), self._n, self.max_abs.copy())
+        # W, S and max_abs are replaced by every push, never changed in place
+        return (self.W, self.S, self._n, self.max_abs)
 
     def restore(self, snap) -> None:
         self.W, self.S, self._n, self.max_abs = snap

@@ -57,7 +57,8 @@ paper's scheme at its own step, so it always runs with s = 1.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -77,8 +78,7 @@ class NumericalDivergence(RuntimeError):
     """The integration produced non-finite values or runaway energy."""
 
 
-@dataclass(frozen=True)
-class StepRecord:
+class StepRecord(NamedTuple):
     """Per-step outputs of :meth:`NewmarkGL.advance` (arrays of length n)."""
 
     t: np.ndarray
@@ -292,17 +292,22 @@ class NewmarkGL:
         On divergence the state is rolled back and NumericalDivergence raised.
         """
         n = int(n)
-        F = np.zeros(self.N) if F is None else np.asarray(F, dtype=float).reshape(self.N)
-        y = self.yprev.copy() if y is None else np.broadcast_to(
-            np.asarray(y, dtype=float), (self.B,)).copy()
-        rec = None if record_dofs is None else np.asarray(record_dofs, dtype=int)
+        F = np.zeros(self.N) if F is None else np.array(F, dtype=float).reshape(self.N)
+        if y is None:                     # held: the base of the last step (of a deferred block too)
+            d = self._deferred
+            y = (self._yprev if d is None else d.w[self.N:self.N + self.B]).copy()
+        else:
+            y = np.array(y, dtype=float).reshape(-1)
+            y = np.full(self.B, y[0]) if y.size == 1 else y.reshape(self.B)
+        rec = None if record_dofs is None else tuple(int(i) for i in np.atleast_1d(record_dofs))
         saved = self._snapshot()
         try:
             # a few explicit steps (35 µs each) cost less than one product with
             # the 604-dimensional propagator (105 µs); with substeps an output
             # step is many explicit steps, and the composed map is cheaper
             at = [int(a) for a in at]
-            if at and (rec is None or any(not 0 < a <= n for a in at) or at != sorted(set(at))):
+            if at and (rec is None or not 0 < at[0] <= at[-1] <= n
+                       or any(b <= a for a, b in zip(at, at[1:]))):
                 raise ValueError(f"at must be increasing step numbers in 1..{n} (with record_dofs)")
             if self.history_kind == "soe" and (n > 3 or self.substeps > 1):
                 out = self._propagator().advance(n, F, y, rec, at)
@@ -322,7 +327,8 @@ class NewmarkGL:
 
     def _loop(self, n, F, y, rec, at=()):
         t0 = self.n
-        us = np.empty((n, 0 if rec is None else rec.size))
+        rec = None if rec is None else list(rec)
+        us = np.empty((n, 0 if rec is None else len(rec)))
         fs = np.empty((n, self.B))
         states, wanted = np.empty((len(at), 2 * self.N)), {a: j for j, a in enumerate(at)}
         for i in range(n):
@@ -346,10 +352,19 @@ class NewmarkGL:
         return 0.5 * (self.v @ self.M @ self.v + self.u @ self.K @ self.u)
 
     def history_error_bound(self) -> float:
-        """Bound on the damper-force error of the bounded history (N)."""
+        """Bound on the damper-force error of the bounded history (N).  Read
+        without forming a deferred block (so that when it is read, e.g. by a
+        node's diagnostics, does not change the rounding of the run)."""
         if self.history_kind == "full":
             return 0.0
-        return float(np.max(self.c * self.h_neg_alpha * self.hist.error_bound()))
+        return float(np.max(self.c * self.h_neg_alpha * self._hist.error_bound()))
+
+    def history_info(self) -> dict:
+        """Kind, size per support, bytes and error bound of the history (no
+        deferred block is formed to read them)."""
+        h = self._hist
+        return {"kind": self.history_kind, "size_per_bearing": int(h.size),
+                "bytes": int(h.nbytes()), "error_bound_N": self.history_error_bound()}
 
     def _check(self):
         if self._deferred is not None:       # not formed yet: the propagator checked its outputs
@@ -499,7 +514,7 @@ class SOEPropagator:
             ig = self.ig
             r = len(rec)
             R = np.zeros((r + 2 * ig.B, self.dim))
-            R[np.arange(r), rec] = 1.0
+            R[np.arange(r), list(rec)] = 1.0
             for j in range(ig.B):
                 R[r + j, ig.dofs[j]] = 1.0
                 R[r + j, self.part["y_prev"].start + j] = -1.0
@@ -527,7 +542,7 @@ class SOEPropagator:
         formed at the end of a block and at every step of ``at``."""
         ig = self.ig
         w = np.concatenate((F, y, ig.offset))
-        key = () if rec is None else tuple(int(i) for i in rec)
+        key = () if rec is None else rec
         O, P, nr = self._outputs(key)
         out = np.empty((n, nr))
         states = np.empty((len(at), 2 * ig.N))
@@ -538,7 +553,7 @@ class SOEPropagator:
                 if d is None or d.key != key:
                     ig._settle()
                     d = ig._deferred = self._begin(w, key)
-                elif not np.array_equal(w, d.w):      # a new input from step d.k of the block
+                elif w.tobytes() != d.w.tobytes():    # a new input from step d.k of the block
                     d.step_input(w)
                 m = min(target - done, self.block - d.k)
                 out[done:done + m] = d.take(m)
@@ -550,7 +565,7 @@ class SOEPropagator:
                 ig._settle()
                 ig._check()
                 states[j] = np.concatenate((ig._u, ig._v))
-        if not np.all(np.isfinite(out)):
+        if not math.isfinite(float(out.sum())):    # a NaN or an Inf anywhere (or past 1e308)
             raise NumericalDivergence(f"non-finite output before step {ig.n + n}")
         t0 = ig.n
         ig.n += n

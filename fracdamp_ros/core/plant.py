@@ -6,7 +6,8 @@ exposes its state without copying any history.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -23,9 +24,10 @@ SEISMIC_CASES = {
 }
 
 
-@dataclass(frozen=True)
-class Advance:
-    """Outputs of every step of one :meth:`Plant.advance` call."""
+class Advance(NamedTuple):
+    """Outputs of every step of one :meth:`Plant.advance` call (a
+    NamedTuple: built at every step of a node, ~10x cheaper than a frozen
+    dataclass)."""
 
     t: np.ndarray               # (n,) simulation time (s)
     end_displacement: np.ndarray  # (n,)
@@ -98,9 +100,7 @@ class _Plant:
         return self.integrator.support_forces()
 
     def history_info(self) -> dict:
-        h = self.integrator.hist
-        return {"kind": self.integrator.history_kind, "size_per_bearing": int(h.size),
-                "bytes": int(h.nbytes()), "error_bound_N": self.integrator.history_error_bound()}
+        return self.integrator.history_info()
 
 
 class ShaftPlant(_Plant):

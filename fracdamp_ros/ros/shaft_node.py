@@ -26,7 +26,6 @@ the output messages are built by ``ros.messages``.
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import signal
 import threading
@@ -391,8 +390,13 @@ class ShaftNode(Node):
         return self.stamp_offset + self.t_base + self.plant.t
 
     def _ros_now(self) -> float:
-        """The node's ROS clock (s): system time, or /clock with use_sim_time."""
-        return self.get_clock().now().nanoseconds * 1e-9
+        """The node's ROS clock (s): system time, or /clock with use_sim_time
+        (the system time read directly: what rclpy's clock reads, without
+        building its Time objects, twice per input)."""
+        clock = self.get_clock()
+        if not clock.ros_time_is_active:
+            return time.time()
+        return clock.now().nanoseconds * 1e-9
 
     def _rebase(self):
         """Before a reset: keep the run clock running."""
@@ -492,8 +496,10 @@ class ShaftNode(Node):
         while done < n:
             with self.lock:
                 k = self._next_step()
-                self._apply_due(k)
                 nxt = self.inputs.next_step()
+                if nxt is not None and nxt <= k:
+                    self._apply_due(k)
+                    nxt = self.inputs.next_step()
             m = n - done if nxt is None else max(1, min(n - done, nxt - k))
             taken = self._step(m)
             if not taken:
@@ -612,7 +618,6 @@ class ShaftNode(Node):
             first = self.steps_per_pub - steps_before % self.steps_per_pub   # the publish ticks in it
             try:
                 out = self.plant.advance(n, at=range(first, n + 1, self.steps_per_pub))
-                out = dataclasses.replace(out, t=out.t + self.t_base + self.stamp_offset)  # stamps
             except NumericalDivergence as e:
                 self.stats["divergences"] += 1
                 self.paused_reason = f"numerical divergence: {e}; plant paused, call reset"
@@ -622,7 +627,7 @@ class ShaftNode(Node):
             self.stats["step_cost_us"] = 0.9 * self.stats["step_cost_us"] + 0.1 * cost if self.stats["steps"] else cost
             self.stats["steps"] += n
             self.stats["ticks"] += 1
-            self._publish_steps(out, steps_before)
+            self._publish_steps(out, out.t + (self.t_base + self.stamp_offset), steps_before)
             if dur > 0 and self.t_base + self.plant.t >= dur - 0.5 * self.dt:
                 self.get_logger().info(f"run.duration {dur:g} s reached: stopping")
                 self._stop.set()
@@ -630,30 +635,32 @@ class ShaftNode(Node):
             return n
 
     # ----------------------------------------------------------- publishing
-    def _publish_steps(self, out, steps_before):
-        """The outputs of an advance, in stamp order: end_displacement at its
-        rate, and at every publish tick the bearing forces, state, modal
-        quantities (and markers); /clock at every tick and at the end."""
-        idx = np.arange(1, out.t.size + 1) + steps_before
-        sel = idx % self.steps_per_end == 0
+    def _publish_steps(self, out, stamps, steps_before):
+        """The outputs of an advance (``stamps``: its steps' stamps, s), in
+        stamp order: end_displacement at its rate, and at every publish tick
+        the bearing forces, state, modal quantities (and markers); /clock at
+        every tick and at the end.  Step i of the advance is run step
+        steps_before + i + 1."""
+        n = stamps.size
+        ends = range((-steps_before - 1) % self.steps_per_end, n, self.steps_per_end)
         if self._respond_next:           # free mode: the first step that saw a new input
-            sel[0] = True
             self._respond_next = False
+            if not ends or ends[0] != 0:
+                ends = [0, *ends]
         msgs = []
-        for i in np.nonzero(sel)[0]:
-            t = out.t[i]
+        for i in ends:
+            t = float(stamps[i])
             end = self._end_msg(t, out.end_displacement[i])
             self._last_end = (end, t)
             msgs.append((t, self.pub_end, "end_displacement", end))
-        ticks = np.nonzero(idx % self.steps_per_pub == 0)[0]
+        ticks = range((-steps_before - 1) % self.steps_per_pub, n, self.steps_per_pub)
         for j, i in enumerate(ticks):
-            msgs += self._state_msgs(out.t[i], out.bearing_forces[i], out.u_at[j], out.v_at[j])
-        if self._applied and ticks.size:
-            msgs.append(self._applied_msg(out.t[ticks[-1]]))
-        if self.pub_clock is not None:
-            last = out.t.size - 1                        # every tick, and the end of the advance
-            for i in ticks if ticks.size and ticks[-1] == last else np.append(ticks, last):
-                msgs.append((out.t[i], self.pub_clock, "/clock", messages.clock(_ns(out.t[i]))))
+            msgs += self._state_msgs(float(stamps[i]), out.bearing_forces[i], out.u_at[j], out.v_at[j])
+        if self._applied and ticks:
+            msgs.append(self._applied_msg(float(stamps[ticks[-1]])))
+        if self.pub_clock is not None:                   # every tick, and the end of the advance
+            for i in ticks if ticks and ticks[-1] == n - 1 else [*ticks, n - 1]:
+                msgs.append((float(stamps[i]), self.pub_clock, "/clock", messages.clock(_ns(stamps[i]))))
         self._emit_all(msgs)
 
     def _emit_all(self, msgs):
@@ -921,8 +928,9 @@ class ShaftNode(Node):
 
 def main(args=None):
     import sys
-    # Three threads share the GIL (executor, simulation, MCAP writer); the
-    # default 5 ms switch interval would delay an input's handling by up to 5 ms.
+    # Three threads share the GIL (executor, simulation, MCAP writer); with
+    # the default 5 ms switch interval the simulation thread, woken by its
+    # tick or an input, could wait up to 5 ms for the writer to let it run.
     sys.setswitchinterval(1e-4)
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = None
