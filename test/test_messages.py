@@ -115,3 +115,20 @@ def test_readers_refuse_bytes_that_are_not_their_type():
     lying = big[:12] + (10**6).to_bytes(4, "little") + big[16:]     # a count past the end
     with pytest.raises(messages.CdrError):
         messages.read_float64_array(lying)
+
+
+def test_shaft_markers_equal_the_message_built_from_objects():
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import MarkerArray
+    x = np.linspace(0.0, 1.0, 61)
+    mk = messages.ShaftMarkers(x, 0.04, [0.0, 1.0], "shaft")
+    y = np.random.default_rng(4).standard_normal(61) * 0.05
+    for ns in STAMPS:
+        arr = deserialize_message(mk.build(ns, y).data, MarkerArray)
+        assert len(arr.markers) == 3
+        assert all(m.header.stamp == messages.stamp_msg(ns) and m.header.frame_id == "shaft" for m in arr.markers)
+        line = arr.markers[0]
+        assert line.points == [Point(x=float(a), y=float(b), z=0.0) for a, b in zip(x, y)]
+        assert line.scale.x == 0.04 and line.ns == "shaft"
+        assert [m.pose.position.x for m in arr.markers[1:]] == [0.0, 1.0]
+        assert arr.markers[1].pose.position.y == -2.5 * 0.04 and arr.markers[2].scale.z == 0.08

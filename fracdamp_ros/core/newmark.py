@@ -548,6 +548,12 @@ class SOEPropagator:
         states = np.empty((len(at), 2 * ig.N))
         done = 0
         for j, target in enumerate(list(at) + [n]):
+            if j < len(at) and ig._deferred is None:
+                # a stretch that ends formed anyway (a publish tick) with the
+                # input held: blocks of T^m straight away, nothing deferred
+                done = self._held(w, key, done, target, out)
+                states[j] = np.concatenate((ig._u, ig._v))
+                continue
             while done < target:
                 d = ig._deferred
                 if d is None or d.key != key:
@@ -576,6 +582,33 @@ class SOEPropagator:
             return None
         forces = ig.k * out[:, r:r + B] + out[:, r + B:r + 2 * B]
         return StepRecord((t0 + 1 + np.arange(n)) * ig.dt, out[:, :r], forces, states)
+
+    def _held(self, w, key, done, target, out) -> int:
+        """Steps done+1 .. target with w held, from the (formed) state, in
+        blocks of T^m: their outputs into ``out``, the state formed at the
+        end (one product per block, no deferral)."""
+        ig = self.ig
+        O, P, nr = self._outputs(key)
+        gws, pws = self._input_terms(w)
+        if key not in pws:
+            pws[key] = P @ w
+        Pw = pws[key]
+        X, B, K = self.pack(), ig.B, self.K
+        zmax = np.zeros(B)
+        start = done
+        for m in self.BLOCKS:
+            while target - done >= m:
+                Tm, Gm = self.powers[m]
+                if m not in gws:
+                    gws[m] = Gm @ w
+                out[done:done + m] = (O[:m * nr] @ X + Pw[:m * nr]).reshape(m, nr)
+                X = Tm @ X + gws[m]
+                done += m
+                # the window: the last min(K, m·substeps) internal samples of z
+                win = X[self.part["window"]].reshape(B, K)[:, :min(K, m * ig.substeps)]
+                zmax = np.maximum(zmax, np.abs(win).max(axis=1))
+        self.unpack(X, done - start, zmax)
+        return done
 
     def _begin(self, w, key) -> "_Deferred":
         """A deferred block from the integrator's (formed) state, input w."""

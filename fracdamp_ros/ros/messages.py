@@ -24,11 +24,13 @@ from __future__ import annotations
 import struct
 
 from builtin_interfaces.msg import Time as TimeMsg
-from geometry_msgs.msg import PointStamped
+from geometry_msgs.msg import Point, PointStamped, Pose, Quaternion, Vector3
 import numpy as np
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import ColorRGBA, Float64MultiArray, String
+from visualization_msgs.msg import Marker, MarkerArray
 
 from ..mcap_log.schemas import Raw
 
@@ -218,3 +220,59 @@ class JointStates:
         w.f64_seq(velocity)
         w.f64_seq(())                       # effort
         return Raw(JointState, w.bytes())
+
+
+class ShaftMarkers:
+    """The markers message (a MarkerArray: the shaft's deflected line, one
+    cube per bearing), serialised once with marker values in the fields that
+    change (stamps, the line's y), which are then written in place: a
+    message of 60-odd Point objects cost ~1 ms to build and serialise, a
+    copy of its bytes costs microseconds.  The offsets are found by their
+    marker values, so they follow the message definition of the ROS
+    distribution in use (test_messages.py decodes the result with rclpy)."""
+
+    _SEC, _NSEC = 0x7A5E_1F2D, 0x3B9A_C9FF - 7       # marker stamp (nsec < 1e9)
+
+    def __init__(self, x, diameter: float, bearing_x, frame_id: str = "shaft"):
+        x = np.asarray(x, dtype=float)
+        self.n = x.size
+        marks = -1.0 - np.arange(self.n) * 1e-3 - 1e-9 * np.pi       # the line's y, unlikely elsewhere
+        st = TimeMsg(sec=self._SEC, nanosec=self._NSEC)
+        line = Marker()
+        line.header.stamp, line.header.frame_id = st, frame_id
+        line.ns, line.id, line.type, line.action = "shaft", 0, Marker.LINE_STRIP, Marker.ADD
+        line.scale.x = float(diameter)
+        line.pose.orientation = Quaternion(w=1.0)
+        line.color = ColorRGBA(r=0.7, g=0.7, b=0.75, a=1.0)
+        line.points = [Point(x=float(xi), y=float(yi), z=0.0) for xi, yi in zip(x, marks)]
+        arr = MarkerArray(markers=[line])
+        for j, xb in enumerate(bearing_x):
+            b = Marker()
+            b.header.stamp, b.header.frame_id = st, frame_id
+            b.ns, b.id, b.type, b.action = "bearings", j, Marker.CUBE, Marker.ADD
+            b.pose = Pose(position=Point(x=float(xb), y=-2.5 * diameter, z=0.0), orientation=Quaternion(w=1.0))
+            b.scale = Vector3(x=2 * diameter, y=2 * diameter, z=2 * diameter)
+            b.color = ColorRGBA(r=0.2, g=0.4, b=0.8, a=0.8)
+            arr.markers.append(b)
+        data = bytes(serialize_message(arr))
+        stamp = struct.pack("<iI", self._SEC, self._NSEC)
+        self._stamps = [i for i in range(len(data)) if data.startswith(stamp, i)]
+        first = struct.pack("<3d", x[0], marks[0], 0.0)
+        at = data.find(first)
+        if len(self._stamps) != 1 + len(bearing_x) or at < 0 or data.find(first, at + 1) >= 0:
+            raise RuntimeError("markers: the template's fields were not found once each")
+        pts = np.frombuffer(data, dtype="<f8", count=3 * self.n, offset=at).reshape(self.n, 3)
+        if not np.array_equal(pts[:, 1], marks):
+            raise RuntimeError("markers: the line's points are not contiguous")
+        self._y = at + 8                  # byte offset of the first y; stride 24
+        self._template = data
+
+    def build(self, stamp_ns: int, y) -> Raw:
+        """The markers at ``stamp_ns`` with the line's y (m, already scaled)."""
+        buf = bytearray(self._template)
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        for off in self._stamps:
+            struct.pack_into("<iI", buf, off, sec, nsec)
+        pts = np.frombuffer(buf, dtype="<f8", count=3 * self.n - 2, offset=self._y)
+        pts[::3] = y
+        return Raw(MarkerArray, bytes(buf))

@@ -6,9 +6,10 @@ physics lives in ``fracdamp_ros.core``.  Threads:
 * ``sim``: steps the plant against the wall clock (``real_time_factor`` > 0),
   as fast as possible (0, publishing /clock unless ``clock.publish`` is
   false), or following an external /clock (``use_sim_time`` with
-  ``clock.publish: false``), and publishes the outputs;
-* the executor (``main``): subscriptions, services, parameters, the 1 Hz
-  diagnostics timer (on the steady clock, so it runs without any /clock);
+  ``clock.publish: false``), publishes the outputs, and takes the inputs
+  (``ros.inbox``: between its steps, from a wait that also times its ticks);
+* the executor (``main``): services, parameters, the 1 Hz diagnostics
+  timer (on the steady clock, so it runs without any /clock);
 * ``modes``: the complex eigenmodes, re-solved off both of the above when a
   bearing changes (:class:`fracdamp_ros.background.LatestJob`);
 * ``system``: a bearing change's new propagator, built off the simulation
@@ -19,9 +20,9 @@ physics lives in ``fracdamp_ros.core``.  Threads:
 a swap of the system, a reset), the pending inputs (``self.inputs``), the
 lockstep answers, the counters in ``self.stats`` and ``paused_reason``:
 everything the sim thread mutates and another thread reads or changes.
-The sim thread holds it for one advance and its publishing; the executor
-for one input, parameter change or service; the system thread for a swap
-(~3 ms).  When the plant steps is decided by ``fracdamp_ros.scheduler``;
+The sim thread holds it for one advance and its publishing, and for one
+input; the executor for one parameter change or service; the system thread
+for a swap (~3 ms).  When the plant steps is decided by ``fracdamp_ros.scheduler``;
 the output messages are built by ``ros.messages``.
 """
 from __future__ import annotations
@@ -32,7 +33,7 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PointStamped, Pose, Quaternion, Vector3, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 import rclpy
@@ -44,9 +45,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from .. import __version__
 from ..background import LatestJob
@@ -164,6 +165,10 @@ class ShaftNode(Node):
         self._joint_states = messages.JointStates(self._joint_names, "shaft")
         self._length = float(self.params["shaft.length"]) if self.plant.kind == "shaft" else 0.0
         self._next_markers = 0.0     # wall time (monotonic) of the next markers message
+        if self.plant.kind == "shaft":
+            g = self.plant.shaft.geom
+            self._marker_msgs = messages.ShaftMarkers(g.nodes_x, g.diameter,
+                                                      g.nodes_x[self.plant.shaft.bearing_nodes], "shaft")
         self.recorder = None
         self._recorder_wanted = bool(self.params["mcap.enabled"])
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -637,9 +642,9 @@ class ShaftNode(Node):
     # ----------------------------------------------------------- publishing
     def _publish_steps(self, out, stamps, steps_before):
         """The outputs of an advance (``stamps``: its steps' stamps, s), in
-        stamp order: end_displacement at its rate, and at every publish tick
-        the bearing forces, state, modal quantities (and markers); /clock at
-        every tick and at the end.  Step i of the advance is run step
+        stamp order: end_displacement at its rate, /clock at every tick and
+        at the end, and at every publish tick the bearing forces, state,
+        modal quantities (and markers).  Step i of the advance is run step
         steps_before + i + 1."""
         n = stamps.size
         ends = range((-steps_before - 1) % self.steps_per_end, n, self.steps_per_end)
@@ -654,14 +659,18 @@ class ShaftNode(Node):
             self._last_end = (end, t)
             msgs.append((t, self.pub_end, "end_displacement", end))
         ticks = range((-steps_before - 1) % self.steps_per_pub, n, self.steps_per_pub)
+        if self.pub_clock is not None:                   # every tick, and the end of the advance
+            for i in ticks if ticks and ticks[-1] == n - 1 else [*ticks, n - 1]:
+                msgs.append((float(stamps[i]), self.pub_clock, "/clock", messages.clock(_ns(stamps[i]))))
+        if n == 1:      # a step of its own (1 kHz samples): the sample goes out before the tick's heavier messages
+            self._emit_all(msgs)
+            msgs = []
         for j, i in enumerate(ticks):
             msgs += self._state_msgs(float(stamps[i]), out.bearing_forces[i], out.u_at[j], out.v_at[j])
         if self._applied and ticks:
             msgs.append(self._applied_msg(float(stamps[ticks[-1]])))
-        if self.pub_clock is not None:                   # every tick, and the end of the advance
-            for i in ticks if ticks and ticks[-1] == n - 1 else [*ticks, n - 1]:
-                msgs.append((float(stamps[i]), self.pub_clock, "/clock", messages.clock(_ns(stamps[i]))))
-        self._emit_all(msgs)
+        if msgs:
+            self._emit_all(msgs)
 
     def _emit_all(self, msgs):
         """The one output path: publish and record (t, publisher, topic,
@@ -692,34 +701,18 @@ class ShaftNode(Node):
             msgs.append((t, self.pub_modal, "modal", messages.table(
                 [("mode", n), ("quantity:" + ",".join(MODAL_FIELDS), len(MODAL_FIELDS))], rows)))
             now = time.monotonic()
-            if now >= self._next_markers:       # RViz's rate, in wall time (costly: a MarkerArray of objects)
+            if now >= self._next_markers:       # RViz's rate, in wall time
                 self._next_markers = now + MARKER_PERIOD
-                msgs.append((t, self.pub_markers, "markers", self._markers(messages.stamp_msg(_ns(t)), u)))
+                msgs.append((t, self.pub_markers, "markers", self._markers(t, u)))
         return msgs
 
-    def _markers(self, st, u) -> MarkerArray:
-        g = self.plant.shaft.geom
-        x = g.nodes_x
+    def _markers(self, t, u):
+        """The markers at stamp t: the deflection w, scaled to 0.1 m at most
+        (at most 100x), drawn along the shaft."""
         w = u[0::2]
-        scale = 0.1 / max(float(np.max(np.abs(w))), 1e-6) if np.any(w) else 1.0
-        scale = min(scale, 100.0)
-        line = Marker()
-        line.header.stamp, line.header.frame_id = st, "shaft"
-        line.ns, line.id, line.type, line.action = "shaft", 0, Marker.LINE_STRIP, Marker.ADD
-        line.scale.x = g.diameter
-        line.pose.orientation = Quaternion(w=1.0)
-        line.color = ColorRGBA(r=0.7, g=0.7, b=0.75, a=1.0)
-        line.points = [Point(x=float(xi), y=float(wi * scale), z=0.0) for xi, wi in zip(x, w)]
-        arr = MarkerArray(markers=[line])
-        for j, xb in enumerate(g.nodes_x[self.plant.shaft.bearing_nodes]):
-            b = Marker()
-            b.header.stamp, b.header.frame_id = st, "shaft"
-            b.ns, b.id, b.type, b.action = "bearings", j, Marker.CUBE, Marker.ADD
-            b.pose = Pose(position=Point(x=float(xb), y=-2.5 * g.diameter, z=0.0), orientation=Quaternion(w=1.0))
-            b.scale = Vector3(x=2 * g.diameter, y=2 * g.diameter, z=2 * g.diameter)
-            b.color = ColorRGBA(r=0.2, g=0.4, b=0.8, a=0.8)
-            arr.markers.append(b)
-        return arr
+        peak = float(np.max(np.abs(w)))
+        scale = min(0.1 / max(peak, 1e-6), 100.0) if peak > 0 else 1.0
+        return self._marker_msgs.build(_ns(t), w * scale)
 
     def _publish_diagnostics(self):
         with self.lock:
