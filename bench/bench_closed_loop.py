@@ -4,10 +4,12 @@ processes over DDS, the velocity-feedback example):
 * real time, end_displacement at 1 kHz: from a sample's stamp to the
   plant's receipt of the force that answers it (median, p99), commands sent
   against commands that reached the plant, CPU share of each process;
+  ``--repeats`` runs (the VM is noisy: the summary is the median of the
+  runs' figures, every run is kept);
 * lockstep at real_time_factor 0: samples per second (the loop as fast as
   it closes) and the same CPU shares.
 
-    python bench/bench_closed_loop.py --seconds 30     # writes bench/results_closed_loop.json
+    python bench/bench_closed_loop.py --seconds 30 --repeats 3    # writes bench/results_closed_loop.json
 
 Needs the environment of scripts/setup.sh (installed package, ROS wheels).
 """
@@ -75,13 +77,21 @@ def run(exe, cfg, tmp, seconds, extra, ns):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args()
     exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
     cfg = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
     res = {"date": time.strftime("%Y-%m-%d")}
-    with tempfile.TemporaryDirectory() as tmp:
-        res["real_time"] = run(exe, cfg, tmp, a.seconds, [], "/cl_rt")
-        print("real time:", json.dumps(res["real_time"]), flush=True)
+    runs = []
+    for i in range(a.repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            runs.append(run(exe, cfg, tmp, a.seconds, [], f"/cl_rt{i}"))
+            print("real time:", json.dumps(runs[-1]), flush=True)
+    res["real_time_runs"] = runs
+    res["real_time"] = {k: statistics.median(r[k] for r in runs) for k in runs[0]
+                        if all(isinstance(r[k], (int, float)) for r in runs)}
+    res["real_time"]["repeats"] = len(runs)
+    res["real_time"]["all_received"] = all(r["inputs_received"] == r["commands_recorded"] for r in runs)
     with tempfile.TemporaryDirectory() as tmp:
         res["lockstep"] = run(exe, cfg, tmp, a.seconds, ["-p", "sync.mode:=lockstep", "-p", "real_time_factor:=0.0"],
                               "/cl_ls")

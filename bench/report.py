@@ -104,13 +104,19 @@ def render() -> str:
             f"{bc['runs'][-1]['bearing_swap_ms']:.1f} ms).", ""]
     if cl:
         rt, ls = cl["real_time"], cl["lockstep"]
+        runs = cl.get("real_time_runs", [rt])
+        met = rt["latency_ms_median"] <= 1.5 and rt["latency_ms_p99"] <= 5.0
+        per_run = "; ".join(f"{r['latency_ms_median']:.2f} / {r['latency_ms_p99']:.1f} ms" for r in runs)
         L += [f"Closed loop (`bench/bench_closed_loop.py`, {cl['date']}, the velocity-feedback example as a "
-              f"separate process, {rt['seconds']:.0f} s each): real time, 1 kHz samples: "
-              f"{rt['commands_recorded']:,} commands, all {rt['inputs_received']:,} received "
-              f"({rt['inputs_applied']:,} applied, {rt['inputs_superseded']:,} superseded), sample stamp → "
-              f"receipt median {rt['latency_ms_median']:.0f} ms (p99 {rt['latency_ms_p99']:.0f} ms; target 1.5 ms: "
-              f"not met), plant {100 * rt['cpu_plant']:.0f} % and controller {100 * rt['cpu_controller']:.0f} % "
-              f"of a core. Lockstep (`real_time_factor: 0`): {ls['samples_per_s']:.0f} samples/s, "
+              f"separate process, {len(runs)} × {rt['seconds']:.0f} s in real time, medians of the runs): "
+              f"1 kHz samples: {rt['commands_recorded']:,.0f} commands per run, "
+              f"{'all' if rt.get('all_received', True) else 'NOT all'} received "
+              f"({rt['inputs_applied']:,.0f} applied, {rt['inputs_superseded']:,.0f} superseded, "
+              f"{rt['late_inputs']:,.0f} late), sample stamp → receipt of its answer median "
+              f"**{rt['latency_ms_median']:.2f} ms**, p99 **{rt['latency_ms_p99']:.1f} ms** "
+              f"(target 1.5 / 5 ms: {'met' if met else 'not met'}; per run median / p99: {per_run}), "
+              f"plant {100 * rt['cpu_plant']:.0f} % and controller {100 * rt['cpu_controller']:.0f} % of a core. "
+              f"Lockstep (`real_time_factor: 0`): {ls['samples_per_s']:.0f} samples/s, "
               f"{ls['sync_timeouts']} timeouts, plant {100 * ls['cpu_plant']:.0f} %, controller "
               f"{100 * ls['cpu_controller']:.0f} %.", ""]
     if sub:

@@ -12,7 +12,7 @@ python bench/bench_sweep.py
 python bench/bench_node.py --seconds "${NODE_SECONDS:-600}"
 python bench/bench_node.py --seconds 60 --end-rate 100 --fast-seconds 0 --extra
 bench/run_peers.sh
-python bench/bench_closed_loop.py --seconds 30
+python bench/bench_closed_loop.py --seconds 30 --repeats 3
 python bench/bench_bearing_changes.py
 python bench/bench_identify.py
 python bench/report.py

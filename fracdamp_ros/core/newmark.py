@@ -170,7 +170,7 @@ class NewmarkGL:
         self.E[self.dofs, np.arange(B)] = 1.0
         dt_ = self.h
         self._coef = (1 / (BETA * dt_**2), GAMMA / (BETA * dt_), 1 / (BETA * dt_),
-                   1 / (2 * BETA) - 1, GAMMA / BETA - 1, dt_ * (GAMMA / (2 * BETA) - 1))
+                      1 / (2 * BETA) - 1, GAMMA / BETA - 1, dt_ * (GAMMA / (2 * BETA) - 1))
         self._rebuild_matrices()
         self._init_state(u0, v0, F0, y0)
 

@@ -332,6 +332,8 @@ class ShaftNode(Node):
                 return self._reject(topic, f"undecodable {msg_type.__name__}: {e}")
             except InputRejected as e:
                 return self._reject(topic, e)
+            except Exception as e:             # never let an input stop the simulation thread
+                return self._reject(topic, f"could not be read: {e!r}")
             self._accept(topic, Raw(msg_type, raw), info, key, value, stamp)
         return handler
 
@@ -370,7 +372,7 @@ class ShaftNode(Node):
         """Queue an input for the step it acts from; a lockstep answer counts."""
         with self.lock:
             try:
-                self.inputs.add(topic, key, value, stamp, self._next_step())
+                self.inputs.add(topic, key, value, stamp, self._now_step() if stamp is None else self._next_step())
             except InputRejected as e:
                 self.stats["rejected"] += 1
                 self._warn(f"{topic} rejected: {e}")
@@ -469,6 +471,16 @@ class ShaftNode(Node):
     def _next_step(self) -> int:
         """The run step the plant takes next (run steps do not restart on reset)."""
         return int(round((self.t_base + self.plant.t) / self.dt))
+
+    def _now_step(self) -> int:
+        """The run step an unstamped input ("now") acts from: the plant's next
+        step, or in real time the step the wall clock has reached (the plant
+        trails it by up to a tick: the elapsed steps are taken with the old
+        input, then the new one gets a step of its own, published at once)."""
+        k, clock = self._next_step(), self._schedule
+        if clock is not None:
+            k += max(0, clock.due(time.monotonic()) - clock.done)
+        return k
 
     def _input_due_now(self) -> bool:
         with self.lock:
