@@ -59,8 +59,9 @@ def render_substeps(sub) -> list:
           "| output step in bulk (µs) | " + " | ".join(f"{c[k]['bulk_us_per_step']:.1f}" for k in cols) + " |",
           "| single output step (µs) | " + " | ".join(f"{c[k]['single_step_us']:.0f}" for k in cols) + " |",
           "", f"At s = {d} an output step in bulk costs {sub['bulk_cost_ratio_default_vs_1']:.2f}× that of "
-          f"s = 1; a single step (an input between ticks) {sub['single_cost_ratio_default_vs_1']:.1f}× "
-          f"(one product with the composed map instead of one explicit step).", ""]
+          f"s = 1; a single step (advance(1), held input) "
+          f"{sub['single_cost_ratio_default_vs_1']:.1f}× (a step of a deferred block: the rows of its outputs, "
+          f"the state formed once per block; s = 1 takes explicit steps).", ""]
     return L
 
 
@@ -154,7 +155,8 @@ def render() -> str:
               f"end_displacement at {node['end_displacement_rate_hz']:g} Hz, MCAP on): "
               f"{node['late_ticks']} late ticks (a 10 ms publish period missed) of "
               f"{node.get('publish_periods', node['steps'] // 10):,} ({100 * node['late_tick_fraction']:.3f} %; "
-              f"{node.get('late_wakes', 0)} of {node.get('ticks', 0):,} wakes more than a 5 ms wake period late), "
+              f"{node.get('late_wakes', 0)} of {node.get('ticks', 0):,} wakes more than a wake period "
+              f"({max(1.0, min(10.0, 1e3 / node['end_displacement_rate_hz'])):g} ms) late), "
               f"{100 * node['cpu_fraction_of_one_core']:.0f} % "
               f"of one core, simulation clock − wall clock {1e3 * node['sim_minus_wall_s']:+.1f} ms at the end, "
               f"force → first published response median {node['latency_ms_median']:.1f} ms "

@@ -548,17 +548,21 @@ class SOEPropagator:
         states = np.empty((len(at), 2 * ig.N))
         done = 0
         for j, target in enumerate(list(at) + [n]):
-            if j < len(at) and ig._deferred is None:
-                # a stretch that ends formed anyway (a publish tick) with the
-                # input held: blocks of T^m straight away, nothing deferred
-                done = self._held(w, key, done, target, out)
-                states[j] = np.concatenate((ig._u, ig._v))
-                continue
             while done < target:
                 d = ig._deferred
-                if d is None or d.key != key:
-                    ig._settle()
+                if d is None:
+                    # nothing deferred: whole blocks (or the stretch to a step
+                    # of ``at``, formed anyway) go in plain T^m blocks
+                    held = target - done if j < len(at) else (target - done) // self.block * self.block
+                    if held:
+                        done = self._held(w, key, done, done + held, out)
+                        if j == len(at):
+                            ig._check()            # a deferred tail may follow: check what was formed
+                        continue
                     d = ig._deferred = self._begin(w, key)
+                elif d.key != key:
+                    ig._settle()
+                    continue
                 elif w.tobytes() != d.w.tobytes():    # a new input from step d.k of the block
                     d.step_input(w)
                 m = min(target - done, self.block - d.k)
@@ -566,10 +570,11 @@ class SOEPropagator:
                 done += m
                 if d.k == self.block:
                     ig._settle()
-                    ig._check()                    # the energy, whenever the state is formed
+                    ig._check()                    # the energy, whenever a deferred block is formed
             if j < len(at):
-                ig._settle()
-                ig._check()
+                if ig._deferred is not None:
+                    ig._settle()
+                    ig._check()
                 states[j] = np.concatenate((ig._u, ig._v))
         if not math.isfinite(float(out.sum())):    # a NaN or an Inf anywhere (or past 1e308)
             raise NumericalDivergence(f"non-finite output before step {ig.n + n}")
