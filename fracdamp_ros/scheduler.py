@@ -13,9 +13,9 @@ from __future__ import annotations
 import math
 
 # A fast end_displacement is published as it happens: the plant wakes at
-# every sample (a 1 kHz controller then sees each sample ~0.3 ms after its
-# stamp; with 5-sample bursts it was 3 ms), but not more often than every
-# MIN_TICK_S of wall time (a 10 kHz output comes in bursts of 10).
+# every sample (a plain subscriber then receives a 1 kHz sample 0.7 ms after
+# its stamp, median; with 5-sample bursts it was 3.6 ms), but not more often
+# than every MIN_TICK_S of wall time (a 10 kHz output comes in bursts of 10).
 MIN_TICK_S = 1e-3
 
 
