@@ -35,13 +35,12 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -59,8 +58,9 @@ from ..inputs import InputRejected, InputSchedule, check_stamp, parse_base_excit
 from ..mcap_log.schemas import Raw
 from ..params import PARAMS, build_plant, plant_config, validate_changes
 from ..scheduler import Answers, RealTime, steps_until
-from . import messages
+from . import messages, parameters
 from .inbox import Inbox
+from .parameters import StartupError
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -97,17 +97,9 @@ def to_json(doc) -> str:
     return json.dumps(doc, allow_nan=False)
 
 
-def _fr(lo, hi):
-    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-
-
 def _ns(t: float) -> int:
     """A time in seconds (float) as integer nanoseconds."""
     return int(round(t * 1e9))
-
-
-class StartupError(RuntimeError):
-    pass
 
 
 class _Yield:
@@ -122,10 +114,7 @@ class _Yield:
 class ShaftNode(Node):
     def __init__(self, **kwargs):
         super().__init__("shaft", automatically_declare_parameters_from_overrides=False, **kwargs)
-        self._coerce_overrides()
-        self._declare_parameters()
-        self._check_overrides()
-        self.params = {name: self.get_parameter(name).value for name in PARAMS}
+        self.params = parameters.declare(self)      # raises StartupError
         try:
             validate_changes(self.params, self.params, running=False)
         except ValueError as e:
@@ -206,7 +195,6 @@ class ShaftNode(Node):
         for name, cb in (("compute_poles", self._srv_poles), ("compute_eigenmodes", self._srv_eigen),
                          ("reset", self._srv_reset), ("set_initial_deflection", self._srv_seismic)):
             self.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS)
-        self.add_pre_set_parameters_callback(self._coerce_params)
         self.add_on_set_parameters_callback(self._validate_params)
         self.add_post_set_parameters_callback(self._apply_params)
         # steady clock: with use_sim_time and no /clock a ROS-time timer never fires
@@ -234,48 +222,6 @@ class ShaftNode(Node):
             f"substeps={self.plant.integrator.substeps} history={self.params['history']} form={self.params['form']}")
 
     # ----------------------------------------------------------- parameters
-    @staticmethod
-    def _as_double(prm: Parameter) -> Parameter:
-        """An integer given for a double parameter (YAML ``k: 20000``,
-        ``-p k:=5000``, ``ros2 param set ... k 5000``) becomes that double."""
-        spec = PARAMS.get(prm.name)
-        if (spec is not None and isinstance(spec.default, float)
-                and prm.type_ == Parameter.Type.INTEGER):
-            return Parameter(prm.name, Parameter.Type.DOUBLE, float(prm.value))
-        return prm
-
-    def _coerce_overrides(self):
-        for name, value in list(self._parameter_overrides.items()):
-            self._parameter_overrides[name] = self._as_double(value)
-
-    def _coerce_params(self, params):
-        return [self._as_double(prm) for prm in params]
-
-    def _declare_parameters(self):
-        for name, value in self._parameter_overrides.items():
-            if value.type_ == Parameter.Type.NOT_SET:
-                raise StartupError(f"parameter {name} has no value in the parameter file")
-        for name, (default, desc, rng, ro) in PARAMS.items():
-            if isinstance(default, float):
-                desc += " [double; an integer value is accepted]"
-            d = ParameterDescriptor(description=desc, read_only=ro)
-            if rng is not None:
-                if isinstance(default, int) and not isinstance(default, bool):
-                    d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
-                else:
-                    d.floating_point_range = _fr(*rng)
-            try:
-                self.declare_parameter(name, default, d)
-            except Exception as e:  # InvalidParameterValue/Type from an override
-                raise StartupError(f"parameter {name}: {e}") from None
-
-    def _check_overrides(self):
-        unknown = sorted(k for k in self._parameter_overrides if k not in PARAMS
-                         and k not in ("use_sim_time", "start_type_description_service"))
-        if unknown:
-            raise StartupError(f"unknown parameter(s) {unknown}: refusing to start "
-                               f"(known: see `ros2 param describe` or the README)")
-
     def _validate_params(self, params):
         changes = {prm.name: prm.value for prm in params}
         try:
