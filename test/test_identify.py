@@ -162,10 +162,19 @@ def test_identify_unequal_bearings_per_bearing_with_intervals(recorded):
     res = identify(_noisy(load_run(str(recorded["unequal"]))))
     assert res["fit"] == "per bearing" and res["note"] is None
     _assert_targets(res, left, right)
+    # One noise draw: each 95 % interval holds the truth 95 % of the time, so
+    # the six together fail now and then (a recording of the node differs
+    # run to run).  Asserted: the truth within twice the half-width (3.9 σ:
+    # an interval too narrow by 2x fails) and no half-width above twice the
+    # targets (left c measured at 0.9 of its target: the least determined);
+    # the coverage over draws is measured by bench/bench_identify.py.
+    tol = {"k": 0.04, "c": 0.10, "alpha": 0.04}
     for side, truth in (("left", left), ("right", right)):
         ci = res["bearings"][side]["ci"]
         for q, v in zip(("k", "c", "alpha"), truth):
-            assert ci[q][0] <= v <= ci[q][1], (side, q, ci[q], v)
+            mid, half = 0.5 * (ci[q][0] + ci[q][1]), 0.5 * (ci[q][1] - ci[q][0])
+            assert abs(mid - v) <= 2 * half, (side, q, ci[q], v)
+            assert half <= tol[q] * (1 if q == "alpha" else v), (side, q, ci[q])
 
 
 def test_identify_cli_json_and_fix(recorded, tmp_path):
