@@ -547,6 +547,7 @@ class SOEPropagator:
         out = np.empty((n, nr))
         states = np.empty((len(at), 2 * ig.N))
         done = 0
+        hx = None          # plain blocks run since the state was last unpacked: [X, steps, zmax]
         for j, target in enumerate(list(at) + [n]):
             while done < target:
                 d = ig._deferred
@@ -555,10 +556,13 @@ class SOEPropagator:
                     # of ``at``, formed anyway) go in plain T^m blocks
                     held = target - done if j < len(at) else (target - done) // self.block * self.block
                     if held:
-                        done = self._held(w, key, done, done + held, out)
-                        if j == len(at):
-                            ig._check()            # a deferred tail may follow: check what was formed
+                        hx = self._held(w, key, done, done + held, out, hx)
+                        done += held
                         continue
+                    if hx is not None:             # a deferred tail follows: from the state so far
+                        self.unpack(*hx)
+                        hx = None
+                        ig._check()
                     d = ig._deferred = self._begin(w, key)
                 elif d.key != key:
                     ig._settle()
@@ -572,10 +576,15 @@ class SOEPropagator:
                     ig._settle()
                     ig._check()                    # the energy, whenever a deferred block is formed
             if j < len(at):
+                if hx is not None:
+                    states[j] = hx[0][:2 * ig.N]
+                    continue
                 if ig._deferred is not None:
                     ig._settle()
                     ig._check()
                 states[j] = np.concatenate((ig._u, ig._v))
+        if hx is not None:
+            self.unpack(*hx)
         if not math.isfinite(float(out.sum())):    # a NaN or an Inf anywhere (or past 1e308)
             raise NumericalDivergence(f"non-finite output before step {ig.n + n}")
         t0 = ig.n
@@ -588,18 +597,20 @@ class SOEPropagator:
         forces = ig.k * out[:, r:r + B] + out[:, r + B:r + 2 * B]
         return StepRecord((t0 + 1 + np.arange(n)) * ig.dt, out[:, :r], forces, states)
 
-    def _held(self, w, key, done, target, out) -> int:
-        """Steps done+1 .. target with w held, from the (formed) state, in
-        blocks of T^m: their outputs into ``out``, the state formed at the
-        end (one product per block, no deferral)."""
+    def _held(self, w, key, done, target, out, hx):
+        """Steps done+1 .. target with w held in blocks of T^m (one product
+        per block, no deferral), from ``hx`` = [X, steps, zmax] of earlier
+        such stretches of the advance (None: from the formed state); their
+        outputs into ``out``; returns the new [X, steps, zmax], unpacked by
+        the caller when the advance needs the state itself."""
         ig = self.ig
         O, P, nr = self._outputs(key)
         gws, pws = self._input_terms(w)
         if key not in pws:
             pws[key] = P @ w
         Pw = pws[key]
-        X, B, K = self.pack(), ig.B, self.K
-        zmax = np.zeros(B)
+        B, K = ig.B, self.K
+        X, steps, zmax = (self.pack(), 0, np.zeros(B)) if hx is None else hx
         start = done
         for m in self.BLOCKS:
             while target - done >= m:
@@ -612,8 +623,7 @@ class SOEPropagator:
                 # the window: the last min(K, m·substeps) internal samples of z
                 win = X[self.part["window"]].reshape(B, K)[:, :min(K, m * ig.substeps)]
                 zmax = np.maximum(zmax, np.abs(win).max(axis=1))
-        self.unpack(X, done - start, zmax)
-        return done
+        return [X, steps + done - start, zmax]
 
     def _begin(self, w, key) -> "_Deferred":
         """A deferred block from the integrator's (formed) state, input w."""
