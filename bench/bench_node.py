@@ -66,15 +66,17 @@ def main():
     ap.add_argument("--end-rate", type=float, default=1000.0, help="end_displacement_rate (Hz)")
     ap.add_argument("--fast-seconds", type=float, default=20.0,
                     help="then run in sim-time mode (real_time_factor 0) this long; 0 = skip")
+    ap.add_argument("--cpu-repeats", type=int, default=3,
+                    help="CPU share measured this many times (the first with the pulses; the figure is the median)")
     ap.add_argument("--extra", action="store_true",
                     help="append to results_node.json as an extra run instead of replacing it")
     a = ap.parse_args()
     exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
     cfg = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
     tmp = tempfile.mkdtemp(prefix="fracdamp-bench-")
-    proc = subprocess.Popen([exe, "--ros-args", "--params-file", cfg, "-r", "__ns:=/bench",
-                             "-p", f"mcap.directory:={tmp}", "-p", f"end_displacement_rate:={a.end_rate}"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    plant_cmd = [exe, "--ros-args", "--params-file", cfg, "-r", "__ns:=/bench",
+                 "-p", f"mcap.directory:={tmp}", "-p", f"end_displacement_rate:={a.end_rate}"]
+    proc = subprocess.Popen(plant_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     sys.setswitchinterval(5e-4)   # the spin thread stamps arrivals promptly
     rclpy.init()
     node = rclpy.create_node("bench_client")
@@ -158,11 +160,24 @@ def main():
     drift = (stamps[-1][1] - stamps[0][1]) - (stamps[-1][0] - stamps[0][0])
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=30)
+    # the CPU share again, the same plant and subscriber without the pulses (the VM is noisy)
+    cpu_runs = [cpu / wall]
+    for _ in range(a.cpu_repeats - 1):
+        p2 = subprocess.Popen(plant_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        t_up = time.monotonic()
+        while (not ends or ends[-1][0] < t_up + 1.0) and time.monotonic() - t_up < 30:
+            time.sleep(0.1)                      # discovered, its first modes solved, publishing
+        c0, w0 = cpu_seconds(p2.pid), time.monotonic()
+        time.sleep(min(a.seconds, 60.0))
+        cpu_runs.append((cpu_seconds(p2.pid) - c0) / (time.monotonic() - w0))
+        p2.send_signal(signal.SIGTERM)
+        p2.wait(timeout=30)
     res = {"date": time.strftime("%Y-%m-%d"), "seconds": wall, "steps": steps,
            "late_ticks": late, "publish_periods": int(wall * 100), "ticks": ticks,
            "late_tick_fraction": late / (wall * 100),
            "late_wakes": int(diag.get("late_wakes", 0)) - wakes0,
-           "cpu_fraction_of_one_core": cpu / wall, "end_displacement_rate_hz": a.end_rate,
+           "cpu_fraction_of_one_core": statistics.median(cpu_runs), "cpu_runs": cpu_runs,
+           "end_displacement_rate_hz": a.end_rate,
            "sim_minus_wall_s": drift, "latency_ms_median": statistics.median(latencies) if latencies else None,
            "latency_ms_p95": sorted(latencies)[int(0.95 * (len(latencies) - 1))] if latencies else None,
            "pulses": len(latencies), "step_cost_us": float(diag["step_cost_us"]),

@@ -15,6 +15,14 @@ ROOT = os.path.dirname(HERE)
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
 
 
+def _runs(res) -> str:
+    """' (median of 3 runs: 36, 38, 37 %)' when the CPU share was measured more than once."""
+    runs = res.get("cpu_runs", [])
+    if len(runs) < 2:
+        return ""
+    return f" (median of {len(runs)} runs: " + ", ".join(f"{100 * r:.0f}" for r in runs) + " %)"
+
+
 def _load(name):
     p = os.path.join(HERE, f"results_{name}.json")
     return json.load(open(p)) if os.path.exists(p) else None
@@ -158,7 +166,8 @@ def render() -> str:
               f"{node.get('late_wakes', 0)} of {node.get('ticks', 0):,} wakes more than a wake period "
               f"({max(1.0, min(10.0, 1e3 / node['end_displacement_rate_hz'])):g} ms) late), "
               f"{100 * node['cpu_fraction_of_one_core']:.0f} % "
-              f"of one core, simulation clock − wall clock {1e3 * node['sim_minus_wall_s']:+.1f} ms at the end, "
+              f"of one core{_runs(node)}, simulation clock − wall clock "
+              f"{1e3 * node['sim_minus_wall_s']:+.1f} ms at the end, "
               f"force → first published response median {node['latency_ms_median']:.1f} ms "
               f"(p95 {node['latency_ms_p95']:.1f} ms, {node['pulses']} pulses).", ""]
         fast = node.get("sim_time_mode") or next(
@@ -169,7 +178,8 @@ def render() -> str:
         for extra in node.get("extra_runs", []):
             L += [f"* same, end_displacement at {extra['end_displacement_rate_hz']:g} Hz, "
                   f"{extra['seconds']:.0f} s: latency median {extra['latency_ms_median']:.1f} ms "
-                  f"(p95 {extra['latency_ms_p95']:.1f}), {100 * extra['cpu_fraction_of_one_core']:.0f} % of a core."]
+                  f"(p95 {extra['latency_ms_p95']:.1f}), {100 * extra['cpu_fraction_of_one_core']:.0f} % of a core"
+                  f"{_runs(extra)}."]
         L.append("")
     if peers:
         r = peers.get("ross", {})

@@ -389,8 +389,14 @@ class ShaftNode(Node):
         the tick: the simulation trails the clock by less than a tick, so it
         acts from its stamp's step all the same, and a 1 kHz controller does
         not cost a thousand small advances a second."""
-        clock = self._schedule = RealTime(self.dt, self.rtf, self.steps_per_pub, self.steps_per_end,
-                                       time.monotonic())
+        start = time.monotonic()
+        if self.clock_source == "system":
+            # stamps from the instant the schedule starts: anchored in start()
+            # instead, a thread that began a few ms late (the first modes were
+            # being solved) stamped every sample those ms before it was stepped
+            with self.lock:
+                self.stamp_offset = self._ros_now() - (self.t_base + self.plant.t)
+        clock = self._schedule = RealTime(self.dt, self.rtf, self.steps_per_pub, self.steps_per_end, start)
         while not self._stop.is_set():
             timeout = clock.timeout(time.monotonic())
             if timeout > 0:
