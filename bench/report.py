@@ -69,7 +69,7 @@ def render_substeps(sub) -> list:
           "", f"At s = {d} an output step in bulk costs {sub['bulk_cost_ratio_default_vs_1']:.2f}× that of "
           f"s = 1; a single step (advance(1), held input) "
           f"{sub['single_cost_ratio_default_vs_1']:.1f}× (a step of a deferred block: the rows of its outputs, "
-          f"the state formed once per block; s = 1 takes explicit steps).", ""]
+          f"the state formed once per block).", ""]
     return L
 
 

@@ -50,6 +50,10 @@ class RealTime:
         """Steps the clock has reached since the start."""
         return int((now - self.t0) * self.rtf / self.dt + 1e-9)
 
+    def owed(self, now: float) -> int:
+        """Steps the clock has reached and the plant has not taken."""
+        return self.due(now) - self.done
+
     def woke(self, now: float) -> int:
         """A wake at ``now``: counts it if late; returns the steps owed."""
         late = now - self.next_wake
@@ -57,7 +61,7 @@ class RealTime:
             self.late_ticks += 1
         if late > self.tick:
             self.late_wakes += 1
-        return self.due(now) - self.done
+        return self.owed(now)
 
     def took(self, n: int) -> None:
         self.done += int(n)

@@ -302,14 +302,13 @@ class NewmarkGL:
         rec = None if record_dofs is None else tuple(int(i) for i in np.atleast_1d(record_dofs))
         saved = self._snapshot()
         try:
-            # a few explicit steps (35 µs each) cost less than one product with
-            # the 604-dimensional propagator (105 µs); with substeps an output
-            # step is many explicit steps, and the composed map is cheaper
             at = [int(a) for a in at]
             if at and (rec is None or not 0 < at[0] <= at[-1] <= n
                        or any(b <= a for a, b in zip(at, at[1:]))):
                 raise ValueError(f"at must be increasing step numbers in 1..{n} (with record_dofs)")
-            if self.history_kind == "soe" and (n > 3 or self.substeps > 1):
+            # soe: the propagator, also for a single step (a step of a deferred
+            # block, ~45 µs, costs less than an explicit step, ~70 µs)
+            if self.history_kind == "soe":
                 out = self._propagator().advance(n, F, y, rec, at)
             else:
                 out = self._loop(n, F, y, rec, at)
@@ -442,7 +441,7 @@ class SOEPropagator:
     of m output steps.
     """
 
-    BLOCKS = (40, 10, 8, 5, 4, 2, 1)   # 10: the 100 Hz tick; 5: the fast wake; 8..1: the rest
+    BLOCKS = (40, 10, 8, 5, 4, 2, 1)   # 40: a deferred block; 10: the 100 Hz tick; 8..1: the rest
     # the state X, part by part: displacement, velocity, acceleration (N each),
     # base displacement at the last step and damper force (B each), the
     # exact GL window (B × K) and the exponential tail (B × L)
@@ -532,9 +531,39 @@ class SOEPropagator:
     def _input_terms(self, w):
         """G_m w per block size m, and P w of the outputs: reused while the
         input is held (most advances of a node), computed when it changes."""
-        if self._w is None or not np.array_equal(self._w, w):
+        if self._w is None or self._w.tobytes() != w.tobytes():
             self._w, self._gw, self._pw = w, {}, {}
         return self._gw, self._pw
+
+    def _output_rows(self, w, key):
+        """(O, P w, nr): the output rows of ``key`` and their input term for w."""
+        O, P, nr = self._outputs(key)
+        _gws, pws = self._input_terms(w)
+        if key not in pws:
+            pws[key] = P @ w
+        return O, pws[key], nr
+
+    def _blocks(self, X, w, n, rows=None, out=None):
+        """n steps with w held from X, in blocks of T^m (largest first): the
+        state after them and the max |z| over the blocks' windows (the last
+        min(K, m·substeps) internal samples of each); with ``rows`` (O, P w,
+        nr) every step's outputs into ``out`` (n, nr)."""
+        gws, _pws = self._input_terms(w)
+        B, K, sub = self.ig.B, self.K, self.ig.substeps
+        zmax, done = np.zeros(B), 0
+        for m in self.BLOCKS:
+            while n - done >= m:
+                Tm, Gm = self.powers[m]
+                if m not in gws:
+                    gws[m] = Gm @ w
+                if rows is not None:
+                    O, Pw, nr = rows
+                    out[done:done + m] = (O[:m * nr] @ X + Pw[:m * nr]).reshape(m, nr)
+                X = Tm @ X + gws[m]
+                done += m
+                win = X[self.part["window"]].reshape(B, K)[:, :min(K, m * sub)]
+                zmax = np.maximum(zmax, np.abs(win).max(axis=1))
+        return X, zmax
 
     def advance(self, n, F, y, rec, at=()):
         """n output steps with F and y held, as steps of deferred blocks (the
@@ -603,35 +632,14 @@ class SOEPropagator:
         such stretches of the advance (None: from the formed state); their
         outputs into ``out``; returns the new [X, steps, zmax], unpacked by
         the caller when the advance needs the state itself."""
-        ig = self.ig
-        O, P, nr = self._outputs(key)
-        gws, pws = self._input_terms(w)
-        if key not in pws:
-            pws[key] = P @ w
-        Pw = pws[key]
-        B, K = ig.B, self.K
-        X, steps, zmax = (self.pack(), 0, np.zeros(B)) if hx is None else hx
-        start = done
-        for m in self.BLOCKS:
-            while target - done >= m:
-                Tm, Gm = self.powers[m]
-                if m not in gws:
-                    gws[m] = Gm @ w
-                out[done:done + m] = (O[:m * nr] @ X + Pw[:m * nr]).reshape(m, nr)
-                X = Tm @ X + gws[m]
-                done += m
-                # the window: the last min(K, m·substeps) internal samples of z
-                win = X[self.part["window"]].reshape(B, K)[:, :min(K, m * ig.substeps)]
-                zmax = np.maximum(zmax, np.abs(win).max(axis=1))
-        return [X, steps + done - start, zmax]
+        X, steps, zmax = (self.pack(), 0, np.zeros(self.ig.B)) if hx is None else hx
+        X, z = self._blocks(X, w, target - done, self._output_rows(w, key), out[done:target])
+        return [X, steps + target - done, np.maximum(zmax, z)]
 
     def _begin(self, w, key) -> "_Deferred":
         """A deferred block from the integrator's (formed) state, input w."""
-        O, P, nr = self._outputs(key)
-        _gws, pws = self._input_terms(w)
-        if key not in pws:
-            pws[key] = P @ w
-        return _Deferred(self, key, self.pack(), w, (O, P, nr), pws[key])
+        O, Pw, nr = self._output_rows(w, key)
+        return _Deferred(self, key, self.pack(), w, (O, self._outputs(key)[1], nr), Pw)
 
     def _g_columns(self, c: int) -> np.ndarray:
         """G_m[:, c] for m = 0..block (row m), G_m = Σ_{i<m} T^i Bw: what a
@@ -648,15 +656,7 @@ class SOEPropagator:
     def form(self, d: "_Deferred") -> None:
         """The state d.k steps into the deferred block d, into the integrator."""
         ig = self.ig
-        X, left = d.X0, d.k
-        gws, _pws = self._input_terms(d.w0)
-        for m in self.BLOCKS:                       # T^k X_0 + G_k w_0, as binary-ish blocks
-            while left >= m:
-                Tm, Gm = self.powers[m]
-                if m not in gws:
-                    gws[m] = Gm @ d.w0
-                X = Tm @ X + gws[m]
-                left -= m
+        X, _z = self._blocks(d.X0, d.w0, d.k)       # T^k X_0 + G_k w_0 (its windows are not the run's)
         for j, cols, vals in d.deltas:              # + Σ_j G_{k-j} δ_j, column by column
             for c, v in zip(cols, vals):
                 X = X + v * self._g_columns(c)[d.k - j]

@@ -13,8 +13,8 @@ its next tick *and* the next input, the way ``rclpy.wait_for_message``
 waits on a subscription.  An input is handled between two steps, in the
 thread that steps, so the plant's state needs no hand-over.
 
-The messages are taken as CDR bytes: deserialised once for the handler, and
-recorded as they crossed the wire.
+The messages are taken as CDR bytes: the handlers read them directly
+(``ros.messages``) and the recording keeps them as they crossed the wire.
 """
 from __future__ import annotations
 

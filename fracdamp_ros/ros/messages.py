@@ -37,6 +37,11 @@ from ..mcap_log.schemas import Raw
 ENCAPSULATION = b"\x00\x01\x00\x00"     # CDR, little endian
 
 
+def _stamp_bytes(ns: int) -> bytes:
+    """A builtin_interfaces/Time (sec, nanosec) at ``ns`` as little-endian CDR."""
+    return struct.pack("<iI", *divmod(int(ns), 1_000_000_000))
+
+
 class _Writer:
     """Appends CDR fields, keeping the alignment."""
 
@@ -52,17 +57,12 @@ class _Writer:
 
     def stamp(self, ns: int) -> None:
         self.align(4)
-        sec, nsec = divmod(int(ns), 1_000_000_000)
-        self.buf += struct.pack("<iI", sec, nsec)
+        self.buf += _stamp_bytes(ns)
 
     def string(self, s: str) -> None:
         b = s.encode() + b"\0"
         self.u32(len(b))
         self.buf += b
-
-    def f64(self, *values) -> None:
-        self.align(8)
-        self.buf += struct.pack(f"<{len(values)}d", *values)
 
     def f64_seq(self, values) -> None:
         a = np.ascontiguousarray(values, dtype="<f8").ravel()
@@ -160,9 +160,7 @@ def point_stamped(stamp_ns: int, frame_id: str, x: float, y: float, z: float = 0
         w.string(frame_id)
         w.align(8)
         _PREFIX[key] = bytes(w.buf[12:])
-    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-    return Raw(PointStamped, ENCAPSULATION + struct.pack("<iI", sec, nsec) + _PREFIX[key]
-               + struct.pack("<3d", x, y, z))
+    return Raw(PointStamped, ENCAPSULATION + _stamp_bytes(stamp_ns) + _PREFIX[key] + struct.pack("<3d", x, y, z))
 
 
 def table(dims, data) -> Raw:
@@ -214,8 +212,7 @@ class JointStates:
         self.n = len(names)
 
     def build(self, stamp_ns: int, position, velocity) -> Raw:
-        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-        w = _Writer(ENCAPSULATION + struct.pack("<iI", sec, nsec) + self._tail)
+        w = _Writer(ENCAPSULATION + _stamp_bytes(stamp_ns) + self._tail)
         w.f64_seq(position)
         w.f64_seq(velocity)
         w.f64_seq(())                       # effort
@@ -255,7 +252,7 @@ class ShaftMarkers:
             b.color = ColorRGBA(r=0.2, g=0.4, b=0.8, a=0.8)
             arr.markers.append(b)
         data = bytes(serialize_message(arr))
-        stamp = struct.pack("<iI", self._SEC, self._NSEC)
+        stamp = _stamp_bytes(self._SEC * 1_000_000_000 + self._NSEC)
         self._stamps = [i for i in range(len(data)) if data.startswith(stamp, i)]
         first = struct.pack("<3d", x[0], marks[0], 0.0)
         at = data.find(first)
@@ -270,9 +267,9 @@ class ShaftMarkers:
     def build(self, stamp_ns: int, y) -> Raw:
         """The markers at ``stamp_ns`` with the line's y (m, already scaled)."""
         buf = bytearray(self._template)
-        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        stamp = _stamp_bytes(stamp_ns)
         for off in self._stamps:
-            struct.pack_into("<iI", buf, off, sec, nsec)
+            buf[off:off + 8] = stamp
         pts = np.frombuffer(buf, dtype="<f8", count=3 * self.n - 2, offset=self._y)
         pts[::3] = y
         return Raw(MarkerArray, bytes(buf))

@@ -357,9 +357,7 @@ class ShaftNode(Node):
 
     def start(self):
         self._t_start = time.monotonic()
-        if self.clock_source == "system":       # the stamps count from now, when the clock starts
-            self.stamp_offset = self._ros_now() - (self.t_base + self.plant.t)
-        self._thread.start()
+        self._thread.start()          # a free real-time run anchors its stamps where its schedule starts
 
     def stop(self):
         self._stop.set()
@@ -430,9 +428,7 @@ class ShaftNode(Node):
         trails it by up to a tick: the elapsed steps are taken with the old
         input, then the new one gets a step of its own, published at once)."""
         k, clock = self._next_step(), self._schedule
-        if clock is not None:
-            k += max(0, clock.due(time.monotonic()) - clock.done)
-        return k
+        return k if clock is None else k + max(0, clock.owed(time.monotonic()))
 
     def _input_due_now(self) -> bool:
         with self.lock:
@@ -584,9 +580,10 @@ class ShaftNode(Node):
                 return 0
             t_start = time.perf_counter()
             steps_before = self.plant.n_steps
-            first = self.steps_per_pub - steps_before % self.steps_per_pub   # the publish ticks in it
+            # the advance's publish ticks (0-based steps of it: run step steps_before + i + 1)
+            ticks = range((-steps_before - 1) % self.steps_per_pub, n, self.steps_per_pub)
             try:
-                out = self.plant.advance(n, at=range(first, n + 1, self.steps_per_pub))
+                out = self.plant.advance(n, at=[i + 1 for i in ticks])
             except NumericalDivergence as e:
                 self.stats["divergences"] += 1
                 self.paused_reason = f"numerical divergence: {e}; plant paused, call reset"
@@ -596,7 +593,7 @@ class ShaftNode(Node):
             self.stats["step_cost_us"] = 0.9 * self.stats["step_cost_us"] + 0.1 * cost if self.stats["steps"] else cost
             self.stats["steps"] += n
             self.stats["ticks"] += 1
-            self._publish_steps(out, out.t + (self.t_base + self.stamp_offset), steps_before)
+            self._publish_steps(out, out.t + (self.t_base + self.stamp_offset), steps_before, ticks)
             if dur > 0 and self.t_base + self.plant.t >= dur - 0.5 * self.dt:
                 self.get_logger().info(f"run.duration {dur:g} s reached: stopping")
                 self._stop.set()
@@ -604,11 +601,12 @@ class ShaftNode(Node):
             return n
 
     # ----------------------------------------------------------- publishing
-    def _publish_steps(self, out, stamps, steps_before):
+    def _publish_steps(self, out, stamps, steps_before, ticks):
         """The outputs of an advance (``stamps``: its steps' stamps, s), in
         stamp order: end_displacement at its rate, /clock at every tick and
         at the end, and at every publish tick the bearing forces, state,
-        modal quantities (and markers).  Step i of the advance is run step
+        modal quantities (and markers) at the ``ticks`` (the states of
+        ``out`` are theirs).  Step i of the advance is run step
         steps_before + i + 1."""
         n = stamps.size
         ends = range((-steps_before - 1) % self.steps_per_end, n, self.steps_per_end)
@@ -622,7 +620,6 @@ class ShaftNode(Node):
             end = self._end_msg(t, out.end_displacement[i])
             self._last_end = (end, t)
             msgs.append((t, self.pub_end, "end_displacement", end))
-        ticks = range((-steps_before - 1) % self.steps_per_pub, n, self.steps_per_pub)
         if self.pub_clock is not None:                   # every tick, and the end of the advance
             for i in ticks if ticks and ticks[-1] == n - 1 else [*ticks, n - 1]:
                 msgs.append((float(stamps[i]), self.pub_clock, "/clock", messages.clock(_ns(stamps[i]))))
