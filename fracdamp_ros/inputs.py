@@ -180,7 +180,7 @@ class InputSchedule:
             sup = last[rec.key] is not rec
             out.append(rec._replace(step=step, superseded=sup))
             self.counts["superseded" if sup else "applied"] += 1
-            self.counts["late"] += int(rec.late and not sup)
+            self.counts["late"] += int(rec.late)      # applied or superseded: late is apart
         return out
 
     def clear(self) -> None:

@@ -58,9 +58,12 @@ PARAMS = {
                           (0.0, 1e9), True),
     "mcap.max_size_mb": (0.0, "start a new numbered file when a file reaches this size (MB); "
                          "0 = no limit", (0.0, 1e7), True),
-    "sync.mode": ("free", f"one of {SYNC_MODES}: run against the clock, or release each "
-                  "end_displacement sample only when every sync.inputs topic has answered it", None, True),
-    "sync.inputs": (["force"], f"lockstep: the topics that must answer each sample (of {SYNC_TOPICS})", None, True),
+    "sync.mode": ("free", f"one of {SYNC_MODES}: run against the clock; lockstep: release each "
+                  "end_displacement sample only when every sync.inputs topic has answered it (a message "
+                  "stamped within its period); follow: run up to the newest stamp every sync.inputs topic "
+                  "has sent, never past it (open-loop sources such as excite)", None, True),
+    "sync.inputs": (["force"], f"lockstep/follow: the topics that must answer each sample or cover the "
+                    f"time the plant runs to (of {SYNC_TOPICS})", None, True),
     "sync.timeout": (1.0, "lockstep: wall seconds to wait for an answer before going on with the held "
                      "inputs (0 = for ever; counted only after the first answer)", (0.0, 3600.0), True),
     "clock.publish": (True, "with real_time_factor 0: publish /clock (one clock source per domain); "

@@ -6,7 +6,8 @@ clock.  The node's simulation thread asks them what to do and does it.
   real-time factor (no drift: counted from the start, not per wake), the
   wake times of the ticks, and the late ticks and wakes.
 * :func:`steps_until` : the steps left before ``run.duration``.
-* :class:`Answers`: lockstep, which topics have answered a sample.
+* :class:`Answers`: lockstep, which topics have answered the pending sample.
+* :class:`Follow`: follow, how far the inputs' stamps let the plant run.
 """
 from __future__ import annotations
 
@@ -35,6 +36,7 @@ class RealTime:
         self.tick = min(steps_per_pub, max(steps_per_end, floor)) * self.dt / self.rtf
         self.pub_period = steps_per_pub * self.dt / self.rtf
         self.late_ticks = self.late_wakes = 0
+        self.stall_s = 0.0          # the longest stall (a wake that late, s of wall time) since the start
         self.restart(now)
 
     def restart(self, now: float) -> None:
@@ -55,13 +57,20 @@ class RealTime:
         return self.due(now) - self.done
 
     def woke(self, now: float) -> int:
-        """A wake at ``now``: counts it if late; returns the steps owed."""
+        """A wake at ``now``: counts every publish period it missed as a late
+        tick (a stall of 2 s at 100 Hz: 199), a wake later than a tick as a
+        late wake, and keeps the longest stall; returns the steps owed."""
         late = now - self.next_wake
         if late > self.pub_period:
-            self.late_ticks += 1
+            self.late_ticks += int(late / self.pub_period + 1e-9)
+            self.stall_s = max(self.stall_s, late)
         if late > self.tick:
             self.late_wakes += 1
         return self.owed(now)
+
+    def behind(self, now: float) -> bool:
+        """More than a publish period of steps owed: still catching up."""
+        return self.owed(now) * self.dt / self.rtf > self.pub_period
 
     def took(self, n: int) -> None:
         self.done += int(n)
@@ -85,24 +94,70 @@ def steps_until(duration: float, run_time: float, dt: float, n: int) -> int:
 
 
 class Answers:
-    """Lockstep: the newest stamp (run time) each topic in ``topics`` has
-    sent.  Sample t_n is answered once every topic has a stamp ≥ t_n (half a
-    step of slack for rounding); a zero stamp ("now") answers only sample 0.
-    The timeout counts only once some answer was seen (discovery does not
-    trip it)."""
+    """Lockstep: the sample pending at t_n (``expect``) is released once
+    every topic in ``topics`` has sent, while it was pending, a message
+    stamped within its period [t_n, t_n + period) (a thousandth of a step
+    of slack for the rounding of stamps to nanoseconds).  A zero stamp ("now") answers sample 0 only.  A message
+    answers at most one sample, and only the pending one: one stamped ahead
+    acts at its own step and releases nothing (a single message stamped 5 s
+    ahead cannot open the loop for 5 s), one stamped before acts at once,
+    late.  The timeout counts only once some answer was seen (discovery
+    does not trip it)."""
 
-    def __init__(self, topics, dt: float):
-        self.newest = {t: -math.inf for t in topics}
+    def __init__(self, topics, dt: float, period: float | None = None):
+        self.topics = tuple(topics)
         self.dt = float(dt)
+        self.period = float(period if period is not None else dt)
+        self.t_n = 0.0
+        self.got = set()
         self.seen = False
 
-    def answer(self, topic: str, stamp: float | None) -> None:
-        if topic in self.newest:
-            self.newest[topic] = max(self.newest[topic], 0.0 if stamp is None else stamp)
-            self.seen = True
+    def expect(self, t_n: float) -> None:
+        """Sample t_n (run time, s) is published and waits for its answers."""
+        if t_n != self.t_n:
+            self.t_n, self.got = float(t_n), set()
 
-    def answered(self, t_n: float) -> bool:
-        return all(s >= t_n - 0.5 * self.dt for s in self.newest.values())
+    def answer(self, topic: str, stamp: float | None) -> bool:
+        """A message on ``topic`` stamped ``stamp`` (run time; None: "now");
+        True if it answers the pending sample."""
+        if topic not in self.topics:
+            return False
+        self.seen = True
+        s = 0.0 if stamp is None else stamp
+        if stamp is None and self.t_n != 0.0:
+            return False
+        slack = 1e-3 * self.dt
+        if self.t_n - slack <= s < self.t_n + self.period - slack:
+            self.got.add(topic)
+            return True
+        return False
+
+    def answered(self) -> bool:
+        return all(t in self.got for t in self.topics)
 
     def timed_out(self, waited: float, timeout: float) -> bool:
         return self.seen and timeout > 0 and waited > timeout
+
+
+class Follow:
+    """Follow: an open-loop source (``excite``, a replay) stamps its inputs
+    ahead of the plant; the plant may run up to the newest stamp that every
+    topic in ``topics`` has sent, never past it, so that every input acts at
+    its stamp's step however fast or slow the source and the machine are.
+    Stamps are run time (s); an unstamped input covers nothing."""
+
+    def __init__(self, topics, dt: float):
+        self.newest = {t: None for t in topics}
+        self.dt = float(dt)
+
+    def answer(self, topic: str, stamp: float | None) -> None:
+        if topic in self.newest and stamp is not None:
+            old = self.newest[topic]
+            self.newest[topic] = stamp if old is None else max(old, stamp)
+
+    def limit(self) -> int | None:
+        """The run step the plant may run up to (it may take the steps
+        before it); None until every topic has sent a stamp."""
+        if any(s is None for s in self.newest.values()):
+            return None
+        return min(math.ceil(s / self.dt - 1e-9) for s in self.newest.values())

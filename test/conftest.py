@@ -1,10 +1,15 @@
-"""Test isolation: DDS stays on loopback, in a domain of this run's own."""
+"""Test isolation: DDS stays on loopback, in a domain of this run's own
+(with pytest-xdist, one per worker, none equal to the one the run was given)."""
 import os
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 if int(os.environ["ROS_DOMAIN_ID"]) > 101:
     os.environ["ROS_DOMAIN_ID"] = str(int(os.environ["ROS_DOMAIN_ID"]) % 100 + 1)
+_worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+if _worker.startswith("gw"):
+    _base = int(os.environ["ROS_DOMAIN_ID"])
+    os.environ["ROS_DOMAIN_ID"] = str((_base + 1 + int(_worker[2:])) % 102)   # 0..101, never _base
 
 import sys  # noqa: E402
 
@@ -12,6 +17,7 @@ import sys  # noqa: E402
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
 
+import pathlib  # noqa: E402
 import shutil  # noqa: E402
 import subprocess  # noqa: E402
 
@@ -23,7 +29,14 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 @pytest.fixture(scope="session")
 def install(tmp_path_factory):
-    """colcon build of a copy of the sources into a temporary workspace."""
+    """The package as colcon installs it: ``scripts/test.sh`` has just built
+    it into ./install and says so in FRACDAMP_INSTALL (one build per run);
+    otherwise a colcon build of a copy of the sources into a temporary
+    workspace."""
+    given = os.environ.get("FRACDAMP_INSTALL")
+    if given:
+        assert (pathlib.Path(given) / "fracdamp_ros" / "lib" / "fracdamp_ros" / "shaft_node").exists(), given
+        return pathlib.Path(given)
     ws = tmp_path_factory.mktemp("ws")
     src = ws / "src" / "fracdamp_ros"
     shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(

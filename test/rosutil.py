@@ -1,4 +1,6 @@
-"""Helpers for the tests that start the installed plant as a separate process."""
+"""Helpers for the tests that start the installed plant as a separate
+process.  rclpy and the message packages are imported where they are used,
+so that a pure test may import this module where rclpy is not installed."""
 import contextlib
 import os
 import signal
@@ -6,12 +8,21 @@ import subprocess
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped, WrenchStamped
-import rclpy
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def stamp(t: float):
+    """A builtin_interfaces/Time of ``t`` seconds (ns exact)."""
+    from builtin_interfaces.msg import Time
+    sec, ns = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return Time(sec=sec, nanosec=ns)
+
+
+def recorded(path, topic):
+    """The messages of ``topic`` (by the end of its channel name) in one MCAP
+    file, decoded by mcap_ros2 (an independent reader), in log-time order."""
+    from mcap_ros2.reader import read_ros2_messages
+    return [m for m in read_ros2_messages(str(path)) if m.channel.topic.endswith("/" + topic)]
 
 
 def _env(install):
@@ -20,6 +31,8 @@ def _env(install):
     env["PYTHONPATH"] = os.pathsep.join(site + [env.get("PYTHONPATH", "")])
     env["AMENT_PREFIX_PATH"] = os.pathsep.join([str(install / "fracdamp_ros"), sys.prefix])
     env["PYTHONUNBUFFERED"] = "1"
+    # the entry points on PATH, as after sourcing install/setup.bash
+    env["PATH"] = os.pathsep.join([str(install / "fracdamp_ros" / "bin"), env.get("PATH", "")])
     return env
 
 
@@ -37,6 +50,7 @@ def start_node(install, tmp_path, *params, ns="/rig", params_files=()):
 
 
 def spin_until(node, pred, timeout=15.0):
+    import rclpy
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.02)
@@ -60,6 +74,7 @@ class Diag:
     """Latest /diagnostics values of one plant."""
 
     def __init__(self, ros, hw):
+        from diagnostic_msgs.msg import DiagnosticArray
         self.values, self.level, self.message = {}, None, ""
         self.sub = ros.create_subscription(DiagnosticArray, "/diagnostics", self._cb, 10)
         self.hw = hw
@@ -87,6 +102,8 @@ def step_response(ros, ns, frame_id, force, n):
     """Send a held force to the plant in ``ns`` and return its end
     displacement at each of the n steps from the first one that saw it, as
     (j, value) for every sample received (keyed by the stamps, in ms)."""
+    from geometry_msgs.msg import PointStamped, WrenchStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     samples = {}
 
     def on_end(m):

@@ -1,7 +1,7 @@
 """The node's schedules with a fake clock (no ROS, no threads)."""
 import pytest
 
-from fracdamp_ros.scheduler import Answers, RealTime, steps_until
+from fracdamp_ros.scheduler import Answers, Follow, RealTime, steps_until
 
 
 def test_steps_owed_follow_the_clock_without_drift():
@@ -28,7 +28,7 @@ def test_late_ticks_and_wakes_are_counted_and_not_made_up_twice():
     clock.schedule(0.0015)
     assert clock.next_wake == pytest.approx(0.0020)
     owed = clock.woke(0.0200)                                          # an 18 ms stall
-    assert (clock.late_ticks, clock.late_wakes, owed) == (1, 1, 37)
+    assert (clock.late_ticks, clock.late_wakes, owed) == (3, 1, 37)           # 18 ms: 3 periods of 5 ms
     clock.took(owed)
     clock.schedule(0.0200)
     assert clock.next_wake == pytest.approx(0.0210)                    # the next boundary, not the missed ones
@@ -63,18 +63,54 @@ def test_steps_until_the_run_duration(duration, run_time, n, expect):
     assert steps_until(duration, run_time, 1e-3, n) == expect
 
 
-def test_lockstep_answers():
-    a = Answers(["force", "base_excitation_stamped"], dt=1e-3)
-    assert not a.answered(0.0) and not a.timed_out(10.0, 1.0)           # nothing seen: no timeout yet
-    a.answer("force", None)                                            # "now" answers sample 0 only
-    assert not a.answered(0.0)
-    a.answer("base_excitation_stamped", 0.0)
-    assert a.answered(0.0) and not a.answered(0.001)
-    a.answer("force", 0.003)                                           # queued ahead: answers up to 3 ms
-    a.answer("base_excitation_stamped", 0.003 - 1e-12)                # (rounding slack)
-    assert a.answered(0.003) and not a.answered(0.004)
-    a.answer("force", 0.001)                                           # an older one does not go back
-    assert a.answered(0.003)
-    a.answer("not_a_sync_topic", 99.0)
-    assert not a.answered(0.004)
+def test_lockstep_answers_release_only_the_pending_sample():
+    a = Answers(["force", "base_excitation_stamped"], dt=1e-3, period=2e-3)
+    a.expect(0.0)
+    assert not a.answered() and not a.timed_out(10.0, 1.0)             # nothing seen: no timeout yet
+    assert a.answer("force", None)                                     # "now" answers sample 0 only
+    assert not a.answered()
+    assert a.answer("base_excitation_stamped", 0.0019)                 # within [t_0, t_0 + period)
+    assert a.answered()
+    a.expect(0.002)
+    assert not a.answered()
+    assert not a.answer("force", None)                                 # "now" no longer answers
+    assert not a.answer("force", 5.0)                                  # 5 s ahead: releases nothing ...
+    assert not a.answer("force", 0.001)                                # ... nor does a late one
+    assert a.answer("force", 0.002 - 1e-12)                            # (rounding slack)
+    assert a.answer("base_excitation_stamped", 0.003)
+    assert a.answered()
+    a.expect(0.004)
+    for t in (0.004, 0.006, 0.008):                                    # one message per sample at most:
+        a.answer("force", t)                                           # the later ones were not pending
+        a.answer("base_excitation_stamped", t)
+    assert a.answered()
+    a.expect(0.006)
+    assert not a.answered()                                            # the 6 ms answers came too early
+    assert not a.answer("not_a_sync_topic", 0.006)
     assert a.timed_out(1.5, 1.0) and not a.timed_out(0.5, 1.0) and not a.timed_out(1e9, 0.0)
+
+
+def test_follow_runs_up_to_the_newest_stamp_every_topic_has_covered():
+    f = Follow(["force", "base_excitation_stamped"], dt=1e-3)
+    assert f.limit() is None
+    f.answer("force", 0.010)
+    f.answer("force", None)                                            # unstamped: covers nothing
+    assert f.limit() is None                                           # the base has sent nothing yet
+    f.answer("base_excitation_stamped", 0.0045)
+    assert f.limit() == 5                                              # the step its stamp acts from
+    f.answer("base_excitation_stamped", 0.020)
+    f.answer("force", 0.002)                                           # an older stamp does not go back
+    assert f.limit() == 10
+    f.answer("other", 99.0)
+    assert f.limit() == 10
+
+
+def test_a_stall_counts_every_publish_period_it_missed():
+    clock = RealTime(dt=1e-3, rtf=1.0, steps_per_pub=10, steps_per_end=10, now=0.0)
+    clock.took(clock.woke(0.01))
+    clock.schedule(0.01)
+    owed = clock.woke(2.02)                                            # stopped for 2 s (SIGSTOP)
+    assert clock.late_ticks == 200 and clock.stall_s == pytest.approx(2.0)
+    assert clock.behind(2.02)
+    clock.took(owed)
+    assert not clock.behind(2.02)

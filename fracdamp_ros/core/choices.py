@@ -14,8 +14,9 @@ HISTORIES = ("soe", "full")                           # bounded sum of exponenti
 MODELS = ("shaft", "oscillator")                      # the node's plant
 SCHEMES = ("newmark", "euler")                        # 1-DOF responses: implicit | the paper's explicit
 EXCITATIONS = ("ic", "impulse", "step", "force")      # 1-DOF responses
-SYNC_MODES = ("free", "lockstep")                     # the node: against its clock | in step with a controller
-SYNC_TOPICS = ("force", "base_excitation", "base_excitation_stamped")   # inputs lockstep can wait for
+# the node: against its clock | in step with a controller | behind an open-loop source's stamps
+SYNC_MODES = ("free", "lockstep", "follow")
+SYNC_TOPICS = ("force", "base_excitation", "base_excitation_stamped")   # inputs lockstep and follow can wait for
 
 
 def check_choice(name: str, value, choices: tuple) -> str:

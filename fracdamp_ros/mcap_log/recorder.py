@@ -85,6 +85,7 @@ class Recorder:
         self._q = queue.Queue(maxsize=queue_size)
         self._last_latched = {}      # topic -> (msg, data) of its newest message
         self._piece_start_ns = None
+        self.origin_ns = None        # log time of run time 0 (set_origin): pieces of max_duration from there
         self._closed = False
         self._open_piece()           # raises OSError: caller reports
         self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
@@ -115,16 +116,23 @@ class Recorder:
         """Finish this piece, start the next, repeat the latched channels."""
         self._finish_piece()
         self._open_piece()
-        self._piece_start_ns = t_ns
         for topic, (msg_type, data) in self._last_latched.items():
             self._w.add_message(self._channel(topic, msg_type), log_time=t_ns, data=data, publish_time=t_ns)
 
+    def set_origin(self, t_ns: int) -> None:
+        """The log time of the run's t = 0 (any thread, before its first
+        sample is written): piece k then holds [k, k + 1) × max_duration of
+        run time, whatever was logged before the run started (the latched
+        modes, parameters)."""
+        self.origin_ns = int(t_ns)
+
     def _due(self, t_ns) -> bool:
         if self._piece_start_ns is None:
-            self._piece_start_ns = t_ns
-            return False
-        if self.max_duration_ns and t_ns - self._piece_start_ns >= self.max_duration_ns:
-            return True
+            self._piece_start_ns = t_ns if self.origin_ns is None else self.origin_ns
+        if self.max_duration_ns:
+            piece = len(self.paths) - 1
+            if t_ns - self._piece_start_ns >= (piece + 1) * self.max_duration_ns:
+                return True
         return bool(self.max_size_bytes) and self._f.tell() >= self.max_size_bytes
 
     @classmethod
@@ -272,6 +280,7 @@ class Recorder:
 
 class _Disabled:
     path = None
+    origin_ns = 0
 
     def __init__(self, why):
         self.why = why
@@ -280,6 +289,9 @@ class _Disabled:
         pass
 
     write_many = write
+
+    def set_origin(self, *a, **k):
+        pass
 
     def log_parameters(self, *a, **k):
         pass

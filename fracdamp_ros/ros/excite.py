@@ -7,40 +7,101 @@ Publishes a signal (``fracdamp_ros.signals``) at ``rate`` on the relative
 ``force`` (frame ``node_<node>``) or ``base_excitation_stamped`` (two-column
 files: y_left, y_right), each message stamped with the ROS time it must act
 at and sent ``lead`` seconds ahead; the plant holds each value until the
-next (its stamped-input semantics).  Follows /clock with use_sim_time (a
-sim-time or lockstep plant).  Exits 0 when done.
+next (its stamped-input semantics).  After the signal it sends zeros for
+``settle`` seconds, the last one stamped at duration + settle: the input
+returns to rest, and a plant in ``sync.mode: follow`` runs up to that
+stamp (its last step then acts with the zero before it).
+
+With ``use_sim_time`` it follows the plant's /clock: it starts at the
+first clock value it receives (0 included: a follow or lockstep plant
+waits at 0 for its inputs) and stays ``lead`` ahead of it, so a follow run
+records the same thing on any machine.  Exits 0 when done, and quietly on
+SIGINT or SIGTERM; a bad parameter exits 2 with a message.
 """
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
 
 from ..signals import SIGNALS, samples
+from .messages import stamp_msg
 
 TARGETS = ("force", "base")
+
+# name: (default, description, range or None)
+PARAMS = {
+    "signal": ("sine", f"one of {SIGNALS}", None),
+    "target": ("force", f"one of {TARGETS}: force at node_<node>, or base_excitation_stamped", None),
+    "node": (30, "node of the force (frame node_<node>)", (0, 100000)),
+    "amplitude": (1.0, "amplitude (N, or m for the base); RMS for random", (-1e9, 1e9)),
+    "f0": (1.0, "sine frequency, chirp start (Hz)", (1e-6, 1e6)),
+    "f1": (100.0, "chirp end, random band edge (Hz)", (1e-6, 1e6)),
+    "duration": (10.0, "length of the signal (s)", (1e-6, 1e7)),
+    "rate": (1000.0, "samples per second (Hz)", (1e-3, 1e6)),
+    "lead": (0.05, "sent this long ahead of the time it acts (s)", (0.0, 10.0)),
+    "settle": (0.0, "zeros sent after the signal (s): a follow plant records the free decay", (0.0, 1e6)),
+    "width": (0.001, "impulse width (s)", (1e-9, 1e6)),
+    "period": (1.0, "impulse period (s)", (1e-9, 1e6)),
+    "seed": (0, "random seed", (0, 2**31 - 1)),
+    "file": ("", "CSV of t, value [, value] for signal file", None),
+    "scale": (1.0, "factor on the file's values", (-1e9, 1e9)),
+}
+
+
+def _descriptor(default, desc, rng) -> ParameterDescriptor:
+    """Dynamically typed, so that a value of the wrong type reaches
+    :func:`_checked` (a clear message) instead of an rclpy traceback."""
+    kind = "double; an integer is accepted" if isinstance(default, float) else type(default).__name__
+    span = f", {rng[0]:g} .. {rng[1]:g}" if rng is not None else ""
+    return ParameterDescriptor(description=f"{desc} [{kind}{span}]", dynamic_typing=True)
+
+
+def _checked(name: str, value):
+    """``value`` of parameter ``name`` as its table type, or ValueError."""
+    default, _desc, rng = PARAMS[name]
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if isinstance(default, float) and number:
+        value = float(value)
+    elif isinstance(default, int) and not (isinstance(value, int) and not isinstance(value, bool)):
+        raise ValueError(f"parameter {name} must be an integer, got {value!r}")
+    elif isinstance(default, float) or not isinstance(value, type(default)):
+        raise ValueError(f"parameter {name} must be a {'number' if isinstance(default, float) else 'string'}, "
+                         f"got {value!r}")
+    if rng is not None and not rng[0] <= value <= rng[1]:
+        raise ValueError(f"parameter {name} must be within [{rng[0]:g}, {rng[1]:g}], got {value!r}")
+    return value
 
 
 class Excite(Node):
     def __init__(self):
-        super().__init__("excite")
-        params = {name: self.declare_parameter(name, default).value for name, default in (
-            ("signal", "sine"), ("target", "force"), ("node", 30), ("amplitude", 1.0), ("f0", 1.0),
-            ("f1", 100.0), ("duration", 10.0), ("rate", 1000.0), ("lead", 0.05), ("width", 0.001),
-            ("period", 1.0), ("seed", 0), ("file", ""), ("scale", 1.0))}
-        if params["signal"] not in SIGNALS or params["target"] not in TARGETS:
-            raise ValueError(f"signal must be one of {SIGNALS} and target one of {TARGETS}")
-        self.params = p = params
-        self.tau, self.values = samples(p["signal"], float(p["rate"]), float(p["duration"]),
-                                        amplitude=float(p["amplitude"]), f0=float(p["f0"]),
-                                        f1=float(p["f1"]), width=float(p["width"]),
-                                        period=float(p["period"]), seed=int(p["seed"]), path=p["file"],
-                                        scale=float(p["scale"]))
+        super().__init__("excite", automatically_declare_parameters_from_overrides=False)
+        p = {name: _checked(name, self.declare_parameter(name, default, _descriptor(default, desc, rng)).value)
+             for name, (default, desc, rng) in PARAMS.items()}
+        if p["signal"] not in SIGNALS:
+            raise ValueError(f"signal must be one of {SIGNALS}, got {p['signal']!r}")
+        if p["target"] not in TARGETS:
+            raise ValueError(f"target must be one of {TARGETS}, got {p['target']!r}")
+        self.params = p
+        self.tau, values = samples(p["signal"], float(p["rate"]), float(p["duration"]),
+                                   amplitude=float(p["amplitude"]), f0=float(p["f0"]),
+                                   f1=float(p["f1"]), width=float(p["width"]),
+                                   period=float(p["period"]), seed=int(p["seed"]), path=p["file"],
+                                   scale=float(p["scale"]))
+        self.n_signal = self.tau.size
+        # zeros over the settle, up to the closing one at duration + settle
+        n_zero = int(round(float(p["settle"]) * float(p["rate"]))) + 1
+        self.tau = np.arange(self.n_signal + n_zero) / float(p["rate"])
+        self.values = np.concatenate([values, np.zeros((n_zero,) + values.shape[1:])])
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
         if p["target"] == "force":
             self.pub = self.create_publisher(WrenchStamped, "force", qos)
@@ -49,6 +110,19 @@ class Excite(Node):
         self.lead_ns = int(float(p["lead"]) * 1e9)   # sent this far ahead of the time it acts
         self.sent = 0
         self.t_start = None        # ROS time of τ = 0
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.clock_ns = None       # sim time: the newest /clock received (0 included)
+        if self.sim_time:
+            self.create_subscription(Clock, "/clock", self._on_clock, 10)
+
+    def _on_clock(self, msg):
+        self.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+    def _now(self):
+        """ROS time (ns), or None while a sim-time clock has not been seen."""
+        if self.sim_time:
+            return self.clock_ns
+        return self.get_clock().now().nanoseconds
 
     def message(self, k: int, stamp_ns: int):
         v = self.values[k]
@@ -59,16 +133,17 @@ class Excite(Node):
         else:
             m = Vector3Stamped()
             m.vector.x, m.vector.y = (float(v[0]), float(v[1])) if getattr(v, "ndim", 0) else (float(v), float(v))
-        m.header.stamp = Time(nanoseconds=stamp_ns).to_msg()
+        m.header.stamp = stamp_msg(stamp_ns)
         return m
 
     def step(self) -> bool:
         """Send every sample due within ``lead``; False when all are sent."""
-        now = self.get_clock().now().nanoseconds
+        now = self._now()
         if self.t_start is None:
-            if now == 0 or self.pub.get_subscription_count() == 0:
+            if now is None or (not self.sim_time and now == 0) or self.pub.get_subscription_count() == 0:
                 return True                  # no clock yet, or no plant yet
-            self.t_start = now + self.lead_ns
+            # sim time: from the plant's clock itself (it waits for us); real time: lead ahead of now
+            self.t_start = now if self.sim_time else now + self.lead_ns
         while self.sent < self.tau.size:
             stamp = self.t_start + int(round(self.tau[self.sent] * 1e9))
             if stamp - self.lead_ns > now:
@@ -79,18 +154,20 @@ class Excite(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node = None
     try:
         node = Excite()
         tty = sys.stdout.isatty()
-        while rclpy.ok() and node.step():
+        while not stop.is_set() and rclpy.ok() and node.step():
             rclpy.spin_once(node, timeout_sec=0.0005)
             if tty and node.sent % 200 == 0:
                 print(f"\rexcite {node.params['signal']}: {node.sent}/{node.tau.size}", end="", flush=True)
-        end = node.get_clock().now().nanoseconds + int(0.5e9)   # let the reliable writer deliver
-        while rclpy.ok() and node.get_clock().now().nanoseconds < end:
-            rclpy.spin_once(node, timeout_sec=0.01)
+        # let the reliable writer deliver (wall time: a sim-time clock may have stopped)
+        stop.wait(0.5)
         if tty:
             print(f"\rexcite {node.params['signal']}: {node.sent}/{node.tau.size} sent")
     except ValueError as e:

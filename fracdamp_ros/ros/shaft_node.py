@@ -57,7 +57,7 @@ from ..core.shaft import Shaft
 from ..inputs import InputRejected, InputSchedule, check_stamp, parse_base_excitation, parse_base_vector, parse_force
 from ..mcap_log.schemas import Raw
 from ..params import PARAMS, build_plant, plant_config, validate_changes
-from ..scheduler import Answers, RealTime, steps_until
+from ..scheduler import Answers, Follow, RealTime, steps_until
 from . import messages, parameters
 from .inbox import Inbox
 from .parameters import StartupError
@@ -140,8 +140,11 @@ class ShaftNode(Node):
         self._respond_next = False   # free mode: publish the first step after an input
         self._now_input = False      # an unstamped input ("now") arrived: step at once
         self.lockstep = self.params["sync.mode"] == "lockstep"
+        self.follow = self.params["sync.mode"] == "follow"
         self.sync_topics = tuple(self.params["sync.inputs"])
-        self._answers = Answers(self.sync_topics, self.dt)   # lockstep: who answered which sample
+        # lockstep: who answered the pending sample; follow: how far the stamps let the plant run
+        self._answers = Answers(self.sync_topics, self.dt, self.steps_per_end * self.dt)
+        self._follow = Follow(self.sync_topics, self.dt)
         self._last_end = None        # lockstep: the pending sample (Raw, stamp s), republished while waiting
         self._stop = threading.Event()
         self._restart_clock = False  # set by reset services: the sim loop restarts its clock
@@ -323,7 +326,10 @@ class ShaftNode(Node):
                 self.stats["rejected"] += 1
                 self._warn(f"{topic} rejected: {e}")
                 return
-            self._answers.answer(topic, stamp)
+            if self.lockstep:
+                self._answers.answer(topic, stamp)
+            elif self.follow:
+                self._follow.answer(topic, stamp)
             self._now_input = self._now_input or stamp is None
         self._record_input(topic, msg, info)
 
@@ -369,6 +375,8 @@ class ShaftNode(Node):
         try:
             if self.lockstep:
                 self._loop_lockstep()
+            elif self.follow:
+                self._loop_follow()
             elif self.follow_clock:
                 self._loop_external_clock()
             elif self.rtf == 0:
@@ -394,6 +402,7 @@ class ShaftNode(Node):
             # being solved) stamped every sample those ms before it was stepped
             with self.lock:
                 self.stamp_offset = self._ros_now() - (self.t_base + self.plant.t)
+        self._publish_sample()                 # the state at t = 0
         clock = self._schedule = RealTime(self.dt, self.rtf, self.steps_per_pub, self.steps_per_end, start)
         while not self._stop.is_set():
             timeout = clock.timeout(time.monotonic())
@@ -466,7 +475,9 @@ class ShaftNode(Node):
                     self._apply_due(k)
                     nxt = self.inputs.next_step()
             m = n - done if nxt is None else max(1, min(n - done, nxt - k))
-            taken = self._step(m)
+            # at most FAST_TICKS publish ticks per advance: a catch-up after a
+            # stall lets the executor (diagnostics, services) in between
+            taken = self._step(min(m, self.steps_per_pub * FAST_TICKS))
             if not taken:
                 break
             done += taken
@@ -486,6 +497,7 @@ class ShaftNode(Node):
             with self.lock:
                 if not started:
                     started, self.stamp_offset = True, now
+                    self._publish_sample()     # the state at t = 0, stamped with the first clock
                 run = self.t_base + self.plant.t
             owed = int((now - self.stamp_offset - run) / self.dt + 1e-9)
             if owed < -1 and not warned:
@@ -500,15 +512,62 @@ class ShaftNode(Node):
         (the Python cost of an advance shared by them; inputs still act from
         their steps, and parameter changes, resets and signals are served
         between advances, every ~FAST_TICKS × 0.3 ms of wall time)."""
+        self._publish_sample()                 # the state at t = 0
         while not self._stop.is_set():
             if not self._run(self.steps_per_pub * FAST_TICKS):
                 self._stop.wait(0.01)      # paused, or at run.duration
             self.inbox.wait(0.0)           # the inputs that came meanwhile (and the executor gets the GIL)
 
+    def _loop_follow(self):
+        """Follow (an open-loop source: excite, a replay): the plant runs up
+        to the newest stamp every sync.inputs topic has sent
+        (scheduler.Follow), never past it, as fast as real_time_factor
+        allows, so every input acts at its stamp's step however late it
+        arrives.  /clock is published at the end of every advance (recorded
+        only at the publish ticks, so two runs record the same), and while
+        waiting the pending sample and /clock are republished every 0.5 s
+        (not recorded), so that a source started later sees the clock."""
+        self._publish_sample()                     # t = 0, before any input
+        wall0, run0 = time.monotonic(), self._next_step()
+        last = time.monotonic()
+        wait = 0.05 if self.rtf == 0 else max(1e-3, min(0.05, self.steps_per_end * self.dt / self.rtf))
+        while not self._stop.is_set():
+            if self._restart_clock:                # reset / seismic start
+                self._restart_clock = False
+                self._publish_sample()
+                wall0, run0 = time.monotonic(), self._next_step()
+            with self.lock:
+                limit, k = self._follow.limit(), self._next_step()
+            allowed = 0 if limit is None else limit - k
+            if allowed > 0 and self.rtf > 0:       # not faster than real_time_factor allows
+                allowed = min(allowed, int((time.monotonic() - wall0) * self.rtf / self.dt + 1e-9) - (k - run0))
+            if allowed > 0:
+                if not self._run(min(allowed, self.steps_per_pub * FAST_TICKS)):
+                    self._stop.wait(0.05)          # paused (divergence), or at run.duration
+                    continue
+                if self.pub_clock is not None:     # how far it got, for a source on sim time
+                    self.pub_clock.publish(messages.clock(_ns(self._now_s())).data)
+                last = time.monotonic()
+                self.inbox.wait(0.0)               # the inputs that came meanwhile
+                continue
+            if time.monotonic() - last >= 0.5:
+                last = time.monotonic()
+                self._republish_pending()
+            self.inbox.wait(wait)                  # inputs are taken here
+
+    def _republish_pending(self):
+        """The pending sample and /clock again (a peer that started late
+        gets them), not recorded twice."""
+        raw, t_pending = self._last_end            # (_publish_sample or the last advance set it)
+        self.pub_end.publish(raw.data)
+        if self.pub_clock is not None:
+            self.pub_clock.publish(messages.clock(_ns(self._now_s())).data)
+
     def _loop_lockstep(self):
         """Sample n (every end_displacement period) is published, then held
-        until every topic in sync.inputs has a message stamped ≥ t_n (or the
-        timeout passes); the inputs then act from their stamps' steps.  With
+        until every topic in sync.inputs has sent a message stamped within
+        its period [t_n, t_n + period) (scheduler.Answers; or the timeout
+        passes); the inputs then act from their stamps' steps.  With
         real_time_factor > 0 the loop is not let faster than that."""
         period = self.steps_per_end
         timeout = float(self.params["sync.timeout"])
@@ -536,9 +595,11 @@ class ShaftNode(Node):
         """True once sample t_n is answered (or timed out); False if stopped
         or reset meanwhile.  Republishes the pending sample every 0.5 s."""
         start = last = time.monotonic()
+        with self.lock:
+            self._answers.expect(t_n)
         while not self._stop.is_set() and not self._restart_clock:
             with self.lock:
-                if self._answers.answered(t_n):
+                if self._answers.answered():
                     return True
             now = time.monotonic()
             if self._answers.timed_out(now - start, timeout):
@@ -546,11 +607,8 @@ class ShaftNode(Node):
                     self.stats["sync_timeouts"] += 1
                 return True                            # go on with the held inputs
             if now - last >= 0.5:                      # a controller that started late gets it
-                last = now                             # (_publish_sample set the message)
-                raw, t_pending = self._last_end                  # (_publish_sample set it)
-                self.pub_end.publish(raw.data)                   # not recorded twice
-                if self.pub_clock is not None:
-                    self.pub_clock.publish(messages.clock(_ns(t_pending)).data)
+                last = now
+                self._republish_pending()
             self.inbox.wait(0.05)                      # answers are taken here
         return False
 
@@ -559,6 +617,8 @@ class ShaftNode(Node):
         the state just set by a reset)."""
         with self.lock:
             t = self._now_s()
+            if self.recorder is not None and self.recorder.origin_ns is None:
+                self.recorder.set_origin(_ns(t))   # the run's t = 0: split pieces count from here
             end = self._end_msg(t, self.plant.end_displacement)
             self._last_end = (end, t)
             out = []
@@ -620,8 +680,11 @@ class ShaftNode(Node):
             end = self._end_msg(t, out.end_displacement[i])
             self._last_end = (end, t)
             msgs.append((t, self.pub_end, "end_displacement", end))
-        if self.pub_clock is not None:                   # every tick, and the end of the advance
-            for i in ticks if ticks and ticks[-1] == n - 1 else [*ticks, n - 1]:
+        if self.pub_clock is not None:
+            # every tick, and the end of the advance (follow: the ticks only, the
+            # end is published unrecorded by its loop: advances there depend on
+            # when the inputs arrived, the recording does not)
+            for i in ticks if self.follow or (ticks and ticks[-1] == n - 1) else [*ticks, n - 1]:
                 msgs.append((float(stamps[i]), self.pub_clock, "/clock", messages.clock(_ns(stamps[i]))))
         if n == 1:      # a step of its own (1 kHz samples): the sample goes out before the tick's heavier messages
             self._emit_all(msgs)
@@ -678,8 +741,11 @@ class ShaftNode(Node):
     def _publish_diagnostics(self):
         with self.lock:
             s = dict(self.stats)
-            if self._schedule is not None:         # real time: the schedule counts the late ticks
-                s["late_ticks"], s["late_wakes"] = self._schedule.late_ticks, self._schedule.late_wakes
+            sched = self._schedule
+            if sched is not None:                  # real time: the schedule counts the late ticks
+                s["late_ticks"], s["late_wakes"] = sched.late_ticks, sched.late_wakes
+            stall_s = sched.stall_s if sched is not None else 0.0
+            behind = sched is not None and sched.behind(time.monotonic())
             ic = dict(self.inputs.counts)
             hist = self.plant.history_info()
             t = self.t_base + self.plant.t          # run time: simulated seconds since the start
@@ -695,6 +761,7 @@ class ShaftNode(Node):
         self._diag_late = s["late_ticks"]
         rec_problem = self._recorder_problem()
         warn = [f"{new_late} late ticks in the last second"] if new_late else []
+        warn += [f"catching up after a stall (longest {stall_s:.3f} s)"] if behind else []
         warn += [rec_problem] if rec_problem else []
         warn += [self.modes_error] if self.modes_error else []
         st.level = DiagnosticStatus.ERROR if self.paused_reason else (
@@ -703,7 +770,7 @@ class ShaftNode(Node):
         run_wall = time.monotonic() - self._t_start
         vals = {"sim_time_s": t, "stamp_time_s": stamp_t, "real_time_factor_measured": rtf,
                 "real_time_factor_run": t / run_wall if run_wall > 0 else 0.0,
-                "late_ticks": s["late_ticks"], "late_wakes": s["late_wakes"],
+                "late_ticks": s["late_ticks"], "late_wakes": s["late_wakes"], "stall_s": stall_s,
                 "ticks": s["ticks"], "steps": s["steps"], "step_cost_us": s["step_cost_us"],
                 "bearing_swap_ms": s.get("swap_ms", 0.0),
                 "inputs_rejected": s["rejected"], "divergences": s["divergences"],
