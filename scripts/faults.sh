@@ -3,7 +3,7 @@
 # hour simulated in sim-time mode), printing its measured figures.
 # CI runs only the fast part (scripts/test.sh).
 set -eo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/.." && pwd)"
 . "$ROOT/scripts/setup.sh"
 cd "$ROOT"
 exec python -m pytest -q -s -m "slow or not slow" test/test_reliability.py "$@"

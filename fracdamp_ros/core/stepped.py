@@ -51,7 +51,8 @@ class SteppedResponse:
     a real FFT of length ``n_fft`` (the Δt grid; evaluated at z = r e^{iωΔt},
     see TAIL), or at given frequencies ``omega`` (rad/s), for any bearings.
 
-    ``inputs``: the input channels, each ``("dof", i)`` (a force or moment
+    ``M``, ``K_shaft``: the free-free shaft (its first two modes are the
+    rigid-body ones).  ``inputs``: the input channels, each ``("dof", i)`` (a force or moment
     at DOF i) or ``("base", j)`` (the base displacement under bearing j).
     ``out_dof``: the recorded DOF.
     """
@@ -68,6 +69,13 @@ class SteppedResponse:
         self.B = self.E.size
         self.out = int(out_dof)
         w2, Phi = scipy.linalg.eigh(np.asarray(K_shaft, float), np.asarray(M, float))   # Φᵀ M Φ = I, Φᵀ K Φ = diag(ω²)
+        # the free-free shaft's two rigid-body modes (translation, rotation) have
+        # ω² = 0 exactly; LAPACK returns them as ±eps·‖K‖/‖M‖ (1e-4 here, its
+        # sign and size depending on the machine's kernels), which at the
+        # lowest FFT bins put the model 3e-6 off the integrator on one machine
+        # and 1e-7 on another
+        w2 = w2.copy()
+        w2[:2] = 0.0
         # z = r e^{iωΔt}, r^-n_fft = TAIL: the FFT's wrap-around of a slowly
         # decaying (fractional, power-law) response is damped by TAIL
         if omega is None:
