@@ -24,9 +24,13 @@ export AMENT_PREFIX_PATH="$VIRTUAL_ENV"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( $$ % 100 + 1 ))}"
 mkdir -p "$ROOT/log"
-echo "[setup] colcon build (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
-( cd "$ROOT" && colcon --log-base "$ROOT/log" build --base-paths "$ROOT" \
-    --build-base "$ROOT/build" --install-base "$ROOT/install" >"$ROOT/log/colcon-build.txt" 2>&1 ) \
-  || { mkdir -p "$ROOT/log"; cat "$ROOT/log/colcon-build.txt"; echo "[setup] colcon build failed"; exit 1; }
+# scripts/test.sh builds once and sets FRACDAMP_BUILT: the README commands
+# its tests run do not rebuild ./install under the tests that use it
+if [ "${FRACDAMP_BUILT:-}" != "$ROOT" ]; then
+  echo "[setup] colcon build (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
+  ( cd "$ROOT" && colcon --log-base "$ROOT/log" build --base-paths "$ROOT" \
+      --build-base "$ROOT/build" --install-base "$ROOT/install" >"$ROOT/log/colcon-build.txt" 2>&1 ) \
+    || { mkdir -p "$ROOT/log"; cat "$ROOT/log/colcon-build.txt"; echo "[setup] colcon build failed"; exit 1; }
+fi
 # shellcheck disable=SC1091
 . "$ROOT/install/setup.bash"

@@ -57,3 +57,14 @@ def ros():
     yield node
     node.destroy_node()
     rclpy.shutdown()
+
+
+# The longest modules first: with `-n 2 --dist loadfile` (scripts/test.sh) a
+# module runs on one worker, so the one that records three runs and fits
+# them starts at once while the other worker takes the rest.
+FIRST = ("test_identify_runs.py", "test_readme.py", "test_sync.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(FIRST)}
+    items.sort(key=lambda it: rank.get(it.path.name, len(FIRST)))   # stable: the rest keep their order

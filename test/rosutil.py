@@ -88,8 +88,12 @@ class Diag:
                 self.message = s.message
 
 
-def _wait_up(ros, ns):
-    assert spin_until(ros, lambda: ("shaft", ns) in ros.get_node_names_and_namespaces(), 20)
+def _wait_up(ros, ns, proc=None, timeout=60):
+    """Until the plant in ``ns`` is on the graph, or ``proc`` has already
+    finished (a short sim-time run can be over before discovery sees it)."""
+    up = lambda: ("shaft", ns) in ros.get_node_names_and_namespaces()  # noqa: E731
+    assert spin_until(ros, lambda: up() or (proc is not None and proc.poll() is not None), timeout), (
+        f"the plant in {ns} is not on the graph after {timeout} s (hang?)")
 
 
 def _stop(proc, sig=signal.SIGTERM):
@@ -131,7 +135,7 @@ def running_node(install, tmp_path, ros, *params, ns="/rig", stop_signal=signal.
     exit code checked against ``expect_rc``)."""
     proc = start_node(install, tmp_path, *params, ns=ns, params_files=params_files)
     try:
-        _wait_up(ros, ns)
+        _wait_up(ros, ns, proc)
         yield proc
     finally:
         rc = _stop(proc, stop_signal)

@@ -63,35 +63,38 @@ def test_lockstep_closed_loop_equals_the_offline_loop_and_repeats(install, tmp_p
 
 
 def test_stamped_future_inputs_act_at_their_stamp(install, tmp_path, ros):
+    """A force stamped 0.4 s and a base motion stamped 0.8 s ahead act from
+    exactly those steps.  In follow mode (the plant runs up to the stamps
+    both topics have covered), so that it holds on any machine; in free real
+    time they would act there too unless the machine made them late."""
+    from rosutil import stamp
     ns = "/stamped"
-    with running_node(install, tmp_path, ros, "end_displacement_rate:=1000.0", ns=ns):
+    with running_node(install, tmp_path, ros, "end_displacement_rate:=1000.0", "sync.mode:=follow",
+                      "real_time_factor:=0.0", "sync.inputs:=[force, base_excitation_stamped]",
+                      "run.duration:=1.2", ns=ns) as proc:
         fpub = ros.create_publisher(WrenchStamped, f"{ns}/force", 10)
         bpub = ros.create_publisher(Vector3Stamped, f"{ns}/base_excitation_stamped", 10)
-        assert spin_until(ros, lambda: fpub.get_subscription_count() and bpub.get_subscription_count())
-        now = ros.get_clock().now().nanoseconds * 1e-9
-        t_force, t_base = now + 0.4, now + 0.8                  # ROS time, ahead of the plant
-        f = WrenchStamped()
-        f.header.stamp = rclpy.time.Time(seconds=int(t_force), nanoseconds=int((t_force % 1) * 1e9)).to_msg()
-        f.header.frame_id = "node_30"
-        f.wrench.force.y = 50.0
-        b = Vector3Stamped()
-        b.header.stamp = rclpy.time.Time(seconds=int(t_base), nanoseconds=int((t_base % 1) * 1e9)).to_msg()
-        b.vector.x, b.vector.y = 1e-3, 0.0
-        fpub.publish(f)
-        bpub.publish(b)
-        spin_until(ros, lambda: ros.get_clock().now().nanoseconds * 1e-9 > t_base + 0.3, 5)
+        assert spin_until(ros, lambda: fpub.get_subscription_count() and bpub.get_subscription_count(), 30)
+        for t_f, t_b in ((0.4, 0.8), (1.2, 1.2)):         # the second pair: the same values, covering to 1.2 s
+            f = WrenchStamped()
+            f.header.stamp = stamp(t_f)
+            f.header.frame_id = "node_30"
+            f.wrench.force.y = 50.0
+            b = Vector3Stamped()
+            b.header.stamp = stamp(t_b)
+            b.vector.x, b.vector.y = 1e-3, 0.0
+            fpub.publish(f)
+            bpub.publish(b)
+        proc.wait(timeout=120)                             # it stops at run.duration
         ros.destroy_publisher(fpub)
         ros.destroy_publisher(bpub)
     applied = [rec for m in _recorded(tmp_path, "applied_inputs") for rec in json.loads(m.ros_msg.data)]
-    ends = [(m.log_time_ns * 1e-9, m.ros_msg.point.y) for m in _recorded(tmp_path, "end_displacement")]
-    t0 = ends[0][0] - 1e-3                                      # run time 0 in ROS time
-    for rec, t_stamp in zip(applied, (t_force, t_base)):
-        step = math.ceil(round((t_stamp - t0) / 1e-3, 6))       # the first step starting at or after it
-        assert not rec["late"] and abs(rec["step"] - step) <= 1, (rec, step)
-        assert rec["stamp"] == pytest.approx(t_stamp, abs=1e-6)
-    k_force = applied[0]["step"]
-    before = [w for t, w in ends if t <= t0 + k_force * 1e-3 + 1e-6]
-    after = [w for t, w in ends if t > t0 + k_force * 1e-3 + 1e-6]
+    ends = [(m.log_time_ns, m.ros_msg.point.y) for m in _recorded(tmp_path, "end_displacement")]
+    assert [(r["topic"], r["step"], r["late"]) for r in applied] == [
+        ("force", 400, False), ("base_excitation_stamped", 800, False)]
+    assert applied[0]["stamp"] == pytest.approx(0.4, abs=1e-9)
+    before = [w for t, w in ends if t <= 400_000_000]
+    after = [w for t, w in ends if t > 400_000_000]
     assert all(w == 0.0 for w in before) and after[0] != 0.0   # nothing before its step, a response at once
 
 

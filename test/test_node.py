@@ -3,7 +3,6 @@ import json
 import os
 import signal
 import subprocess
-import time
 
 import numpy as np
 import pytest
@@ -180,7 +179,7 @@ def test_sim_time_run_records_every_tick_in_log_time_order(install, tmp_path, ro
     times = [t for _topic, t, _m in rows]
     assert all(a <= b for a, b in zip(times, times[1:])), "file not in log-time order"
     states = {round(t * 1e-6): m for topic, t, m in rows if topic == "/order/shaft_state"}
-    assert sorted(states) == list(range(10, 2001, 10))         # every 10 ms tick to 2 s
+    assert sorted(states) == list(range(0, 2001, 10))          # t = 0 and every 10 ms tick to 2 s
     plant = ShaftPlant(ShaftGeometry(), dt=1e-3, substeps=DEFAULT_SUBSTEPS)
     plant.seismic_start(3e-3)
     done = 0

@@ -12,9 +12,8 @@ import signal
 import subprocess
 import threading
 
-import pytest
-
 from conftest import ROOT
+import pytest
 
 README = os.path.join(ROOT, "README.md")
 

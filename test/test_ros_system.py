@@ -205,8 +205,12 @@ def test_split_recording_pieces_stand_alone_and_read_as_one_run(install, tmp_pat
         total += n
         with AnyReader([p]) as ar:
             assert sum(1 for _ in ar.messages()) == n
-        span = (summary.statistics.message_end_time - summary.statistics.message_start_time) * 1e-9
-        assert span <= 1.0 + 0.05 or i == len(pieces) - 1
+        # piece i: the run's [i, i + 1) s (piece 0 also what was logged before t = 0: the modes)
+        ends = [m.log_time_ns for m in read_ros2_messages(str(p)) if m.channel.topic == "/split/end_displacement"]
+        if i == 0:
+            t0 = ends[0]
+        assert t0 + i * 10**9 <= ends[0] and ends[-1] < t0 + (i + 1) * 10**9, (i, ends[0] - t0, ends[-1] - t0)
+        assert i == len(pieces) - 1 or len(ends) == 100        # every 10 ms sample of its second
     assert len(ids) == 1
     run = open_run(str(pieces[1]))
     assert run.paths == [str(p) for p in pieces]
