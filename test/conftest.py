@@ -59,9 +59,9 @@ def ros():
     rclpy.shutdown()
 
 
-# The longest modules first: with `-n 2 --dist loadfile` (scripts/test.sh) a
-# module runs on one worker, so the one that records three runs and fits
-# them starts at once while the other worker takes the rest.
+# The longest modules first: with `-n 2 --dist loadgroup` (scripts/test.sh)
+# the one that records three runs and fits them (one xdist group) starts at
+# once on one worker while the other takes the rest.
 FIRST = ("test_identify_runs.py", "test_readme.py", "test_sync.py")
 
 

@@ -36,13 +36,15 @@ def _env(install):
     return env
 
 
-def start_node(install, tmp_path, *params, ns="/rig", params_files=()):
+def start_node(install, tmp_path, *params, ns="/rig", params_files=(), remaps=()):
     exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "shaft_node"
     cfg = install / "fracdamp_ros" / "share" / "fracdamp_ros" / "config" / "shaft.yaml"
     args = [str(exe), "--ros-args", "--params-file", str(cfg)]
     for f in params_files:
         args += ["--params-file", str(f)]
     args += ["-r", f"__ns:={ns}", "-p", f"mcap.directory:={tmp_path}"]
+    for r in remaps:
+        args += ["-r", r]
     for p in params:
         args += ["-p", p]
     log = open(tmp_path / f"node{ns.replace('/', '_')}.log", "w")

@@ -9,11 +9,12 @@ import pytest
 
 pytest.importorskip("rclpy")
 from rosutil import _env, _stop, _wait_up, start_node  # noqa: E402
+from rosutil import recorded as messages_of  # noqa: E402
 
 from fracdamp_ros.analysis.identify import identify, load_run  # noqa: E402
 from fracdamp_ros.core.shaft import ShaftGeometry  # noqa: E402
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("identify_runs")]   # one worker: one recording
 GEOM = ShaftGeometry()
 MID = GEOM.elements // 2
 CHIRP_S, SETTLE_S = 20.0, 2.0
@@ -41,13 +42,15 @@ def recorded(install, tmp_path_factory, ros):
                       f"run.duration:={CHIRP_S + SETTLE_S}"] + [
                 f"bearing_{side}.{q}:={float(v)}" for side, b in (("left", left), ("right", right))
                 for q, v in zip(("k", "c", "alpha"), b)]
-            procs[name] = start_node(install, d, *params, ns=f"/{name}")
+            # one clock per plant and its excite (three sim-time clocks in one domain would mix)
+            procs[name] = start_node(install, d, *params, ns=f"/{name}", remaps=[f"/clock:=/{name}/clock"])
         for name in CASES:
             _wait_up(ros, f"/{name}")
-        excites = [subprocess.Popen([str(exe), "--ros-args", "-r", f"__ns:=/{name}", "-p", "use_sim_time:=true",
+        excites = [subprocess.Popen([str(exe), "--ros-args", "-r", f"__ns:=/{name}", "-r", f"/clock:=/{name}/clock",
+                                     "-p", "use_sim_time:=true",
                                      "-p", "signal:=chirp", "-p", f"node:={node}", "-p", "amplitude:=20.0",
                                      "-p", "f0:=1.0", "-p", "f1:=200.0", "-p", f"duration:={CHIRP_S}",
-                                     "-p", f"settle:={SETTLE_S}"],
+                                     "-p", f"settle:={SETTLE_S}", "-p", "lead:=0.2"],
                                     env=_env(install), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
                    for name, (_l, _r, node) in CASES.items()]
         for e in excites:     # a deadline only a hang reaches
@@ -57,7 +60,10 @@ def recorded(install, tmp_path_factory, ros):
     finally:
         rcs = {name: _stop(p) for name, p in procs.items()}
     assert all(rc == 0 for rc in rcs.values()), rcs
-    return {name: next(d.glob("*.mcap")) for name, d in dirs.items()}
+    files = {name: next(d.glob("*.mcap")) for name, d in dirs.items()}
+    for name, f in files.items():         # each one complete: every force of the chirp and its rest
+        assert len(messages_of(f, "force")) == int(CHIRP_S * 1000) + int(SETTLE_S * 1000) + 1, name
+    return files
 
 
 def _noisy(data, fraction=0.01, seed=7):

@@ -24,7 +24,7 @@ from fracdamp_ros.core.oscillator import OscillatorParams, poles  # noqa: E402
 from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("node")]   # one worker: one module plant
 
 
 def test_installed_layout(install):

@@ -16,6 +16,7 @@ from conftest import ROOT
 import pytest
 
 README = os.path.join(ROOT, "README.md")
+pytestmark = pytest.mark.xdist_group("readme")   # one worker: one scratch folder
 
 # command (its start) -> how it is checked: "run" (here, as written), "long"
 # (started, its first output seen, stopped with SIGINT), "ci" (it is what
@@ -30,7 +31,7 @@ EXEMPT = {
     "ros2 run fracdamp_ros fracdamp poles": "test_node.py::test_installed_layout (lib/fracdamp_ros/fracdamp)",
     "ros2 topic pub": "test_node.py::test_node_on_graph_and_force_pulse_matches_offline, "
                       "test_ros_system.py (base_excitation)",
-    "ros2 param set": "test_node.py::test_parameters_change_bearings_live",
+    "ros2 param set": "test_node.py::test_parameter_change_takes_effect_and_bad_one_is_rejected",
     "ros2 service call": "test_node.py::test_services_answer_with_library_numbers",
     "ros2 run fracdamp_ros excite": "test_identify_runs.py::recorded (the installed excite, follow mode)",
     "ros2 run fracdamp_ros shaft_node --ros-args --params-file config/shaft.yaml -p sync.mode:=lockstep":
