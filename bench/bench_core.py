@@ -30,7 +30,7 @@ REPEATS = 7
 
 def soe_step_cost(marks=(10**3, 10**4, 10**5, 10**6)):
     """Median µs per step of advance(1000) after the plant has run `mark` steps."""
-    p = ShaftPlant(ShaftGeometry(), BEARING, BEARING, history="soe")
+    p = ShaftPlant(ShaftGeometry(), BEARING, BEARING, history="soe", substeps=1)
     p.seismic_start(3e-3)
     out, done = {}, 0
     for mark in marks:
@@ -59,7 +59,7 @@ def full_step_cost(marks=(10**3, 10**4, 10**5, 10**6)):
     depends only on how many samples it sums)."""
     out = {}
     for mark in marks:
-        p = ShaftPlant(ShaftGeometry(), BEARING, BEARING, history="full")
+        p = ShaftPlant(ShaftGeometry(), BEARING, BEARING, history="full", substeps=1)
         p.seismic_start(3e-3)
         h = p.integrator.hist
         cap = mark + 1024
@@ -80,7 +80,7 @@ def full_step_cost(marks=(10**3, 10**4, 10**5, 10**6)):
 def soe_vs_full_error(steps=20000):
     res = {}
     for hist in ("full", "soe"):
-        p = ShaftPlant(ShaftGeometry(), BEARING, Bearing(2e4, 300.0, 0.35), history=hist)
+        p = ShaftPlant(ShaftGeometry(), BEARING, Bearing(2e4, 300.0, 0.35), history=hist, substeps=1)
         p.seismic_start(3e-3)
         p.set_force(20, 5.0)
         res[hist] = (p.advance(steps), p.integrator.history_error_bound())

@@ -85,12 +85,12 @@ def vs_ross():
         tr = _median_time(lambda: rotor.run_time_response(0.0, F, t), 3)
         res["ross_default_s"] = tr
         res["ross_us_per_step"] = tr / n_steps * 1e6
-    plant = ShaftPlant(g, Bearing(k, c, 1.0), dt=1e-3)
+    plant = ShaftPlant(g, Bearing(k, c, 1.0), dt=1e-3, substeps=1)
     plant.set_force(g.elements, 10.0)
     plant.advance(10)
 
     def ours_run():
-        p = ShaftPlant(g, Bearing(k, c, 1.0), dt=1e-3)
+        p = ShaftPlant(g, Bearing(k, c, 1.0), dt=1e-3, substeps=1)
         p.set_force(g.elements, 10.0)
         p.advance(n_steps)
     tours = _median_time(ours_run, 5)
@@ -134,7 +134,7 @@ def vs_pycaputo():
         return np.interp(t_chk, ts, xs)
 
     def run_ours(dt):
-        r = response(p, "ic", x0=1.0, dt=dt, t_end=T, history="soe")
+        r = response(p, "ic", x0=1.0, dt=dt, t_end=T, history="soe", substeps=1)
         return np.interp(t_chk, r.t, r.x)
 
     rows = []

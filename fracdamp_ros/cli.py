@@ -220,6 +220,7 @@ def cmd_sweep(a):
         spec = sweep.make_spec(axes, samples=a.samples, seed=a.seed, modes=a.modes,
                                response=not a.no_response, critical=a.critical, t_end=a.t_end,
                                steps=a.steps, substeps=a.substeps, elements=a.elements)
+    sweep.check_request(spec, a.where, a.plot)       # before anything is written into --out
     res = sweep.run_sweep(spec, a.out, workers=a.workers, scheduler=a.scheduler, batch=a.batch,
                           progress=None if not a.quiet else False)
     rows = res["rows"]

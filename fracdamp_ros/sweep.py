@@ -334,15 +334,33 @@ def region(rows: list[dict], mask: np.ndarray, variables) -> dict:
     return {v: ([min(r[v] for r in sel), max(r[v] for r in sel)] if sel else None) for v in variables}
 
 
+def check_request(spec: dict, where_expr: str | None, plot_cols) -> None:
+    """ValueError for a --where or --plot that the sweep's columns cannot
+    answer, before anything is computed or written."""
+    blank = [{c: 0.0 for c in columns(spec)}]
+    if where_expr:
+        where(blank, where_expr)
+    unknown = [c for c in plot_cols or () if c not in blank[0]]
+    if unknown:
+        raise ValueError(f"--plot: no column {unknown[0]!r} (columns: {sorted(blank[0])})")
+    if plot_cols:
+        _map_axes(spec)
+
+
+def _map_axes(spec: dict) -> list:
+    names = [n for n in spec["axes"] if parse_axis(spec["axes"][n]).size > 1]
+    if spec["samples"] > 0 or len(names) != 2:
+        raise ValueError("heat maps need a grid over exactly two variables (give the others one value)")
+    return names
+
+
 def heat_maps(spec: dict, rows: list[dict], out_dir: str, cols, mask=None) -> list:
     """One map per column over the first two swept variables (grids only);
     with ``mask``, the points that satisfy --where are outlined."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    names = [n for n in spec["axes"] if parse_axis(spec["axes"][n]).size > 1]
-    if spec["samples"] > 0 or len(names) != 2:
-        raise ValueError("heat maps need a grid over exactly two variables (give the others one value)")
+    names = _map_axes(spec)
     xs, ys = parse_axis(spec["axes"][names[0]]), parse_axis(spec["axes"][names[1]])
     by_point = {r["point"]: (r, m) for r, m in zip(rows, mask if mask is not None else [False] * len(rows))}
     files = []

@@ -10,6 +10,10 @@ _worker = os.environ.get("PYTEST_XDIST_WORKER", "")
 if _worker.startswith("gw"):
     _base = int(os.environ["ROS_DOMAIN_ID"])
     os.environ["ROS_DOMAIN_ID"] = str((_base + 1 + int(_worker[2:])) % 102)   # 0..101, never _base
+    # one BLAS thread per worker (and the plants it starts): two workers of
+    # two threads each on two cores made the pure tests 1.6x slower (92 s vs 57 s)
+    for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_v, "1")
 
 import sys  # noqa: E402
 

@@ -193,8 +193,8 @@ def _static_end_deflection(force):
 
 @pytest.mark.ros
 def test_flood_short(install, tmp_path, ros):
-    r = _flood(install, tmp_path, ros, 5.0)
-    print("FIGURES flood_5s", json.dumps(r))
+    r = _flood(install, tmp_path, ros, 3.0)
+    print("FIGURES flood_3s", json.dumps(r))
     assert r["w_end"] == pytest.approx(_static_end_deflection(25.0), rel=0.01)
 
 

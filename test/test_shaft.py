@@ -148,7 +148,7 @@ def test_bounded_history_matches_full_gl_over_a_long_run():
     b = Bearing(1e4, 2000.0, 0.6)
     runs = {}
     for h in ("full", "soe"):
-        p = ShaftPlant(ShaftGeometry(elements=10), b, Bearing(2e4, 500.0, 0.35), history=h)
+        p = ShaftPlant(ShaftGeometry(elements=10), b, Bearing(2e4, 500.0, 0.35), history=h, substeps=1)
         p.seismic_start(3e-3)
         p.set_force(5, 10.0)
         runs[h] = (p.advance(20000), p)
@@ -161,7 +161,7 @@ def test_bounded_history_matches_full_gl_over_a_long_run():
 
 def test_propagator_equals_explicit_step():
     b = Bearing(1e4, 800.0, 0.7)
-    a, e = ShaftPlant(left=b), ShaftPlant(left=b)
+    a, e = ShaftPlant(left=b, substeps=1), ShaftPlant(left=b, substeps=1)
     for p in (a, e):
         p.seismic_start(2e-3)
         p.set_force(30, 50.0, 1.0)
@@ -212,7 +212,7 @@ def test_deferred_blocks_equal_explicit_steps_with_inputs_changing_every_step():
 
 
 def test_divergence_inside_a_deferred_block_rolls_back_to_it():
-    p, q = ShaftPlant(ShaftGeometry(elements=6)), ShaftPlant(ShaftGeometry(elements=6))
+    p, q = ShaftPlant(ShaftGeometry(elements=6), substeps=1), ShaftPlant(ShaftGeometry(elements=6), substeps=1)
     for x in (p, q):
         x.seismic_start(1e-3)
         x.advance(5)                                  # 5 steps into a deferred block
@@ -229,7 +229,7 @@ def test_divergence_inside_a_deferred_block_rolls_back_to_it():
 def test_parameter_change_keeps_history_and_matches_full():
     res = []
     for h in ("full", "soe"):
-        p = ShaftPlant(ShaftGeometry(elements=10), Bearing(1e4, 1000, 0.5), history=h)
+        p = ShaftPlant(ShaftGeometry(elements=10), Bearing(1e4, 1000, 0.5), history=h, substeps=1)
         p.seismic_start(3e-3)
         p.advance(300)
         p.set_bearing(0, alpha=0.7, c=1500.0)
@@ -239,14 +239,14 @@ def test_parameter_change_keeps_history_and_matches_full():
 
 def test_base_excitation_acts_on_relative_displacement():
     # moving both bases by y with a rigid shaft: the shaft follows, forces vanish at rest
-    p = ShaftPlant(ShaftGeometry(youngs_modulus=2.1e15, elements=4), Bearing(1e4, 100, 0.5))
+    p = ShaftPlant(ShaftGeometry(youngs_modulus=2.1e15, elements=4), Bearing(1e4, 100, 0.5), substeps=1)
     p.set_base(1e-3, 1e-3)
     p.advance(20000)
     assert p.end_displacement == pytest.approx(1e-3, rel=1e-2)
 
 
 def test_divergence_is_detected_and_state_rolled_back():
-    p = ShaftPlant(ShaftGeometry(elements=6))
+    p = ShaftPlant(ShaftGeometry(elements=6), substeps=1)
     p.integrator.max_energy = 1e-3
     p.set_force(3, 1e4)
     n0 = p.integrator.n

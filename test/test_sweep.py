@@ -95,7 +95,8 @@ def test_external_scheduler_and_worker_give_the_same_results(tmp_path):
 
 def test_a_killed_sweep_resumes_without_recomputing(tmp_path):
     out = str(tmp_path / "sw")
-    spec_args = ["--alpha", "0.3:1.0:4", "--c", "50:500:3", "--modes", "1", "--out", out,
+    spec_args = ["--alpha", "0.3:1.0:4", "--c", "50:500:3", "--modes", "1", "--t-end", "0.3", "--steps", "300",
+                 "--out", out,
                  "--workers", "0", "--batch", "1", "--quiet"]
     proc = subprocess.Popen([sys.executable, "-m", "fracdamp_ros.cli", "sweep", *spec_args], env=ENV)
     path = os.path.join(out, "results.csv")
@@ -107,7 +108,7 @@ def test_a_killed_sweep_resumes_without_recomputing(tmp_path):
     proc.kill()                                   # the hardest interruption
     proc.wait(timeout=30)
     before = {r["point"]: r for r in sweep.read_results(out)}
-    assert 3 <= len(before) < 12          # killed within ~50 ms of the third point: 9 more (0.2 s each) cannot be
+    assert 3 <= len(before) < 12          # killed within ~50 ms of the third point: 9 more cannot be done
     spec = json.load(open(os.path.join(out, "spec.json")))
     res = sweep.run_sweep(spec, out, workers=0, progress=False)
     assert res["computed"] == 12 - len(before)

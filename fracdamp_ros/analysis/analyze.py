@@ -421,11 +421,13 @@ def summary_table(s: dict) -> str:
 
 def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf: bool = False) -> dict:
     """Analyse runs, write PNGs, ``summary.json`` and ``summary.txt`` to ``out_dir``;
-    with ``frf``, also the frequency response from the recorded force."""
-    os.makedirs(out_dir, exist_ok=True)
+    with ``frf``, also the frequency response from the recorded force.  A
+    file it refuses leaves nothing behind (the folder is made only once the
+    first run has been read)."""
     results, files = [], []
     for p in paths:
         res = analyze_run(p, windows, progress=progress)
+        os.makedirs(out_dir, exist_ok=True)
         stem = os.path.splitext(os.path.basename(p))[0]
         files += _plot_run(res, out_dir, stem)
         if frf:

@@ -264,7 +264,7 @@ def animation_case4(rep, frames):
     from matplotlib.animation import FuncAnimation, PillowWriter
     cfg = SEISMIC_CASES[4]
     b = Bearing(cfg["k"], cfg["c"], cfg["alpha"])
-    p = ShaftPlant(ShaftGeometry(), b, b, dt=1e-3)
+    p = ShaftPlant(ShaftGeometry(), b, b, dt=1e-3, substeps=1)      # the paper's own step
     p.seismic_start(3e-3)
     x = p.shaft.geom.nodes_x
     shapes = [p.u[0::2].copy()]

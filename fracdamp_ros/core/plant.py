@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .newmark import NewmarkGL
+from .newmark import DEFAULT_SUBSTEPS, NewmarkGL
 from .shaft import Bearing, Shaft, ShaftGeometry
 
 # The paper's seismic test (docs/model.md, 'Seismic test'): 3 mm at the right end,
@@ -106,14 +106,20 @@ class _Plant:
 class ShaftPlant(_Plant):
     """The FE shaft on fractional bearings, stepped by Newmark–GL: the
     paper's two end bearings (``left``, ``right``), or ``bearings``, a list
-    of (node, Bearing)."""
+    of (node, Bearing).  ``substeps`` defaults to the node's and the CLI's
+    (32) with the bounded history, where they cost nothing at run time, and
+    to 1 with the full GL history, which takes them one by one; the paper's
+    own scheme is ``substeps=1`` (a 1 ms, 100 N pulse at mid-span: 19.9 % of
+    the peak off the exact solution at 1, 0.45 % at 32)."""
 
     kind = "shaft"
 
     def __init__(self, geom: ShaftGeometry = ShaftGeometry(), left: Bearing = Bearing(),
                  right: Bearing | None = None, dt: float = 1e-3, history: str = "soe",
                  form: str = "caputo", n_modal: int = 10, max_energy: float = 1e12,
-                 substeps: int = 1, bearings=None):
+                 substeps: int | None = None, bearings=None):
+        if substeps is None:
+            substeps = DEFAULT_SUBSTEPS if history == "soe" else 1
         super().__init__(dt, history, form, max_energy, substeps)
         self.shaft = Shaft(geom, left, right, bearings=bearings)
         self.end_dof = self.shaft.end_dof
