@@ -87,6 +87,7 @@ def test_bad_files_get_clear_messages(tmp_path):
     r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "analyze", str(other), "--out",
                         str(tmp_path / "o")], capture_output=True, text=True)
     assert r.returncode == 2 and "not a fracdamp run" in r.stderr
+    assert not (tmp_path / "o").exists()                 # a refused file leaves nothing behind
 
 
 @pytest.mark.ros

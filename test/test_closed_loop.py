@@ -143,6 +143,15 @@ def test_a_1khz_command_stream_loses_nothing(install, tmp_path, ros):
         ros.destroy_subscription(d.sub)
 
 
+def test_excite_refuses_bad_parameters_with_a_message(install):
+    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "excite"
+    for bad, word in (("amplitude:=abc", "amplitude"), ("signal:=bogus", "signal"), ("rate:=-5.0", "rate"),
+                      ("node:=1.5", "node")):
+        r = subprocess.run([str(exe), "--ros-args", "-p", bad], env=_env(install), capture_output=True,
+                           text=True, timeout=120)
+        assert r.returncode == 2 and word in r.stderr and "Traceback" not in r.stderr, (bad, r.stderr)
+
+
 def test_excite_publishes_the_requested_signal_at_its_stamps(install, tmp_path, ros):
     from fracdamp_ros.signals import samples
     ns = "/exc"

@@ -117,3 +117,15 @@ def test_a_killed_sweep_resumes_without_recomputing(tmp_path):
     assert res["rows"] == fresh
     with pytest.raises(ValueError, match="another sweep"):
         sweep.run_sweep(sweep.make_spec({"alpha": "0.5"}), out, workers=0, progress=False)
+
+
+def test_a_bad_request_writes_nothing_and_the_corrected_one_runs(tmp_path):
+    out = tmp_path / "sw"
+    args = ["sweep", "--alpha", "0.5:1.0:2", "--k", "1e4", "--modes", "1", "--no-response", "--out", str(out)]
+    for bad in (["--where", "eta_9 > 0.1"], ["--where", "eta_1 >"], ["--plot", "nope"]):
+        r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", *args, *bad], capture_output=True,
+                           text=True, timeout=300, env=ENV)
+        assert r.returncode == 2 and bad[1].split()[0] in r.stderr, r.stderr
+        assert not (out / "spec.json").exists() and not (out / "results.csv").exists()
+    good = _cli(*args, "--where", "eta_1 > 0.0", "--json")
+    assert good["points"] == 2 and good["where"]["satisfied"] == 2
