@@ -333,6 +333,9 @@ def build_parser() -> argparse.ArgumentParser:
     _sweep_args(p)
     p.set_defaults(func=cmd_sweep)
 
+    from . import rotor_cli
+    rotor_cli.register(sub)
+
     try:
         from .analysis import cli as analysis_cli
         analysis_cli.register(sub)

@@ -1,0 +1,497 @@
+"""A spinning rotor on fractional bearings: two bending planes, rotary
+inertia, gyroscopics, rigid disks (docs/model.md, "The rotor").
+
+Per node four DOFs in ROSS's order and signs, so that the matrices compare
+entry by entry with ROSS's lateral ones: x, y (m), α = −dy/dz and
+β = dx/dz (rad).  Per element (Rayleigh beam, uniform, Euler–Bernoulli
+stiffness):
+
+* the x–z plane is the planar shaft in (x, β), the y–z plane the planar
+  shaft in (y, −α): the same consistent translational mass ρAL/420 [...],
+  stiffness EI/L³ [...] and rotary inertia ρI/(30L) [...] (``Nr``);
+* gyroscopics G (Ω G q̇ in the equation of motion): in those planar
+  coordinates G couples the planes as [[0, 2 Nr], [−2 Nr, 0]] (I_p = 2 I);
+  a disk's polar inertia enters as G[α, β] = I_p, G[β, α] = −I_p.
+
+The equation of motion at spin speed Ω (rad/s), in the Laplace domain:
+
+    D(s) q = f,   D(s) = s² M + s (C + Ω G) + K + Σ_b E_bᵀ B_b(s) E_b,
+
+with a bearing's 2 × 2 dynamic stiffness on the x, y of its node
+
+    B_b(s) = [[k_xx + c_xx s^α_x, k_xy + c_xy s], [k_yx + c_yx s, k_yy + c_yy s^α_y]]
+
+(fractional direct damping, viscous cross-coupling).  The poles are the
+roots of det D(s) = 0 on the principal sheet (s^α with its cut on the
+negative real axis).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy import linalg
+
+from .choices import check_number
+from .fractional import check_alpha
+from .shaft import ShaftGeometry, beam_element
+
+DOFS = ("x", "y", "alpha", "beta")      # per node, ROSS's lateral order
+
+
+@dataclass(frozen=True)
+class Disk:
+    """A rigid disk: mass m (kg), diametral and polar inertia I_d, I_p (kg m²)."""
+
+    m: float
+    id: float
+    ip: float
+
+    def __post_init__(self):
+        for name in ("m", "id", "ip"):
+            object.__setattr__(self, name, check_number(f"disk {name}", getattr(self, name), nonnegative=True))
+
+
+@dataclass(frozen=True)
+class RotorBearing:
+    """A bearing's direct springs k (N/m) and fractional dampers c D^α
+    (N s^α/m) in x and y, and viscous cross-coupling k_xy, k_yx (N/m),
+    c_xy, c_yx (N s/m).  ``kyy``, ``cyy``, ``alpha_y`` default to x's
+    (isotropic)."""
+
+    kxx: float = 1e6
+    cxx: float = 0.0
+    alpha_x: float = 1.0
+    kyy: float | None = None
+    cyy: float | None = None
+    alpha_y: float | None = None
+    kxy: float = 0.0
+    kyx: float = 0.0
+    cxy: float = 0.0
+    cyx: float = 0.0
+
+    def __post_init__(self):
+        for y, x in (("kyy", "kxx"), ("cyy", "cxx"), ("alpha_y", "alpha_x")):
+            if getattr(self, y) is None:
+                object.__setattr__(self, y, getattr(self, x))
+        for name in ("kxx", "kyy", "cxx", "cyy"):
+            object.__setattr__(self, name, check_number(f"bearing {name}", getattr(self, name), nonnegative=True))
+        for name in ("kxy", "kyx", "cxy", "cyx"):
+            object.__setattr__(self, name, check_number(f"bearing {name}", getattr(self, name)))
+        for name in ("alpha_x", "alpha_y"):
+            object.__setattr__(self, name, check_alpha(getattr(self, name)))
+
+    @classmethod
+    def isotropic(cls, k: float, c: float, alpha: float) -> RotorBearing:
+        return cls(kxx=k, cxx=c, alpha_x=alpha)
+
+    def stiffness(self, s: complex) -> np.ndarray:
+        """B(s), the 2 × 2 dynamic stiffness on (x, y)."""
+        return np.array([[self.kxx + self.cxx * s ** self.alpha_x, self.kxy + self.cxy * s],
+                         [self.kyx + self.cyx * s, self.kyy + self.cyy * s ** self.alpha_y]], complex)
+
+    def stiffness_derivative(self, s: complex) -> np.ndarray:
+        """dB/ds."""
+        d = lambda c, a: c * a * s ** (a - 1) if c and a else 0.0   # noqa: E731
+        return np.array([[d(self.cxx, self.alpha_x), self.cxy], [self.cyx, d(self.cyy, self.alpha_y)]], complex)
+
+
+def _rotary_inertia(geom: ShaftGeometry) -> np.ndarray:
+    """The planar element's rotary inertia ρI/(30L) [...] in (w, θ)."""
+    l = geom.length / geom.elements
+    return geom.density * geom.inertia / (30 * l) * np.array(
+        [[36, 3 * l, -36, 3 * l], [3 * l, 4 * l * l, -3 * l, -l * l],
+         [-36, -3 * l, 36, -3 * l], [3 * l, -l * l, -3 * l, 4 * l * l]])
+
+
+class Rotor:
+    """Matrices and dynamic stiffness of a rotor.
+
+    ``bearings``: (node, RotorBearing) pairs (any number, distinct nodes);
+    ``disks``: (node, Disk) pairs; ``rotary_inertia`` and ``gyroscopic``
+    switch those terms (both off and isotropic bearings: each plane is the
+    planar ``Shaft``).
+    """
+
+    def __init__(self, geom: ShaftGeometry = ShaftGeometry(), bearings=(), disks=(), *,
+                 rotary_inertia: bool = True, gyroscopic: bool = True):
+        self.geom = geom
+        n_nodes = geom.elements + 1
+        self.n_nodes = n_nodes
+        self.N = 4 * n_nodes
+        self.bearings = sorted(((self._node(n), b) for n, b in bearings), key=lambda nb: nb[0])
+        self.disks = sorted(((self._node(n), d) for n, d in disks), key=lambda nd: nd[0])
+        if len({n for n, _ in self.bearings}) != len(self.bearings):
+            raise ValueError("two bearings at one node")
+        if not self.bearings:
+            raise ValueError("a rotor needs at least one bearing")
+        self.rotary_inertia, self.gyroscopic = bool(rotary_inertia), bool(gyroscopic)
+        Ke, Me = beam_element(geom)
+        Nr = _rotary_inertia(geom)
+        if self.rotary_inertia:
+            Me = Me + Nr
+        N = self.N
+        M, K, G = np.zeros((N, N)), np.zeros((N, N)), np.zeros((N, N))
+        sy = np.array([1.0, -1.0, 1.0, -1.0])               # (y, −α) is the planar (w, θ)
+        for e in range(geom.elements):
+            ix = np.array([4 * e, 4 * e + 3, 4 * e + 4, 4 * e + 7])     # x_a, β_a, x_b, β_b
+            iy = np.array([4 * e + 1, 4 * e + 2, 4 * e + 5, 4 * e + 6])  # y_a, α_a, y_b, α_b
+            for idx, sgn in ((ix, np.ones(4)), (iy, sy)):
+                S = np.outer(sgn, sgn)
+                M[np.ix_(idx, idx)] += S * Me
+                K[np.ix_(idx, idx)] += S * Ke
+            if self.gyroscopic:
+                Gxy = 2 * Nr * np.outer(np.ones(4), sy)
+                G[np.ix_(ix, iy)] += Gxy
+                G[np.ix_(iy, ix)] -= Gxy.T
+        for n, d in self.disks:
+            x, y, a, b = self.node_dofs(n)
+            M[x, x] += d.m
+            M[y, y] += d.m
+            M[a, a] += d.id
+            M[b, b] += d.id
+            if self.gyroscopic:
+                G[a, b] += d.ip
+                G[b, a] -= d.ip
+        self.M, self.K, self.G = M, K, G
+        self._bearing_xy = [np.array(self.node_dofs(n)[:2]) for n, _ in self.bearings]
+
+    def _node(self, n) -> int:
+        n = int(n)
+        if n < 0:
+            n += self.n_nodes
+        if not 0 <= n < self.n_nodes:
+            raise ValueError(f"node {n} is not on the rotor (0 .. {self.n_nodes - 1})")
+        return n
+
+    @staticmethod
+    def node_dofs(n: int) -> tuple:
+        """The DOF indices (x, y, α, β) of node n."""
+        return 4 * n, 4 * n + 1, 4 * n + 2, 4 * n + 3
+
+    @property
+    def polar_inertia(self) -> float:
+        """I_p of the whole rotor (kg m²): shaft and disks (the spin's inertia)."""
+        g = self.geom
+        return g.density * 2 * g.inertia * g.length + sum(d.ip for _, d in self.disks)
+
+    def dynamic_stiffness(self, s: complex, speed: float) -> np.ndarray:
+        """D(s) at spin speed ``speed`` (rad/s)."""
+        D = (s * s) * self.M + s * speed * self.G + self.K + 0j
+        for idx, (_n, b) in zip(self._bearing_xy, self.bearings):
+            D[np.ix_(idx, idx)] += b.stiffness(s)
+        return D
+
+    def dynamic_stiffness_derivative(self, s: complex, speed: float) -> np.ndarray:
+        """dD/ds."""
+        D = 2 * s * self.M + speed * self.G + 0j
+        for idx, (_n, b) in zip(self._bearing_xy, self.bearings):
+            D[np.ix_(idx, idx)] += b.stiffness_derivative(s)
+        return D
+
+    def linearised(self, omega: float):
+        """(C, K) of the viscous system whose bearings have the fractional
+        ones' dynamic stiffness at the frequency ``omega`` (rad/s): k + c
+        (iω)^α = (k + c ω^α cos(απ/2)) + i ω (c ω^(α−1) sin(απ/2))."""
+        C, K = np.zeros((self.N, self.N)), self.K.copy()
+        w = max(float(omega), 1e-9)
+        for idx, (_n, b) in zip(self._bearing_xy, self.bearings):
+            kc = []
+            for k, c, a in ((b.kxx, b.cxx, b.alpha_x), (b.kyy, b.cyy, b.alpha_y)):
+                kc.append((k + c * w ** a * math.cos(a * math.pi / 2), c * w ** (a - 1) * math.sin(a * math.pi / 2)))
+            K[np.ix_(idx, idx)] += np.array([[kc[0][0], b.kxy], [b.kyx, kc[1][0]]])
+            C[np.ix_(idx, idx)] += np.array([[kc[0][1], b.cxy], [b.cyx, kc[1][1]]])
+        return C, K
+
+    def modes(self, speed: float, n: int = 8, *, shapes: bool = False) -> RotorModes:
+        """The ``n`` lowest poles with Im s > 0 at ``speed`` (rad/s); see :func:`rotor_modes`."""
+        return rotor_modes(self, speed, n, shapes=shapes)
+
+
+@dataclass
+class RotorMode:
+    pole: complex              # s (1/s): Im s the damped frequency (rad/s)
+    residual: float            # σ_min / σ_max of D(s)
+    whirl: str                 # "forward", "backward" or "mixed"
+    shape: np.ndarray | None = None   # complex, N (x, y, α, β per node), max |x, y| = 1
+
+    @property
+    def omega(self) -> float:
+        return self.pole.imag
+
+    @property
+    def log_dec(self) -> float:
+        """δ = −2π Re s / Im s."""
+        return -2 * math.pi * self.pole.real / self.pole.imag
+
+    def as_dict(self) -> dict:
+        d = {"omega": self.omega, "log_dec": self.log_dec, "whirl": self.whirl,
+             "pole": [self.pole.real, self.pole.imag], "residual": self.residual}
+        if self.shape is not None:
+            d["shape"] = {"re": self.shape.real.tolist(), "im": self.shape.imag.tolist()}
+        return d
+
+
+@dataclass
+class RotorModes:
+    speed: float
+    modes: list = field(default_factory=list)
+
+    @property
+    def omega(self) -> np.ndarray:
+        return np.array([m.omega for m in self.modes])
+
+    @property
+    def log_dec(self) -> np.ndarray:
+        return np.array([m.log_dec for m in self.modes])
+
+    @property
+    def whirl(self) -> list:
+        return [m.whirl for m in self.modes]
+
+
+def whirl_direction(rotor: Rotor, v: np.ndarray) -> str:
+    """As ROSS says it: a node whirls forward when its orbit turns with the
+    spin (from x towards y), else backward; the mode is forward when every
+    node does, backward when every node does, mixed otherwise.  A node's
+    orbit x + iy = a e^{iωt} + b e^{−iωt} has the forward radius
+    a = |X + iY|/2 and the backward one b = |X − iY|/2 (forward: a > b).
+    Nodes whose orbit vanishes (below 1e-9 of the largest: a node of the
+    mode at a rigid support) say nothing."""
+    X, Y = v[0::4], v[1::4]
+    fwd, bwd = np.abs(X + 1j * Y), np.abs(X - 1j * Y)
+    size = np.maximum(fwd, bwd)
+    seen = size > 1e-9 * size.max()
+    forward = fwd[seen] > bwd[seen]
+    if forward.all():
+        return "forward"
+    if not forward.any():
+        return "backward"
+    return "mixed"
+
+
+def _residual(D: np.ndarray) -> float:
+    sv = linalg.svdvals(D)
+    return float(sv[-1] / sv[0])
+
+
+def _newton(rotor: Rotor, speed: float, s: complex, v: np.ndarray, iters: int = 30):
+    """Newton on the bordered system [[D, D'v], [uᴴ, 0]] (u = the start
+    vector): the pole s and its vector, or None if it does not converge."""
+    u = v / np.vdot(v, v)
+    N = rotor.N
+    A = np.zeros((N + 1, N + 1), complex)
+    last = math.inf
+    for _ in range(iters):
+        D = rotor.dynamic_stiffness(s, speed)
+        A[:N, :N] = D
+        A[:N, N] = rotor.dynamic_stiffness_derivative(s, speed) @ v
+        A[N, :N] = u.conj()
+        rhs = -np.concatenate([D @ v, [np.vdot(u, v) - 1]])
+        try:
+            step = np.linalg.solve(A, rhs)
+        except np.linalg.LinAlgError:
+            return None
+        v = v + step[:N]
+        s = s + step[N]
+        if not np.isfinite(s) or s.imag <= 0:
+            return None
+        ds = abs(step[N])
+        # converged: at rounding level, or no longer shrinking once below 1e-11
+        if ds <= 4e-15 * abs(s) or (ds <= 1e-11 * abs(s) and ds >= 0.5 * last):
+            return s, v
+        last = ds
+    return (s, v) if last <= 1e-10 * abs(s) else None
+
+
+def _qep(rotor: Rotor, speed: float, omega_ref: float):
+    """Eigenpairs (s, q) with Im s > 0 of the viscous system linearised at omega_ref."""
+    C, K = rotor.linearised(omega_ref)
+    N = rotor.N
+    Minv = np.linalg.inv(rotor.M)
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-Minv @ K, -Minv @ (C + speed * rotor.G)]])
+    lam, V = np.linalg.eig(A)
+    keep = lam.imag > 1e-9 * np.abs(lam)
+    order = np.argsort(lam[keep].imag)
+    return lam[keep][order], V[:N, keep][:, order]
+
+
+def rotor_modes(rotor: Rotor, speed: float, n: int = 8, *, shapes: bool = False) -> RotorModes:
+    """The ``n`` lowest-frequency poles of D(s) with Im s > 0 at spin
+    speed ``speed`` (rad/s), each converged by Newton on the fractional
+    D(s) itself from the viscous system linearised at its frequency, with
+    its residual σ_min/σ_max, log decrement and whirl (a repeated pole, as
+    the two planes give at Ω = 0, counts as many times as it is repeated).
+    Use :func:`count_poles` to check that none in the band was missed."""
+    found = []      # (s, v)
+
+    def absorb(s0, v0) -> bool:
+        got = _newton(rotor, speed, complex(s0), v0.astype(complex))
+        if got is None:
+            return False
+        s, v = got
+        v = v / np.linalg.norm(v)
+        for s1, v1 in found:
+            if abs(s - s1) <= 1e-8 * abs(s) and abs(np.vdot(v1, v)) > 0.99:
+                return False           # the same pole and vector: another start found it
+        found.append((s, v))
+        return True
+
+    # starts: the viscous system with the bearings linearised near ω = 0
+    # (exact for viscous bearings); a start that does not bring a new pole is
+    # linearised again at its own frequency and tried once more
+    lam, V = _qep(rotor, speed, 1.0)
+    for s0, v0 in zip(lam[: n + 4], V.T[: n + 4]):
+        if not absorb(s0, v0):
+            lam1, V1 = _qep(rotor, speed, s0.imag)
+            j = int(np.argmin(np.abs(lam1 - s0)))
+            absorb(lam1[j], V1[:, j])
+    found.sort(key=lambda sv: sv[0].imag)
+    out = []
+    for s, v in found[:n]:
+        D = rotor.dynamic_stiffness(s, speed)
+        X, Y = v[0::4], v[1::4]
+        scale = np.max(np.maximum(np.abs(X), np.abs(Y)))
+        k = int(np.argmax(np.maximum(np.abs(X), np.abs(Y))))
+        ref = X[k] if abs(X[k]) >= abs(Y[k]) else Y[k]
+        shape = v / (ref / abs(ref)) / scale
+        out.append(RotorMode(s, _residual(D), whirl_direction(rotor, v), shape if shapes else None))
+    return RotorModes(float(speed), out)
+
+
+def count_poles(rotor: Rotor, speed: float, omega_max: float, sigma: float | None = None,
+                omega_min: float = 1e-3) -> int:
+    """The number of zeros of det D(s) in the rectangle omega_min < Im s <
+    omega_max, −sigma < Re s < sigma/10 (sigma defaults to omega_max), by
+    the argument principle: the winding of det D along its edges, sampled
+    until no step turns its phase by more than π/4 (D is analytic there:
+    the branch cut of s^α lies on the negative real axis, outside)."""
+    sigma = float(omega_max if sigma is None else sigma)
+    corners = [complex(-sigma, omega_min), complex(sigma / 10, omega_min),
+               complex(sigma / 10, omega_max), complex(-sigma, omega_max)]
+
+    def phase(s):
+        sign, _ = np.linalg.slogdet(rotor.dynamic_stiffness(s, speed))
+        return np.angle(sign)
+
+    total = 0.0
+    for a, b in zip(corners, corners[1:] + corners[:1]):
+        ts = list(np.linspace(0.0, 1.0, 65))
+        ph = [phase(a + t * (b - a)) for t in ts]
+        i = 0
+        while i < len(ts) - 1:
+            d = (ph[i + 1] - ph[i] + math.pi) % (2 * math.pi) - math.pi
+            if abs(d) > math.pi / 4 and ts[i + 1] - ts[i] > 1e-12:
+                tm = 0.5 * (ts[i] + ts[i + 1])
+                ts.insert(i + 1, tm)
+                ph.insert(i + 1, phase(a + tm * (b - a)))
+                continue
+            total += d
+            i += 1
+    return int(round(total / (2 * math.pi)))
+
+
+class Campbell(NamedTuple):
+    speeds: np.ndarray                 # rad/s
+    modes: list                        # RotorModes per speed
+    critical_speeds: list              # rad/s: forward modes crossing ω = Ω
+    instability_speed: float | None    # rad/s: the first log decrement crossing zero
+
+
+def _crossings(x: np.ndarray, f: np.ndarray) -> list:
+    """Where f (sampled at x) changes sign, linearly interpolated."""
+    out = []
+    for i in range(len(x) - 1):
+        if f[i] == 0:
+            out.append(float(x[i]))
+        elif f[i] * f[i + 1] < 0:
+            out.append(float(x[i] - f[i] * (x[i + 1] - x[i]) / (f[i + 1] - f[i])))
+    return out
+
+
+def campbell(rotor: Rotor, speeds, n: int = 8) -> Campbell:
+    """The ``n`` lowest poles at every speed (rad/s), the critical speeds
+    (a forward mode, followed by its rank among the forward modes, crossing
+    the synchronous line ω = Ω, interpolated between speeds) and the onset
+    speed of instability (the first log decrement crossing zero)."""
+    speeds = np.asarray(speeds, float)
+    modes = [rotor_modes(rotor, w, n) for w in speeds]
+    crit = []
+    spin = [i for i, w in enumerate(speeds) if w > 0]     # at Ω = 0 a mode does not whirl either way
+    n_fwd = min((sum(m.whirl == "forward" for m in modes[i].modes) for i in spin), default=0)
+    for j in range(n_fwd):
+        om = np.array([[m.omega for m in modes[i].modes if m.whirl == "forward"][j] for i in spin])
+        crit += _crossings(speeds[spin], om - speeds[spin])
+    onsets = []
+    for j in range(min(len(ms.modes) for ms in modes) if modes else 0):   # each mode, by its rank
+        ld = np.array([ms.modes[j].log_dec for ms in modes])
+        onsets += [float(speeds[0])] if ld[0] <= 0 else _crossings(speeds, ld)[:1]
+    unstable = min(onsets) if onsets else None
+    return Campbell(speeds, modes, sorted(crit), unstable)
+
+
+class UnbalanceResponse(NamedTuple):
+    speeds: np.ndarray      # rad/s
+    response: np.ndarray    # complex, (speeds, N): q = Re(response e^{iΩt})
+
+    def probe(self, node: int) -> dict:
+        """Amplitude (zero to peak, m) and phase (rad; x = A cos(Ωt + phase))
+        in x and y at ``node``, and the orbit's semi-major axis (m)."""
+        X, Y = self.response[:, 4 * node], self.response[:, 4 * node + 1]
+        major = 0.5 * (np.abs(X + 1j * Y) + np.abs(X - 1j * Y))
+        return {"node": int(node), "x": {"amplitude": np.abs(X), "phase": np.angle(X)},
+                "y": {"amplitude": np.abs(Y), "phase": np.angle(Y)}, "major_axis": major}
+
+
+def unbalance_force(rotor: Rotor, unbalances, speed: float) -> np.ndarray:
+    """The complex force amplitudes of unbalances (node, m·e (kg m), phase
+    (rad)) at ``speed``: F_x = m e Ω² e^{iφ}, F_y = −i m e Ω² e^{iφ} (the
+    force turns with the rotor, from x towards y)."""
+    F = np.zeros(rotor.N, complex)
+    for node, me, phase in unbalances:
+        x, y, _a, _b = rotor.node_dofs(rotor._node(node))
+        F[x] += me * speed ** 2 * np.exp(1j * phase)
+        F[y] += -1j * me * speed ** 2 * np.exp(1j * phase)
+    return F
+
+
+def unbalance_response(rotor: Rotor, unbalances, speeds) -> UnbalanceResponse:
+    """The steady response to ``unbalances`` [(node, m·e, phase), ...] at
+    each speed Ω (rad/s), exact in the frequency domain: D(iΩ, Ω) q = F,
+    the fractional bearings evaluated at the whirl frequency Ω."""
+    speeds = np.asarray(speeds, float)
+    out = np.array([np.linalg.solve(rotor.dynamic_stiffness(1j * w, w), unbalance_force(rotor, unbalances, w))
+                    for w in speeds])
+    return UnbalanceResponse(speeds, out)
+
+
+def amplification(speeds: np.ndarray, amplitude: np.ndarray, critical: float) -> dict:
+    """API 684's amplification factor at a critical speed from a response
+    curve: the peak nearest ``critical``, its half-power points (amplitude
+    peak/√2, interpolated) N1 < Nc < N2, AF = Nc / (N2 − N1); and the
+    separation margin API 684 then requires (AF < 2.5: none; else
+    17 (1 − 1/(AF − 1.5)) %)."""
+    i = int(np.argmin(np.abs(speeds - critical)))
+    k = i                                   # climb to the peak nearest the critical speed
+    while True:
+        up = [j for j in (k - 1, k + 1) if 0 <= j < len(speeds) and amplitude[j] > amplitude[k]]
+        if not up:
+            break
+        k = max(up, key=lambda j: amplitude[j])
+    peak, nc = float(amplitude[k]), float(speeds[k])
+    half = peak / math.sqrt(2)
+    n1 = n2 = None
+    for j in range(k, 0, -1):
+        if amplitude[j - 1] <= half < amplitude[j] or amplitude[j - 1] < half <= amplitude[j]:
+            n1 = float(np.interp(half, [amplitude[j - 1], amplitude[j]], [speeds[j - 1], speeds[j]]))
+            break
+    for j in range(k, len(speeds) - 1):
+        if amplitude[j + 1] <= half < amplitude[j] or amplitude[j + 1] < half <= amplitude[j]:
+            n2 = float(np.interp(half, [amplitude[j + 1], amplitude[j]], [speeds[j + 1], speeds[j]]))
+            break
+    af = nc / (n2 - n1) if n1 is not None and n2 is not None and n2 > n1 else None
+    sm = None if af is None else (0.0 if af < 2.5 else 17.0 * (1 - 1 / (af - 1.5)))
+    return {"critical_speed": float(critical), "peak_speed": nc, "peak_amplitude": peak,
+            "half_power_speeds": [n1, n2], "amplification_factor": af, "separation_margin_required_percent": sm}

@@ -1,0 +1,233 @@
+"""`fracdamp campbell` and `fracdamp unbalance`: the spinning rotor
+(``core.rotor``) from the command line, with CSV/JSON and plots."""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+
+import numpy as np
+
+
+def _floats(text, n_allowed, what):
+    parts = text.split(":")
+    if len(parts) not in n_allowed:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+    try:
+        vals = [float(x) for x in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what} (numbers), got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"{text!r}: not finite")
+    return vals
+
+
+def _node(v: float, text: str) -> int:
+    if v != int(v):
+        raise argparse.ArgumentTypeError(f"{text!r}: the node must be an integer")
+    return int(v)
+
+
+def rotor_bearing_spec(text):
+    """NODE:K:C:ALPHA (isotropic) or NODE:KXX:CXX:AX:KYY:CYY:AY."""
+    from .core.rotor import RotorBearing
+    v = _floats(text, (4, 7), "NODE:K:C:ALPHA or NODE:KXX:CXX:AX:KYY:CYY:AY")
+    try:
+        if len(v) == 4:
+            return _node(v[0], text), RotorBearing.isotropic(*v[1:])
+        return _node(v[0], text), RotorBearing(kxx=v[1], cxx=v[2], alpha_x=v[3], kyy=v[4], cyy=v[5], alpha_y=v[6])
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: {e}") from None
+
+
+def disk_spec(text):
+    """NODE:M:ID:IP."""
+    from .core.rotor import Disk
+    v = _floats(text, (4,), "NODE:M:ID:IP")
+    try:
+        return _node(v[0], text), Disk(*v[1:])
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: {e}") from None
+
+
+def speed_spec(text):
+    """A:B:N, an inclusive linspace in rad/s (A:A:1 allowed)."""
+    v = _floats(text, (3,), "A:B:N (rad/s)")
+    if v[2] != int(v[2]) or v[2] < 1 or v[0] < 0 or v[1] < v[0] or (v[2] == 1 and v[1] != v[0]):
+        raise argparse.ArgumentTypeError(f"--speed {text!r}: expected 0 <= A <= B and N >= 1 points (A:A:1 for one)")
+    return np.linspace(v[0], v[1], int(v[2]))
+
+
+def rotor_args(p):
+    """The rotor flags of `campbell`, `unbalance` (and later `simulate --model rotor`)."""
+    from .cli import _finite
+    p.add_argument("--length", type=_finite("length"), default=1.0, help="m")
+    p.add_argument("--diameter", type=_finite("diameter"), default=0.04, help="m")
+    p.add_argument("--youngs-modulus", type=_finite("youngs-modulus"), default=210e9, help="Pa")
+    p.add_argument("--density", type=_finite("density"), default=7900.0, help="kg/m^3")
+    p.add_argument("--elements", type=int, default=60)
+    p.add_argument("--k", type=_finite("k"), default=1e4, help="both end bearings without --bearing: k (N/m)")
+    p.add_argument("--c", type=_finite("c"), default=50.0, help="... c (N s^alpha/m)")
+    p.add_argument("--alpha", type=_finite("alpha"), default=1.0, help="... alpha")
+    p.add_argument("--bearing", action="append", type=rotor_bearing_spec, default=None,
+                   metavar="NODE:K:C:ALPHA|NODE:KXX:CXX:AX:KYY:CYY:AY", help="a bearing; repeat for each one")
+    p.add_argument("--disk", action="append", type=disk_spec, default=[], metavar="NODE:M:ID:IP",
+                   help="a rigid disk: m (kg), I_d, I_p (kg m^2); repeatable")
+    p.add_argument("--no-rotary-inertia", action="store_true")
+    p.add_argument("--no-gyroscopic", action="store_true")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", default=None, help="folder for the CSV and the plot")
+
+
+def rotor_from(a):
+    from .core.rotor import Rotor, RotorBearing
+    from .core.shaft import ShaftGeometry
+    geom = ShaftGeometry(a.length, a.diameter, a.youngs_modulus, a.density, a.elements)
+    bearings = a.bearing or [(0, RotorBearing.isotropic(a.k, a.c, a.alpha)),
+                             (geom.elements, RotorBearing.isotropic(a.k, a.c, a.alpha))]
+    return Rotor(geom, bearings, a.disk, rotary_inertia=not a.no_rotary_inertia, gyroscopic=not a.no_gyroscopic)
+
+
+def cmd_campbell(a):
+    from .core.rotor import campbell
+    if a.modes < 1:
+        raise ValueError("--modes must be at least 1")
+    rotor = rotor_from(a)
+    res = campbell(rotor, a.speed, a.modes)
+    doc = {"speeds": res.speeds.tolist(), "modes": [[m.as_dict() for m in ms.modes] for ms in res.modes],
+           "critical_speeds": res.critical_speeds, "instability_speed": res.instability_speed}
+    if a.out:
+        os.makedirs(a.out, exist_ok=True)
+        with open(os.path.join(a.out, "campbell.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["speed", "mode", "omega", "log_dec", "whirl", "pole_re", "pole_im", "residual"])
+            for sp, ms in zip(res.speeds, res.modes):
+                for j, m in enumerate(ms.modes):
+                    w.writerow([sp, j + 1, m.omega, m.log_dec, m.whirl, m.pole.real, m.pole.imag, m.residual])
+        doc["plot"] = plot_campbell(res, os.path.join(a.out, "campbell.png"))
+    if a.json:
+        return doc
+    lines = [f"Campbell diagram: {len(res.speeds)} speeds {res.speeds[0]:g} .. {res.speeds[-1]:g} rad/s, "
+             f"{a.modes} modes; bearings " + "; ".join(f"node {n}" for n, _ in rotor.bearings)]
+    last = res.modes[-1]
+    lines.append(f"at {last.speed:g} rad/s: " + ", ".join(f"{m.omega:.6g} ({m.whirl[0]}, δ={m.log_dec:.4g})"
+                                                           for m in last.modes))
+    lines.append("critical speeds (rad/s): " + (", ".join(f"{w:.6g}" for w in res.critical_speeds) or "none"))
+    lines.append("instability onset (rad/s): " + ("none" if res.instability_speed is None
+                                                  else f"{res.instability_speed:.6g}"))
+    if "plot" in doc:
+        lines.append(f"plot: {doc['plot']}")
+    return "\n".join(lines)
+
+
+def plot_campbell(res, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    pts = [(sp, m.omega, m.log_dec, m.whirl) for sp, ms in zip(res.speeds, res.modes) for m in ms.modes]
+    ld = np.array([p[2] for p in pts])
+    norm = matplotlib.colors.Normalize(vmin=min(0.0, ld.min()), vmax=max(ld.max(), 1e-9))
+    for whirl, marker in (("forward", "^"), ("backward", "v"), ("mixed", "o")):
+        sel = [p for p in pts if p[3] == whirl]
+        if sel:
+            sc = ax.scatter([p[0] for p in sel], [p[1] for p in sel], c=[p[2] for p in sel], cmap="viridis",
+                            norm=norm, marker=marker, s=18, label=whirl)
+    top = max(p[1] for p in pts)
+    ax.plot(res.speeds, res.speeds, "k--", lw=0.8, label="1×")
+    for w in res.critical_speeds:
+        ax.plot([w], [w], "rx", ms=8)
+    ax.set_ylim(0, 1.05 * top)
+    ax.set_xlabel("speed Ω (rad/s)")
+    ax.set_ylabel("damped frequency Im s (rad/s)")
+    ax.set_title("Campbell diagram (colour: log decrement; x: critical speeds)")
+    fig.colorbar(sc, ax=ax, label="log decrement δ")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def cmd_unbalance(a):
+    from .core.rotor import amplification, campbell, unbalance_response
+    rotor = rotor_from(a)
+    probes = a.probe or [a.node]
+    for n in [a.node, *probes]:
+        rotor._node(n)                                  # ValueError naming a node not on the rotor
+    res = unbalance_response(rotor, [(a.node, a.magnitude, a.phase)], a.speed)
+    # the critical speeds inside the range, from a Campbell diagram over it
+    if res.speeds.size > 1 and res.speeds[-1] > 0:
+        grid = np.linspace(max(res.speeds[0], 1e-3), res.speeds[-1], 25)
+        crit = [w for w in campbell(rotor, grid, 6).critical_speeds if res.speeds[0] <= w <= res.speeds[-1]]
+    else:
+        crit = []
+    doc = {"speeds": res.speeds.tolist(), "unbalance": {"node": a.node, "magnitude": a.magnitude, "phase": a.phase},
+           "probes": [], "critical_speeds": crit}
+    for n in probes:
+        p = res.probe(n)
+        doc["probes"].append({"node": p["node"],
+                              "x": {k: v.tolist() for k, v in p["x"].items()},
+                              "y": {k: v.tolist() for k, v in p["y"].items()},
+                              "major_axis": p["major_axis"].tolist(),
+                              "amplification": [amplification(res.speeds, p["major_axis"], w) for w in crit]})
+    if a.out:
+        os.makedirs(a.out, exist_ok=True)
+        doc["plot"] = plot_bode(doc, os.path.join(a.out, "unbalance.png"))
+    if a.json:
+        return doc
+    lines = [f"unbalance {a.magnitude:g} kg m at node {a.node}, phase {a.phase:g} rad; "
+             f"{res.speeds.size} speeds {res.speeds[0]:g} .. {res.speeds[-1]:g} rad/s"]
+    for p in doc["probes"]:
+        k = int(np.argmax(p["major_axis"]))
+        lines.append(f"  node {p['node']}: peak major axis {p['major_axis'][k]:.4g} m at {res.speeds[k]:.6g} rad/s")
+        for amp in p["amplification"]:
+            af = amp["amplification_factor"]
+            lines.append(f"    critical {amp['critical_speed']:.6g} rad/s: AF "
+                         f"{'n/a' if af is None else f'{af:.3g}'}, required separation margin "
+                         f"{'n/a' if af is None else format(amp['separation_margin_required_percent'], '.3g') + ' %'}")
+    if "plot" in doc:
+        lines.append(f"plot: {doc['plot']}")
+    return "\n".join(lines)
+
+
+def plot_bode(doc, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    sp = np.array(doc["speeds"])
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    for p in doc["probes"]:
+        a1.semilogy(sp, p["major_axis"], label=f"node {p['node']} major axis")
+        a1.semilogy(sp, p["x"]["amplitude"], "--", lw=0.8, label=f"node {p['node']} x")
+        a2.plot(sp, np.degrees(np.unwrap(p["x"]["phase"])), label=f"node {p['node']} x")
+    for w in doc["critical_speeds"]:
+        for ax in (a1, a2):
+            ax.axvline(w, color="r", lw=0.6, ls=":")
+    a1.set_ylabel("amplitude (m, 0-peak)")
+    a2.set_ylabel("phase (deg)")
+    a2.set_xlabel("speed Ω (rad/s)")
+    a1.set_title("unbalance response (dotted: critical speeds)")
+    a1.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def register(sub):
+    from .cli import _finite
+    p = sub.add_parser("campbell", help="Campbell diagram, critical speeds and stability of the spinning rotor")
+    rotor_args(p)
+    p.add_argument("--speed", type=speed_spec, default=speed_spec("0:1000:21"), metavar="A:B:N")
+    p.add_argument("--modes", type=int, default=8, help="poles with Im s > 0 per speed")
+    p.set_defaults(func=cmd_campbell)
+    p = sub.add_parser("unbalance", help="steady unbalance response (Bode) of the spinning rotor")
+    rotor_args(p)
+    p.add_argument("--node", type=int, required=True, help="node of the unbalance")
+    p.add_argument("--magnitude", type=_finite("magnitude"), required=True, help="m e (kg m)")
+    p.add_argument("--phase", type=_finite("phase"), default=0.0, help="rad")
+    p.add_argument("--speed", type=speed_spec, required=True, metavar="A:B:N")
+    p.add_argument("--probe", type=int, action="append", default=None, help="node to report; repeatable")
+    p.set_defaults(func=cmd_unbalance)
