@@ -102,7 +102,18 @@ def render() -> str:
     cl = _load("closed_loop")
     bc = _load("bearing_changes")
     ident = _load("identify")
+    rot = _load("rotor")
     L = []
+    if rot:
+        o, r, q = rot["ours"], rot["ross"], rot["ratios"]
+        L += [f"Rotor against ROSS 2.3.0 (`bench/bench_rotor.py`, {rot['date']}, {rot['elements']} elements, two "
+              f"disks, viscous anisotropic bearings, medians of {rot['repeats']}): Campbell diagram over 50 speeds, "
+              f"8 lateral modes each: ours {o['campbell_50_s']:.2f} s (true poles by Newton, each with its "
+              f"residual), ROSS {r['campbell_50_s']:.2f} s (ARPACK): ROSS {1 / q['campbell']:.1f}× faster; with "
+              f"fractional bearings (α = ½, which ROSS cannot take) ours {o['campbell_50_fractional_s']:.2f} s. "
+              f"Unbalance response over 200 speeds: ours {o['unbalance_200_s'] * 1e3:.0f} ms, ROSS "
+              f"{r['unbalance_200_s'] * 1e3:.0f} ms ({q['unbalance']:.1f}× ours faster), the two within "
+              f"{rot['unbalance_max_rel_diff']:.0e} relative; `import ross` {rot['ross_import_s']:.1f} s.", ""]
     if ident:
         L += render_identify(ident)
     if bc:
@@ -209,7 +220,7 @@ def render() -> str:
 def main():
     text = render()
     merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep", "closed_loop",
-                                    "bearing_changes", "identify")}
+                                    "bearing_changes", "identify", "rotor")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

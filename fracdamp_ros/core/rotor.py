@@ -27,6 +27,7 @@ negative real axis).
 """
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
 import math
 from typing import NamedTuple
@@ -156,6 +157,7 @@ class Rotor:
                 G[a, b] += d.ip
                 G[b, a] -= d.ip
         self.M, self.K, self.G = M, K, G
+        self.M_inv = np.linalg.inv(M)       # the linearised systems' starts (M is positive definite)
         self._bearing_xy = [np.array(self.node_dofs(n)[:2]) for n, _ in self.bearings]
 
     def _node(self, n) -> int:
@@ -272,9 +274,41 @@ def whirl_direction(rotor: Rotor, v: np.ndarray) -> str:
     return "mixed"
 
 
-def _residual(D: np.ndarray) -> float:
-    sv = linalg.svdvals(D)
-    return float(sv[-1] / sv[0])
+def _serial():
+    """One BLAS thread for the rotor's many small (N ~ 100-250) dense
+    solves: two threads made a 50-speed Campbell diagram 4.7x slower here
+    (12.3 s against 2.6 s).  threadpoolctl when it is installed."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def _residual(D: np.ndarray, iters: int = 40) -> float:
+    """σ_min/σ_max of D, from above (a conservative residual): σ_min by
+    inverse iteration with D's LU (D is near singular at a pole: a few steps
+    converge), σ_max by power iteration on DᴴD (from below).  A full SVD
+    cost 9 ms per pole at N = 100, most of a Campbell diagram."""
+    lu = linalg.lu_factor(D, check_finite=False)
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal(D.shape[0]) + 1j * rng.standard_normal(D.shape[0])
+    for _ in range(3):
+        x = linalg.lu_solve(lu, x, trans=2, check_finite=False)      # (DᴴD)⁻¹ x: D⁻ᴴ, then D⁻¹
+        x = linalg.lu_solve(lu, x, check_finite=False)
+        x /= np.linalg.norm(x)
+    smin = np.linalg.norm(D @ x)
+    y = rng.standard_normal(D.shape[0]) + 0j
+    smax = 0.0
+    for _ in range(iters):
+        y = D.conj().T @ (D @ y)
+        nrm = np.linalg.norm(y)
+        y /= nrm
+        if abs(math.sqrt(nrm) - smax) <= 1e-3 * smax:
+            smax = math.sqrt(nrm)
+            break
+        smax = math.sqrt(nrm)
+    return float(smin / smax)
 
 
 def _newton(rotor: Rotor, speed: float, s: complex, v: np.ndarray, iters: int = 30):
@@ -310,7 +344,7 @@ def _qep(rotor: Rotor, speed: float, omega_ref: float):
     """Eigenpairs (s, q) with Im s > 0 of the viscous system linearised at omega_ref."""
     C, K = rotor.linearised(omega_ref)
     N = rotor.N
-    Minv = np.linalg.inv(rotor.M)
+    Minv = rotor.M_inv
     A = np.block([[np.zeros((N, N)), np.eye(N)], [-Minv @ K, -Minv @ (C + speed * rotor.G)]])
     lam, V = np.linalg.eig(A)
     keep = lam.imag > 1e-9 * np.abs(lam)
@@ -325,6 +359,11 @@ def rotor_modes(rotor: Rotor, speed: float, n: int = 8, *, shapes: bool = False)
     its residual σ_min/σ_max, log decrement and whirl (a repeated pole, as
     the two planes give at Ω = 0, counts as many times as it is repeated).
     Use :func:`count_poles` to check that none in the band was missed."""
+    with _serial():
+        return _rotor_modes(rotor, speed, n, shapes)
+
+
+def _rotor_modes(rotor: Rotor, speed: float, n: int, shapes: bool) -> RotorModes:
     found = []      # (s, v)
 
     def absorb(s0, v0) -> bool:
@@ -343,11 +382,13 @@ def rotor_modes(rotor: Rotor, speed: float, n: int = 8, *, shapes: bool = False)
     # (exact for viscous bearings); a start that does not bring a new pole is
     # linearised again at its own frequency and tried once more
     lam, V = _qep(rotor, speed, 1.0)
-    for s0, v0 in zip(lam[: n + 4], V.T[: n + 4]):
-        if not absorb(s0, v0):
-            lam1, V1 = _qep(rotor, speed, s0.imag)
-            j = int(np.argmin(np.abs(lam1 - s0)))
-            absorb(lam1[j], V1[:, j])
+    missed = [s0 for s0, v0 in zip(lam[: n + 2], V.T[: n + 2]) if not absorb(s0, v0)]
+    for s0 in missed:
+        if len(found) >= n and s0.imag > max(s.imag for s, _v in found):
+            break
+        lam1, V1 = _qep(rotor, speed, s0.imag)
+        j = int(np.argmin(np.abs(lam1 - s0)))
+        absorb(lam1[j], V1[:, j])
     found.sort(key=lambda sv: sv[0].imag)
     out = []
     for s, v in found[:n]:
@@ -417,7 +458,8 @@ def campbell(rotor: Rotor, speeds, n: int = 8) -> Campbell:
     the synchronous line ω = Ω, interpolated between speeds) and the onset
     speed of instability (the first log decrement crossing zero)."""
     speeds = np.asarray(speeds, float)
-    modes = [rotor_modes(rotor, w, n) for w in speeds]
+    with _serial():
+        modes = [_rotor_modes(rotor, w, n, False) for w in speeds]
     crit = []
     spin = [i for i, w in enumerate(speeds) if w > 0]     # at Ω = 0 a mode does not whirl either way
     n_fwd = min((sum(m.whirl == "forward" for m in modes[i].modes) for i in spin), default=0)
@@ -462,8 +504,9 @@ def unbalance_response(rotor: Rotor, unbalances, speeds) -> UnbalanceResponse:
     each speed Ω (rad/s), exact in the frequency domain: D(iΩ, Ω) q = F,
     the fractional bearings evaluated at the whirl frequency Ω."""
     speeds = np.asarray(speeds, float)
-    out = np.array([np.linalg.solve(rotor.dynamic_stiffness(1j * w, w), unbalance_force(rotor, unbalances, w))
-                    for w in speeds])
+    with _serial():
+        out = np.array([np.linalg.solve(rotor.dynamic_stiffness(1j * w, w), unbalance_force(rotor, unbalances, w))
+                        for w in speeds])
     return UnbalanceResponse(speeds, out)
 
 

@@ -1,0 +1,85 @@
+"""The spinning rotor against ROSS 2.3.0, in one run (never a test):
+a Campbell diagram over 50 speeds (8 lateral modes each) and an unbalance
+response over 200 speeds, on the same rotor (two disks, viscous bearings,
+α = 1), medians of repeats; and the same with fractional bearings (which
+ROSS cannot take).  Writes bench/results_rotor.json.
+
+    python bench/bench_rotor.py [--elements 24] [--repeats 3]
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import statistics
+import sys
+import time
+import warnings
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from fracdamp_ros.core.rotor import Disk, Rotor, RotorBearing, campbell, unbalance_response  # noqa: E402
+from fracdamp_ros.core.shaft import ShaftGeometry  # noqa: E402
+
+OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results_rotor.json")
+E, RHO, L, D = 211e9, 7810.0, 1.5, 0.05
+
+
+def median_time(fn, repeats):
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--elements", type=int, default=24)
+    ap.add_argument("--repeats", type=int, default=3)
+    a = ap.parse_args()
+    ne = a.elements
+    disks = [(ne // 3, 10.0, 0.05, 0.1), (2 * ne // 3, 15.0, 0.08, 0.16)]
+    geom = ShaftGeometry(length=L, diameter=D, youngs_modulus=E, density=RHO, elements=ne)
+    viscous = RotorBearing(kxx=1e6, cxx=500.0, kyy=1.5e6, cyy=700.0)
+    ours = Rotor(geom, [(0, viscous), (ne, viscous)], [(n, Disk(m, i, p)) for n, m, i, p in disks])
+    frac = RotorBearing(kxx=1e6, cxx=3000.0, alpha_x=0.5, kyy=1.5e6, cyy=4000.0, alpha_y=0.5)
+    ours_frac = Rotor(geom, [(0, frac), (ne, frac)], [(n, Disk(m, i, p)) for n, m, i, p in disks])
+    speeds50 = np.linspace(0.0, 1500.0, 50)
+    speeds200 = np.linspace(10.0, 600.0, 200)
+    t_campbell = median_time(lambda: campbell(ours, speeds50, 8), a.repeats)
+    t_campbell_frac = median_time(lambda: campbell(ours_frac, speeds50, 8), a.repeats)
+    t_unb = median_time(lambda: unbalance_response(ours, [(disks[0][0], 1e-3, 0.0)], speeds200), a.repeats)
+    res = {"date": datetime.date.today().isoformat(), "elements": ne, "repeats": a.repeats,
+           "ours": {"campbell_50_s": t_campbell, "campbell_50_fractional_s": t_campbell_frac,
+                    "unbalance_200_s": t_unb}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        t = time.perf_counter()
+        import ross as rs
+        res["ross_import_s"] = time.perf_counter() - t
+    mat = rs.Material(name="steel_bench", rho=RHO, E=E, Poisson=0.3)
+    rr = rs.Rotor([rs.ShaftElement(L / ne, idl=0.0, odl=D, material=mat, shear_effects=False,
+                                   rotary_inertia=True, gyroscopic=True) for _ in range(ne)],
+                  [rs.DiskElement(n=n, m=m, Id=i, Ip=p) for n, m, i, p in disks],
+                  [rs.BearingElement(n=n, kxx=1e6, cxx=500.0, kyy=1.5e6, cyy=700.0) for n in (0, ne)])
+    # ROSS's Campbell: run_campbell over the speeds (its own loop over run_modal)
+    t_r_campbell = median_time(lambda: rr.run_campbell(speeds50, frequencies=16), a.repeats)
+    t_r_unb = median_time(lambda: rr.run_unbalance_response(disks[0][0], 1e-3, 0.0, frequency=speeds200),
+                          a.repeats)
+    res["ross"] = {"campbell_50_s": t_r_campbell, "unbalance_200_s": t_r_unb}
+    res["ratios"] = {"campbell": t_r_campbell / t_campbell, "unbalance": t_r_unb / t_unb}
+    # agreement on this rotor, for the record
+    got = unbalance_response(ours, [(disks[0][0], 1e-3, 0.0)], speeds200).response[:, 4 * disks[0][0]]
+    ref = rr.run_unbalance_response(disks[0][0], 1e-3, 0.0, frequency=speeds200).forced_resp[6 * disks[0][0]]
+    res["unbalance_max_rel_diff"] = float(np.max(np.abs(np.abs(got) / np.abs(ref) - 1)))
+    print(json.dumps(res, indent=1))
+    with open(OUT, "w") as f:
+        json.dump(res, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
