@@ -12,7 +12,6 @@ import argparse
 import datetime
 import json
 import os
-import statistics
 import sys
 import time
 import warnings
@@ -20,20 +19,13 @@ import warnings
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from bench_peers import _median_time as median_time  # noqa: E402  (bench/ is on the path: the script's folder)
+
 from fracdamp_ros.core.rotor import Disk, Rotor, RotorBearing, campbell, unbalance_response  # noqa: E402
 from fracdamp_ros.core.shaft import ShaftGeometry  # noqa: E402
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results_rotor.json")
 E, RHO, L, D = 211e9, 7810.0, 1.5, 0.05
-
-
-def median_time(fn, repeats):
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
 
 
 def main():
