@@ -186,3 +186,78 @@ def test_frf_of_a_synthetic_run_matches_the_model(tmp_path):
     # Welch with ~9 averages at coherence 0.95: a few % of random error per bin
     assert np.median(err) < 0.03, (np.median(err), fb[np.argmax(err)], np.max(err))
     assert np.max(err[fb < 45]) < 0.1, (fb[np.argmax(err)], np.max(err))   # an antiresonance near 53 Hz
+
+
+def test_frf_takes_the_force_from_the_step_it_acted_at(tmp_path):
+    """Inputs that acted late (0 to 3 steps after their stamps, as on a busy
+    machine), recorded with their applied_inputs as the node records them:
+    H1 of what acted against the stepped plant's own FRF agrees as well as
+    for a run on time."""
+    from geometry_msgs.msg import WrenchStamped
+
+    from fracdamp_ros.analysis.frf import run_frf
+    from fracdamp_ros.analysis.reader import open_run
+    from fracdamp_ros.core.plant import ShaftPlant
+    from fracdamp_ros.core.shaft import Bearing, ShaftGeometry
+    from fracdamp_ros.params import defaults
+    from fracdamp_ros.ros import messages
+    from fracdamp_ros.signals import samples
+    b = Bearing(1e4, 1000.0, 0.5)
+    params = {**defaults(), "substeps": 8, **{f"bearing_{s}.{q}": getattr(b, q)
+                                              for s in ("left", "right") for q in ("k", "c", "alpha")}}
+    _t, u = samples("random", 1000.0, 20.0, amplitude=20.0, f1=200.0, seed=1)
+    errs = {}
+    for name, lag in (("on_time", lambda i: 0), ("late", lambda i: min(3, i // 5000))):
+        rec = Recorder(str(tmp_path / f"{name}.mcap"), params, "test")
+        plant = ShaftPlant(ShaftGeometry(), b, b, dt=1e-3, substeps=8)
+        acts = {i + lag(i): (i, float(f)) for i, f in enumerate(u)}
+        held = 0.0
+        for k in range(u.size):
+            m = WrenchStamped()                              # the command stamped for step k
+            m.header.frame_id = "node_30"
+            m.wrench.force.y = float(u[k])
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+            rec.write("force", m, k * 1_000_000)
+            if k in acts:
+                i, held = acts[k][0], acts[k][1]
+                doc = [{"topic": "force", "key": ["force", 30], "value": [held, 0.0], "step": k, "t": k * 1e-3,
+                        "stamp": i * 1e-3, "late": k > i, "superseded": False}]
+                rec.write("applied_inputs", messages.string(json.dumps(doc)), k * 1_000_000)
+            plant.set_force(30, held)
+            pt = PointStamped()
+            pt.point.y = float(plant.advance(1).end_displacement[0])
+            rec.write("end_displacement", pt, (k + 1) * 1_000_000)
+        rec.close()
+        res = run_frf(open_run(str(tmp_path / f"{name}.mcap")))
+        assert res["force_from"] == "applied_inputs" and res["input_node"] == 30
+        band = (res["frequency_hz"] > 2) & (res["frequency_hz"] < 100) & (res["coherence"] > 0.95)
+        errs[name] = float(np.median(np.abs(res["H"][band] - res["model"][band]) / np.abs(res["model"][band])))
+    assert errs["on_time"] < 0.03 and errs["late"] < 0.03, errs
+
+
+@pytest.mark.ros          # replay publishes over DDS
+def test_a_missing_piece_is_reported_and_nothing_is_computed_across_it(tmp_path):
+    """Piece 2 of a run split every second deleted: analyze says so and
+    analyses the part before it only, identify refuses, replay warns."""
+    from fracdamp_ros.analysis.identify import load_run
+    rec = Recorder(str(tmp_path / "split.mcap"), {"model": "shaft"}, "test", max_duration_s=1.0)
+    rec.set_origin(0)
+    for i in range(4001):
+        t = i / 1000
+        m = PointStamped()
+        m.point.y = 1e-3 * math.exp(-0.3 * t) * math.sin(2 * math.pi * 7.3 * t)
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)
+        rec.write("end_displacement", m, i * 1_000_000)
+    rec.close()
+    pieces = sorted(tmp_path.glob("split_*.mcap"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    assert len(pieces) == 5                               # [0, 1), [1, 2), [2, 3), [3, 4), [4]
+    pieces[2].unlink()
+    s = analyze([str(pieces[0])], str(tmp_path / "out"), progress=False)["runs"][0]
+    assert s["missing_pieces"] == [2] and "piece 2 missing (1.999-3.000 s not recorded)" in s["gap"]
+    assert s["samples"] == 2000 and s["duration_s"] == pytest.approx(1.999)
+    assert "WARNING: piece 2 missing" in open(tmp_path / "out" / "summary.txt").read()
+    with pytest.raises(ValueError, match="piece 2 missing"):
+        load_run(str(pieces[3]))
+    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "replay", str(pieces[1]), "--rate", "50",
+                        "--quiet"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "warning: piece 2 missing" in r.stderr, r.stderr

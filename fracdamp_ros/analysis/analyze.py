@@ -181,6 +181,9 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
     """Analyse one run; returns a JSON-ready dict (plus arrays for plots)."""
     run = open_run(path)
     t0, t1 = run.start_ns * 1e-9, run.end_ns * 1e-9
+    gap = run.gap_text()
+    if gap:               # a missing piece: only what comes before it, nothing across the gap
+        t1 = run.gaps[0][0] * 1e-9
     D = max(t1 - t0, 1e-9)
     if windows is None:
         windows = [(t0, t0 + 0.2 * D), (t1 - 0.2 * D, t1)]
@@ -196,6 +199,8 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
     bar = Progress(total, f"analyze {os.path.basename(path)} pass 1", progress)
     for name, t, msg in run.messages(["end_displacement", "bearing_forces", "eigenmodes",
                                       "/diagnostics", "force", "base_excitation"], bar):
+        if t > t1 and name != "eigenmodes":
+            continue                                  # beyond a gap
         if name == "end_displacement":
             w = msg.point.y
             state["n"] += 1
@@ -246,6 +251,8 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
     direction = np.sign(w_final - w0) if span > 0 else 1.0
     over, settle = 0.0, t0
     for _n, t, msg in run.messages(["end_displacement"]):
+        if t > t1:
+            break
         e = msg.point.y - w_final
         over = max(over, e * direction)
         if abs(e) > band:
@@ -289,6 +296,7 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
                   for i, m in enumerate(modes)]
     summary = {
         "file": path, "duration_s": D, "samples": state["n"],
+        "gap": gap or None, "missing_pieces": list(run.missing),
         "parameters": {k: run.params[k] for k in sorted(run.params)
                        if k.startswith(("bearing_", "model", "shaft.", "oscillator.", "time_step", "form",
                                         "history"))},
@@ -389,8 +397,10 @@ def _plot_comparison(results, out_dir):
 def summary_table(s: dict) -> str:
     def fmt(x, spec="{:.4g}"):
         return "-" if x is None else spec.format(x)
-    lines = [f"run {s['file']}",
-             f"  duration {s['duration_s']:.3f} s, {s['samples']} end-displacement samples",
+    lines = [f"run {s['file']}"]
+    if s.get("gap"):
+        lines.append(f"  WARNING: {s['gap']}: analysed up to the gap only")
+    lines += [f"  duration {s['duration_s']:.3f} s, {s['samples']} end-displacement samples",
              f"  initial {s['w_initial_m']:.4e} m, final {s['w_final_m']:.4e} m, peak |w| {s['peak_abs_w_m']:.4e} m",
              f"  overshoot {fmt(s['overshoot'])}, settling time {s['settling_time_s']:.4g} s, "
              f"zero crossings {s['zero_crossings']}",

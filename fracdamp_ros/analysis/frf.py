@@ -6,13 +6,17 @@ recorded parameters,
 
     H(iω) = e_outᵀ [K_shaft − ω² M + Σ_b (k_b + c_b (iω)^α_b) e_b e_bᵀ]⁻¹ e_in.
 
-The force is taken as it acted: each value held from its stamp (zero-order
-hold, the plant's semantics), sampled at the end-displacement times; the
-model curve includes that hold, e^{-iωΔt/2} sinc(ωΔt/2), without which the
-comparison would be off by ωΔt/2 (31 % at 100 Hz with Δt = 1 ms).
+The force is taken as it acted: from ``applied_inputs``, the step each
+input acted at (on a busy machine many act after their stamps), held over
+each step; the model is the stepped plant's own transfer function
+(``core.stepped``).  A file without ``applied_inputs`` falls back to the
+force held from its stamp and the continuous receptance times the hold
+e^{-iωΔt/2} sinc(ωΔt/2), without which the comparison would be off by
+ωΔt/2 (31 % at 100 Hz with Δt = 1 ms).
 """
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -42,33 +46,66 @@ def shaft_of_run(params: dict) -> Shaft:
     return Shaft(cfg.geometry, bearings=list(cfg.bearings))
 
 
+def _acting_force(run):
+    """The force that acted over each run step, from ``applied_inputs`` (the
+    step each input acted from, late or not; the superseded ones did not
+    act), and its node; None for a file without those records."""
+    steps, values, node, origin = [], [], None, None
+    for _name, _t, msg in run.messages(["applied_inputs"]):
+        for rec in json.loads(msg.data):
+            if rec["key"][0] != "force" or rec["superseded"]:
+                continue
+            node = rec["key"][1] if node is None else node
+            origin = rec["t"] - rec["step"] * float(run.params.get("time_step", 1e-3))
+            steps.append(rec["step"])
+            values.append(rec["value"][0])
+    if not steps:
+        return None
+    return np.asarray(steps), np.asarray(values), int(node), origin
+
+
 def run_frf(run, nperseg: int = 4096, min_coherence: float = 0.9) -> dict:
     """The H1 estimate of a run (from :func:`fracdamp_ros.analysis.reader.open_run`)
-    and the model's FRF at the same frequencies."""
+    and the model's FRF at the same frequencies.
+
+    The force is the one that acted at each step (``applied_inputs``: a late
+    input from the step it really acted at, not from its stamp), and the
+    model is the stepped plant's own transfer function (``core.stepped``:
+    Newmark–GL at the recorded step and substeps, the input held over each
+    step).  Files without ``applied_inputs`` fall back to the force held
+    from its stamp against the continuous receptance times the hold."""
     from scipy.signal import coherence, csd, welch
-    ts, ys, forces, node = [], [], [], None
-    for name, t, msg in run.messages(["end_displacement", "force"]):
-        if name == "end_displacement":
-            ts.append(t)
-            ys.append(msg.point.y)
-        else:
+    ts, ys = [], []
+    for _name, t, msg in run.messages(["end_displacement"]):
+        ts.append(t)
+        ys.append(msg.point.y)
+    acted = _acting_force(run)
+    forces, node = [], None
+    if acted is None:
+        for _name, t, msg in run.messages(["force"]):
             st = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            frame = msg.header.frame_id
-            if frame and node is None:
-                node = int(frame.split("_")[1])
+            if msg.header.frame_id and node is None:
+                node = int(msg.header.frame_id.split("_")[1])
             forces.append((st if st > 0 else t, msg.wrench.force.y))
-    if len(ts) < 256 or not forces:
+    if len(ts) < 256 or (acted is None and not forces):
         raise ValueError("--frf needs a run with end_displacement samples and recorded force inputs")
     t, y = np.asarray(ts), np.asarray(ys)
     dt = float(np.median(np.diff(t)))
     fs = 1.0 / dt
-    ft = np.array([f[0] for f in forces])
-    fv = np.array([f[1] for f in forces])
-    order = np.argsort(ft, kind="stable")
-    ft, fv = ft[order], fv[order]
-    # the force acting over the step that ends at t_i: the last one stamped before t_i - dt/2
-    idx = np.searchsorted(ft, t - 0.5 * dt, side="right") - 1
-    u = np.where(idx >= 0, fv[np.clip(idx, 0, None)], 0.0)
+    if acted is not None:
+        steps, values, node, origin = acted
+        k = np.rint((t - origin) / dt).astype(int)                # the run step of each sample
+        # u[i]: the force over the step that starts at sample i (y[i + 1] is the first to see it)
+        idx = np.searchsorted(steps, k, side="right") - 1
+        u = np.where(idx >= 0, values[np.clip(idx, 0, None)], 0.0)
+    else:
+        ft = np.array([f[0] for f in forces])
+        fv = np.array([f[1] for f in forces])
+        order = np.argsort(ft, kind="stable")
+        ft, fv = ft[order], fv[order]
+        # the force acting over the step that ends at t_i: the last one stamped before t_i - dt/2
+        idx = np.searchsorted(ft, t - 0.5 * dt, side="right") - 1
+        u = np.where(idx >= 0, fv[np.clip(idx, 0, None)], 0.0)
     n = min(nperseg, y.size)
     f, Puu = welch(u, fs=fs, nperseg=n)
     _, Puy = csd(u, y, fs=fs, nperseg=n)
@@ -77,17 +114,32 @@ def run_frf(run, nperseg: int = 4096, min_coherence: float = 0.9) -> dict:
     f, H, coh = f[keep], (Puy / Puu)[keep], coh[keep]
     shaft = shaft_of_run(run.params)
     node = shaft.geom.elements if node is None else node
-    # the run samples a held input: the zero-order hold over each step adds
-    # e^{-iωΔt/2} sinc(ωΔt/2) to the continuous receptance (31 % at 100 Hz, 1 ms)
-    x = np.pi * f * dt
-    Hm = model_frf(shaft, f, shaft.node_dof(node), shaft.end_dof) * np.exp(1j * x) * np.sinc(f * dt)
+    if acted is not None:
+        Hm = stepped_frf(shaft, run.params, f, shaft.node_dof(node), shaft.end_dof, dt)
+    else:
+        # the zero-order hold over each step adds e^{-iωΔt/2} sinc(ωΔt/2) to the continuous receptance
+        x = np.pi * f * dt
+        Hm = model_frf(shaft, f, shaft.node_dof(node), shaft.end_dof) * np.exp(1j * x) * np.sinc(f * dt)
     good = coh >= min_coherence
     band = [float(f[good].min()), float(f[good].max())] if good.any() else None
     err = np.abs(H - Hm) / np.abs(Hm)
     return {"input_node": node, "sample_rate_hz": fs, "frequency_hz": f, "H": H, "coherence": coh,
-            "model": Hm, "band_hz": band,
+            "model": Hm, "band_hz": band, "force_from": "applied_inputs" if acted is not None else "stamps",
             "max_rel_error_in_band": float(err[good].max()) if good.any() else None,
             "median_rel_error_in_band": float(np.median(err[good])) if good.any() else None}
+
+
+def stepped_frf(shaft: Shaft, params: dict, f_hz: np.ndarray, in_dof: int, out_dof: int, dt: float) -> np.ndarray:
+    """The plant's own transfer function as it steps (``core.stepped``) at
+    the recorded step and substeps, from the force held over a step to the
+    next sample."""
+    from ..core.stepped import SteppedResponse
+    from ..params import defaults, plant_config
+    cfg = plant_config({**defaults(), **params})
+    substeps = 1 if cfg.form == "paper_literal" else cfg.substeps
+    S = SteppedResponse(shaft.M, shaft.K_shaft, shaft.bearing_dofs, dt, substeps, out_dof, [("dof", in_dof)],
+                        None, omega=2 * np.pi * np.asarray(f_hz, float))
+    return S.transfer(shaft.k, shaft.c, shaft.alpha)[0]
 
 
 def plot_frf(res: dict, path: str) -> str:

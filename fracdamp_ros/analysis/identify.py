@@ -80,6 +80,8 @@ def load_run(path: str) -> RunData:
     from ..params import BEARING_SIDES, bearing_node, defaults, plant_config
     from .reader import open_run
     run = open_run(path)
+    if run.gap_text():
+        raise ValueError(f"{path}: {run.gap_text()}: the fit needs every input and output from the start")
     params = {**defaults(), **run.params}
     cfg = plant_config(params)
     if cfg.model != "shaft":

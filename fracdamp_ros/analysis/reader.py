@@ -84,6 +84,12 @@ class RunFile:
         self.counts = {self.summary.channels[cid].topic: n
                        for cid, n in st.channel_message_counts.items()}
 
+    missing: list = []      # a single file: nothing missing
+    gaps: list = []
+
+    def gap_text(self) -> str:
+        return ""
+
     def topic(self, suffix: str):
         """The full topic name ending in ``suffix`` (runs may be namespaced)."""
         for t in self.topics:
@@ -133,6 +139,27 @@ class PiecedRun:
                 self.counts[t] = self.counts.get(t, 0) + n
         self._latched = {t for p in self.pieces for t, c in p.topics.items()
                          if "durability: 1" in c.metadata.get("offered_qos_profiles", "")}
+        # a piece deleted or lost: its index is missing, its time not recorded
+        index = {int(p.params.get("piece", 0)): p for p in self.pieces}
+        self.missing = [k for k in range(max(index) + 1) if k not in index]
+        self.gaps = []             # (last log time before, first after), ns, per run of missing pieces
+        for k in self.missing:
+            if k - 1 in index:     # a new run of missing pieces starts (piece 0 missing: from the start)
+                before = index[k - 1].end_ns
+            elif k == 0:
+                before = 0
+            else:
+                continue
+            after = next(index[j] for j in range(k + 1, max(index) + 1) if j in index)
+            self.gaps.append((before, after.start_ns))
+
+    def gap_text(self) -> str:
+        """'' if the run is whole, else which pieces and times are missing."""
+        if not self.missing:
+            return ""
+        spans = ", ".join(f"{a * 1e-9:.3f}-{b * 1e-9:.3f} s" for a, b in self.gaps)
+        which = ", ".join(map(str, self.missing))
+        return f"piece{'s' if len(self.missing) > 1 else ''} {which} missing ({spans} not recorded)"
 
     topic = RunFile.topic
 

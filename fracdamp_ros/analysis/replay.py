@@ -29,6 +29,9 @@ def replay(path: str, rate: float = 1.0, topics=None, publish_clock: bool = Fals
     if not rate > 0:
         raise ValueError(f"rate must be positive, got {rate!r}")
     run = open_run(path)       # validates: a finished fracdamp run
+    if run.gap_text():
+        import sys
+        print(f"replay: warning: {run.gap_text()}: replayed with that hole in it", file=sys.stderr)
     rclpy.init()
     node = rclpy.create_node("fracdamp_replay")
     pubs = {}
