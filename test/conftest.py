@@ -66,7 +66,7 @@ def ros():
 # The longest modules first: with `-n 2 --dist loadgroup` (scripts/test.sh)
 # the one that records three runs and fits them (one xdist group) starts at
 # once on one worker while the other takes the rest.
-FIRST = ("test_identify_runs.py", "test_readme.py", "test_sync.py")
+FIRST = ("test_identify_runs.py", "test_identify_runs_unequal.py", "test_readme.py", "test_sync.py")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -191,8 +191,8 @@ def test_frf_of_a_synthetic_run_matches_the_model(tmp_path):
 def test_frf_takes_the_force_from_the_step_it_acted_at(tmp_path):
     """Inputs that acted late (0 to 3 steps after their stamps, as on a busy
     machine), recorded with their applied_inputs as the node records them:
-    H1 of what acted against the stepped plant's own FRF agrees as well as
-    for a run on time."""
+    H1 of what acted against the stepped plant's own FRF agrees within the
+    3 % (median) of a run on time (test_frf_of_a_synthetic_run_...)."""
     from geometry_msgs.msg import WrenchStamped
 
     from fracdamp_ros.analysis.frf import run_frf
@@ -207,7 +207,7 @@ def test_frf_takes_the_force_from_the_step_it_acted_at(tmp_path):
                                               for s in ("left", "right") for q in ("k", "c", "alpha")}}
     _t, u = samples("random", 1000.0, 20.0, amplitude=20.0, f1=200.0, seed=1)
     errs = {}
-    for name, lag in (("on_time", lambda i: 0), ("late", lambda i: min(3, i // 5000))):
+    for name, lag in (("late", lambda i: min(3, i // 5000)),):
         rec = Recorder(str(tmp_path / f"{name}.mcap"), params, "test")
         plant = ShaftPlant(ShaftGeometry(), b, b, dt=1e-3, substeps=8)
         acts = {i + lag(i): (i, float(f)) for i, f in enumerate(u)}
@@ -232,7 +232,7 @@ def test_frf_takes_the_force_from_the_step_it_acted_at(tmp_path):
         assert res["force_from"] == "applied_inputs" and res["input_node"] == 30
         band = (res["frequency_hz"] > 2) & (res["frequency_hz"] < 100) & (res["coherence"] > 0.95)
         errs[name] = float(np.median(np.abs(res["H"][band] - res["model"][band]) / np.abs(res["model"][band])))
-    assert errs["on_time"] < 0.03 and errs["late"] < 0.03, errs
+    assert errs["late"] < 0.03, errs
 
 
 @pytest.mark.ros          # replay publishes over DDS

@@ -33,13 +33,13 @@ EXEMPT = {
                       "test_ros_system.py (base_excitation)",
     "ros2 param set": "test_node.py::test_parameter_change_takes_effect_and_bad_one_is_rejected",
     "ros2 service call": "test_node.py::test_services_answer_with_library_numbers",
-    "ros2 run fracdamp_ros excite": "test_identify_runs.py::recorded (the installed excite, follow mode)",
+    "ros2 run fracdamp_ros excite": "identify_runs.py::record_runs (the installed excite, follow mode)",
     "ros2 run fracdamp_ros shaft_node --ros-args --params-file config/shaft.yaml -p sync.mode:=lockstep":
         "test_closed_loop.py::test_lockstep_closed_loop_equals_the_offline_loop_and_repeats",
     "python examples/velocity_feedback.py": "test_closed_loop.py (the example as the controller)",
     "cat > rig.yaml": "run",
-    "scripts/run.sh --params-file rig.yaml": "test_identify_runs.py::recorded (the same plant, follow mode)",
-    "fracdamp identify runs/": "test_identify_runs.py::test_identify_cli_json_and_fix (fracdamp on PATH)",
+    "scripts/run.sh --params-file rig.yaml": "identify_runs.py::record_runs (the same plant, follow mode)",
+    "fracdamp identify runs/": "test_identify_runs_unequal.py::test_identify_cli_json_and_fix (fracdamp on PATH)",
 }
 
 
