@@ -161,3 +161,18 @@ def test_gyroscopic_matrix_is_skew_and_mass_stiffness_symmetric():
     assert np.abs(r.M - r.M.T).max() == 0.0 and np.abs(r.K - r.K.T).max() <= 1e-9 * np.abs(r.K).max()
     assert np.all(np.linalg.eigvalsh(r.M) > 0)
     assert r.polar_inertia == pytest.approx(7900 * math.pi * 0.05 ** 4 / 32 * 1.5 + 0.26)
+
+
+def test_the_readme_rotor_example_says_what_it_computes():
+    """The README's Python example of the rotor, run as shown: the critical
+    speeds in its comment are the ones it computes."""
+    import os
+    import re
+    text = open(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "README.md")).read()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "core.rotor" in b)
+    line = next(x for x in block.splitlines() if ".critical_speeds" in x)
+    shown = [float(v) for v in re.search(r"#\s*\[([^\]]*)\]", line).group(1).split(",")]
+    scope = {}
+    exec(block, scope)                                   # every line, as the README shows it
+    got = eval(line.split("#")[0], scope)
+    assert got == pytest.approx(shown, abs=0.05)
