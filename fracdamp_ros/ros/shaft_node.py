@@ -5,8 +5,10 @@ physics lives in ``fracdamp_ros.core``.  Threads:
 
 * ``sim``: steps the plant against the wall clock (``real_time_factor`` > 0),
   as fast as possible (0, publishing /clock unless ``clock.publish`` is
-  false), or following an external /clock (``use_sim_time`` with
-  ``clock.publish: false``), publishes the outputs, and takes the inputs
+  false), following an external /clock (``use_sim_time`` with
+  ``clock.publish: false``), in lockstep with a controller, or behind the
+  stamps of an open-loop source (``sync.mode: follow``); it publishes the
+  outputs (from the state at t = 0 on), and takes the inputs
   (``ros.inbox``: between its steps, from a wait that also times its ticks);
 * the executor (``main``): services, parameters, the 1 Hz diagnostics
   timer (on the steady clock, so it runs without any /clock);
@@ -558,7 +560,7 @@ class ShaftNode(Node):
     def _republish_pending(self):
         """The pending sample and /clock again (a peer that started late
         gets them), not recorded twice."""
-        raw, t_pending = self._last_end            # (_publish_sample or the last advance set it)
+        raw, _t = self._last_end                   # (_publish_sample or the last advance set it)
         self.pub_end.publish(raw.data)
         if self.pub_clock is not None:
             self.pub_clock.publish(messages.clock(_ns(self._now_s())).data)
