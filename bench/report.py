@@ -103,7 +103,13 @@ def render() -> str:
     bc = _load("bearing_changes")
     ident = _load("identify")
     rot = _load("rotor")
+    cov = _load("identify_coverage")
     L = []
+    if cov:
+        L += [f"Interval coverage (`bench/bench_identify_coverage.py`, {cov['date']}, {cov['case']}, per bearing, "
+              f"{cov['draws']} noise draws per level): " + "; ".join(
+                  f"{float(lv):.0%} noise: {d['coverage']:.1%} of the 95 % intervals hold the truth (lowest "
+                  f"parameter {min(d['per_parameter'].values()):.0%})" for lv, d in cov["levels"].items()) + ".", ""]
     if rot:
         o, r, q = rot["ours"], rot["ross"], rot["ratios"]
         L += [f"Rotor against ROSS 2.3.0 (`bench/bench_rotor.py`, {rot['date']}, {rot['elements']} elements, two "
@@ -220,7 +226,7 @@ def render() -> str:
 def main():
     text = render()
     merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep", "closed_loop",
-                                    "bearing_changes", "identify", "rotor")}
+                                    "bearing_changes", "identify", "rotor", "identify_coverage")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

@@ -15,5 +15,6 @@ bench/run_peers.sh
 python bench/bench_closed_loop.py --seconds 30 --repeats 3
 python bench/bench_bearing_changes.py
 python bench/bench_identify.py
+python bench/bench_identify_coverage.py
 python bench/bench_rotor.py
 python bench/report.py
