@@ -96,15 +96,21 @@ def cmd_critical(a):
     return f"no critical damping for alpha={cd.alpha:g}: {cd.reason}"
 
 
-def _shaft_args(p):
-    p.add_argument("--length", type=_finite("length"), default=1.0)
-    p.add_argument("--diameter", type=_finite("diameter"), default=0.04)
-    p.add_argument("--youngs-modulus", type=_finite("youngs-modulus"), default=210e9)
-    p.add_argument("--density", type=_finite("density"), default=7900.0)
+def geometry_args(p):
+    """The shaft's geometry and the end bearings' k, c, α: the flags of
+    `modes`, `simulate`, `campbell` and `unbalance`."""
+    p.add_argument("--length", type=_finite("length"), default=1.0, help="m")
+    p.add_argument("--diameter", type=_finite("diameter"), default=0.04, help="m")
+    p.add_argument("--youngs-modulus", type=_finite("youngs-modulus"), default=210e9, help="Pa")
+    p.add_argument("--density", type=_finite("density"), default=7900.0, help="kg/m^3")
     p.add_argument("--elements", type=int, default=60)
-    p.add_argument("--k", type=_finite("k"), default=1e4, help="both bearings: k (N/m)")
-    p.add_argument("--c", type=_finite("c"), default=50.0, help="both bearings: c (N s^α/m)")
-    p.add_argument("--alpha", type=_finite("alpha"), default=1.0, help="both bearings: α")
+    p.add_argument("--k", type=_finite("k"), default=1e4, help="both end bearings: k (N/m)")
+    p.add_argument("--c", type=_finite("c"), default=50.0, help="both end bearings: c (N s^α/m)")
+    p.add_argument("--alpha", type=_finite("alpha"), default=1.0, help="both end bearings: α")
+
+
+def _shaft_args(p):
+    geometry_args(p)
     for side in ("left", "right"):
         for q in ("k", "c", "alpha"):
             p.add_argument(f"--{side}-{q}", type=_finite(f"{side}-{q}"), default=None,
@@ -128,9 +134,15 @@ def _bearing_spec(text):
         raise argparse.ArgumentTypeError(f"{text!r}: {e}") from None
 
 
+def geometry_from(a):
+    """The ShaftGeometry of :func:`geometry_args`' flags."""
+    from .core.shaft import ShaftGeometry
+    return ShaftGeometry(a.length, a.diameter, a.youngs_modulus, a.density, a.elements)
+
+
 def _shaft_from(a):
-    from .core.shaft import Bearing, ShaftGeometry
-    geom = ShaftGeometry(a.length, a.diameter, a.youngs_modulus, a.density, a.elements)
+    from .core.shaft import Bearing
+    geom = geometry_from(a)
 
     def bearing(side):
         g = lambda q: getattr(a, f"{side}_{q}") if getattr(a, f"{side}_{q}") is not None else getattr(a, q)  # noqa: E731

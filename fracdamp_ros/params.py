@@ -144,6 +144,13 @@ class PlantConfig:
     n_modal: int
     max_energy: float
 
+    @property
+    def stepped_substeps(self) -> int:
+        """The substeps the integrator really takes (``form: paper_literal``
+        is the paper's scheme at its own step: 1), what a model of the run
+        as it stepped must use."""
+        return 1 if self.form == "paper_literal" else self.substeps
+
 
 def plant_config(values: dict) -> PlantConfig:
     """Parameters (every key of PARAMS) → PlantConfig; ValueError if they

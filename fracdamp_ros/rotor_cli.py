@@ -61,15 +61,8 @@ def speed_spec(text):
 
 def rotor_args(p):
     """The rotor flags of `campbell`, `unbalance` (and later `simulate --model rotor`)."""
-    from .cli import _finite
-    p.add_argument("--length", type=_finite("length"), default=1.0, help="m")
-    p.add_argument("--diameter", type=_finite("diameter"), default=0.04, help="m")
-    p.add_argument("--youngs-modulus", type=_finite("youngs-modulus"), default=210e9, help="Pa")
-    p.add_argument("--density", type=_finite("density"), default=7900.0, help="kg/m^3")
-    p.add_argument("--elements", type=int, default=60)
-    p.add_argument("--k", type=_finite("k"), default=1e4, help="both end bearings without --bearing: k (N/m)")
-    p.add_argument("--c", type=_finite("c"), default=50.0, help="... c (N s^alpha/m)")
-    p.add_argument("--alpha", type=_finite("alpha"), default=1.0, help="... alpha")
+    from .cli import geometry_args
+    geometry_args(p)                     # --k --c --alpha: both end bearings when no --bearing is given
     p.add_argument("--bearing", action="append", type=rotor_bearing_spec, default=None,
                    metavar="NODE:K:C:ALPHA|NODE:KXX:CXX:AX:KYY:CYY:AY", help="a bearing; repeat for each one")
     p.add_argument("--disk", action="append", type=disk_spec, default=[], metavar="NODE:M:ID:IP",
@@ -81,9 +74,9 @@ def rotor_args(p):
 
 
 def rotor_from(a):
+    from .cli import geometry_from
     from .core.rotor import Rotor, RotorBearing
-    from .core.shaft import ShaftGeometry
-    geom = ShaftGeometry(a.length, a.diameter, a.youngs_modulus, a.density, a.elements)
+    geom = geometry_from(a)
     bearings = a.bearing or [(0, RotorBearing.isotropic(a.k, a.c, a.alpha)),
                              (geom.elements, RotorBearing.isotropic(a.k, a.c, a.alpha))]
     return Rotor(geom, bearings, a.disk, rotary_inertia=not a.no_rotary_inertia, gyroscopic=not a.no_gyroscopic)
@@ -155,7 +148,7 @@ def cmd_unbalance(a):
     rotor = rotor_from(a)
     probes = a.probe or [a.node]
     for n in [a.node, *probes]:
-        rotor._node(n)                                  # ValueError naming a node not on the rotor
+        rotor.node_index(n)                             # ValueError naming a node not on the rotor
     res = unbalance_response(rotor, [(a.node, a.magnitude, a.phase)], a.speed)
     # the critical speeds inside the range, from a Campbell diagram over it
     if res.speeds.size > 1 and res.speeds[-1] > 0:

@@ -97,7 +97,8 @@ class Answers:
     """Lockstep: the sample pending at t_n (``expect``) is released once
     every topic in ``topics`` has sent, while it was pending, a message
     stamped within its period [t_n, t_n + period) (a thousandth of a step
-    of slack for the rounding of stamps to nanoseconds).  A zero stamp ("now") answers sample 0 only.  A message
+    of slack for the rounding of stamps to nanoseconds).  A zero stamp
+    ("now") answers sample 0 only.  A message
     answers at most one sample, and only the pending one: one stamped ahead
     acts at its own step and releases nothing (a single message stamped 5 s
     ahead cannot open the loop for 5 s), one stamped before acts at once,
@@ -123,9 +124,7 @@ class Answers:
         if topic not in self.topics:
             return False
         self.seen = True
-        s = 0.0 if stamp is None else stamp
-        if stamp is None and self.t_n != 0.0:
-            return False
+        s = 0.0 if stamp is None else stamp          # "now": sample 0's answer
         slack = 1e-3 * self.dt
         if self.t_n - slack <= s < self.t_n + self.period - slack:
             self.got.add(topic)
@@ -144,20 +143,20 @@ class Follow:
     ahead of the plant; the plant may run up to the newest stamp that every
     topic in ``topics`` has sent, never past it, so that every input acts at
     its stamp's step however fast or slow the source and the machine are.
-    Stamps are run time (s); an unstamped input covers nothing."""
+    Each input is given as the run step it acts from (``InputSchedule.add``
+    names it); an unstamped input covers nothing."""
 
-    def __init__(self, topics, dt: float):
+    def __init__(self, topics):
         self.newest = {t: None for t in topics}
-        self.dt = float(dt)
 
-    def answer(self, topic: str, stamp: float | None) -> None:
-        if topic in self.newest and stamp is not None:
+    def answer(self, topic: str, step: int | None) -> None:
+        if topic in self.newest and step is not None:
             old = self.newest[topic]
-            self.newest[topic] = stamp if old is None else max(old, stamp)
+            self.newest[topic] = step if old is None else max(old, step)
 
     def limit(self) -> int | None:
         """The run step the plant may run up to (it may take the steps
-        before it); None until every topic has sent a stamp."""
+        before it); None until every topic has sent a stamped input."""
         if any(s is None for s in self.newest.values()):
             return None
-        return min(math.ceil(s / self.dt - 1e-9) for s in self.newest.values())
+        return min(self.newest.values())

@@ -8,7 +8,7 @@ cd "$ROOT"
 echo "[test] ruff check (configuration: ruff.toml)"
 ruff check .
 # the tests use the package just built into ./install (one colcon build per run)
-export FRACDAMP_INSTALL="$ROOT/install" FRACDAMP_BUILT="$ROOT"
+export FRACDAMP_BUILT="$ROOT"
 # two workers (one DDS domain each); the tests of a module that shares a
 # recording or a plant stay on one worker (xdist_group), the rest spread
 exec python -m pytest -q -n 2 --dist loadgroup "$@"

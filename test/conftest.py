@@ -34,13 +34,13 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 @pytest.fixture(scope="session")
 def install(tmp_path_factory):
     """The package as colcon installs it: ``scripts/test.sh`` has just built
-    it into ./install and says so in FRACDAMP_INSTALL (one build per run);
-    otherwise a colcon build of a copy of the sources into a temporary
-    workspace."""
-    given = os.environ.get("FRACDAMP_INSTALL")
-    if given:
-        assert (pathlib.Path(given) / "fracdamp_ros" / "lib" / "fracdamp_ros" / "shaft_node").exists(), given
-        return pathlib.Path(given)
+    this checkout into ./install and says so in FRACDAMP_BUILT (its root:
+    one build per run); otherwise a colcon build of a copy of the sources
+    into a temporary workspace."""
+    if os.path.realpath(os.environ.get("FRACDAMP_BUILT", "/nonexistent")) == os.path.realpath(ROOT):
+        built = pathlib.Path(ROOT) / "install"
+        assert (built / "fracdamp_ros" / "lib" / "fracdamp_ros" / "shaft_node").exists(), built
+        return built
     ws = tmp_path_factory.mktemp("ws")
     src = ws / "src" / "fracdamp_ros"
     shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(

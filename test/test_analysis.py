@@ -109,8 +109,13 @@ def test_replay_publishes_recorded_messages_with_timing(tmp_path, ros):
     end = time.monotonic() + 30
     while time.monotonic() < end and proc.poll() is None:
         rclpy.spin_once(node, timeout_sec=0.01)
-    for _ in range(50):
-        rclpy.spin_once(node, timeout_sec=0.01)
+    # replay waits for its messages to be acknowledged before it exits: take them (a hang-only deadline)
+    last = time.monotonic()
+    while len(got) < 2000 and time.monotonic() - last < 5.0:
+        n = len(got)
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if len(got) > n:
+            last = time.monotonic()
     out = proc.stdout.read()
     node.destroy_subscription(s1)
     node.destroy_subscription(s2)

@@ -91,17 +91,18 @@ def test_lockstep_answers_release_only_the_pending_sample():
 
 
 def test_follow_runs_up_to_the_newest_stamp_every_topic_has_covered():
-    f = Follow(["force", "base_excitation_stamped"], dt=1e-3)
+    # each input as the step its stamp names (dt = 1 ms: InputSchedule.add's ceil(stamp / dt))
+    f = Follow(["force", "base_excitation_stamped"])
     assert f.limit() is None
-    f.answer("force", 0.010)
+    f.answer("force", 10)                                              # stamped 10 ms
     f.answer("force", None)                                            # unstamped: covers nothing
     assert f.limit() is None                                           # the base has sent nothing yet
-    f.answer("base_excitation_stamped", 0.0045)
+    f.answer("base_excitation_stamped", 5)                             # stamped 4.5 ms
     assert f.limit() == 5                                              # the step its stamp acts from
-    f.answer("base_excitation_stamped", 0.020)
-    f.answer("force", 0.002)                                           # an older stamp does not go back
+    f.answer("base_excitation_stamped", 20)
+    f.answer("force", 2)                                               # an older stamp does not go back
     assert f.limit() == 10
-    f.answer("other", 99.0)
+    f.answer("other", 99_000)
     assert f.limit() == 10
 
 

@@ -38,30 +38,24 @@ def model_frf(shaft: Shaft, f_hz: np.ndarray, in_dof: int, out_dof: int) -> np.n
     return out
 
 
-def shaft_of_run(params: dict) -> Shaft:
-    """The shaft a run recorded, through the node's own plant_config (keys
-    an older file lacks take their defaults)."""
+def config_of_run(params: dict):
+    """The PlantConfig a run recorded, through the node's own plant_config
+    (keys an older file lacks take their defaults)."""
     from ..params import defaults, plant_config
-    cfg = plant_config({**defaults(), **params})
-    return Shaft(cfg.geometry, bearings=list(cfg.bearings))
+    return plant_config({**defaults(), **params})
 
 
 def _acting_force(run):
     """The force that acted over each run step, from ``applied_inputs`` (the
     step each input acted from, late or not; the superseded ones did not
     act), and its node; None for a file without those records."""
-    steps, values, node, origin = [], [], None, None
-    for _name, _t, msg in run.messages(["applied_inputs"]):
-        for rec in json.loads(msg.data):
-            if rec["key"][0] != "force" or rec["superseded"]:
-                continue
-            node = rec["key"][1] if node is None else node
-            origin = rec["t"] - rec["step"] * float(run.params.get("time_step", 1e-3))
-            steps.append(rec["step"])
-            values.append(rec["value"][0])
-    if not steps:
+    recs = [rec for _name, _t, msg in run.messages(["applied_inputs"]) for rec in json.loads(msg.data)
+            if rec["key"][0] == "force" and not rec["superseded"]]
+    if not recs:
         return None
-    return np.asarray(steps), np.asarray(values), int(node), origin
+    origin = recs[0]["t"] - recs[0]["step"] * config_of_run(run.params).dt      # ROS time of run step 0
+    return (np.array([r["step"] for r in recs]), np.array([r["value"][0] for r in recs]),
+            int(recs[0]["key"][1]), origin)
 
 
 def run_frf(run, nperseg: int = 4096, min_coherence: float = 0.9) -> dict:
@@ -112,10 +106,11 @@ def run_frf(run, nperseg: int = 4096, min_coherence: float = 0.9) -> dict:
     _, coh = coherence(u, y, fs=fs, nperseg=n)
     keep = f > 0
     f, H, coh = f[keep], (Puy / Puu)[keep], coh[keep]
-    shaft = shaft_of_run(run.params)
+    cfg = config_of_run(run.params)
+    shaft = Shaft(cfg.geometry, bearings=list(cfg.bearings))
     node = shaft.geom.elements if node is None else node
     if acted is not None:
-        Hm = stepped_frf(shaft, run.params, f, shaft.node_dof(node), shaft.end_dof, dt)
+        Hm = stepped_frf(shaft, cfg.stepped_substeps, f, shaft.node_dof(node), shaft.end_dof, dt)
     else:
         # the zero-order hold over each step adds e^{-iωΔt/2} sinc(ωΔt/2) to the continuous receptance
         x = np.pi * f * dt
@@ -129,14 +124,11 @@ def run_frf(run, nperseg: int = 4096, min_coherence: float = 0.9) -> dict:
             "median_rel_error_in_band": float(np.median(err[good])) if good.any() else None}
 
 
-def stepped_frf(shaft: Shaft, params: dict, f_hz: np.ndarray, in_dof: int, out_dof: int, dt: float) -> np.ndarray:
+def stepped_frf(shaft: Shaft, substeps: int, f_hz: np.ndarray, in_dof: int, out_dof: int, dt: float) -> np.ndarray:
     """The plant's own transfer function as it steps (``core.stepped``) at
     the recorded step and substeps, from the force held over a step to the
     next sample."""
     from ..core.stepped import SteppedResponse
-    from ..params import defaults, plant_config
-    cfg = plant_config({**defaults(), **params})
-    substeps = 1 if cfg.form == "paper_literal" else cfg.substeps
     S = SteppedResponse(shaft.M, shaft.K_shaft, shaft.bearing_dofs, dt, substeps, out_dof, [("dof", in_dof)],
                         None, omega=2 * np.pi * np.asarray(f_hz, float))
     return S.transfer(shaft.k, shaft.c, shaft.alpha)[0]

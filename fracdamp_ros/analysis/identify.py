@@ -89,7 +89,7 @@ def load_run(path: str) -> RunData:
     if params.get("seismic.start_on_launch"):
         raise ValueError(f"{path}: the run starts from a static deflection, not from rest")
     dt = cfg.dt
-    substeps = 1 if cfg.form == "paper_literal" else cfg.substeps
+    substeps = cfg.stepped_substeps
     shaft = Shaft(cfg.geometry, bearings=list(cfg.bearings))
     sides = sorted(BEARING_SIDES, key=lambda s: bearing_node(s, cfg.geometry.elements))
     records, ts, ys, t0 = [], [], [], None

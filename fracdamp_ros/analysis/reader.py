@@ -84,8 +84,8 @@ class RunFile:
         self.counts = {self.summary.channels[cid].topic: n
                        for cid, n in st.channel_message_counts.items()}
 
-    missing: list = []      # a single file: nothing missing
-    gaps: list = []
+    missing = ()            # a single file: no piece missing, no gap
+    gaps = ()
 
     def gap_text(self) -> str:
         return ""

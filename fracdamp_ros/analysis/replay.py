@@ -48,7 +48,10 @@ def replay(path: str, rate: float = 1.0, topics=None, publish_clock: bool = Fals
             if ch.topic in pubs or (topics and ch.topic not in topics) or (ch.topic == "/clock" and publish_clock):
                 continue
             latched = "durability: 1" in ch.metadata.get("offered_qos_profiles", "")
-            qos = QoSProfile(depth=1 if latched else 100, reliability=ReliabilityPolicy.RELIABLE,
+            # 1000 deep: a subscriber on a busy machine that falls behind for
+            # half a second of a 2 kHz replay still gets every message (100
+            # lost a third of them when the machine was loaded)
+            qos = QoSProfile(depth=1 if latched else 1000, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             cls = _msg_class(piece.summary.schemas[ch.schema_id].name)
             pubs[ch.topic] = (cls, node.create_publisher(cls, prefix + ch.topic, qos))
@@ -85,6 +88,9 @@ def replay(path: str, rate: float = 1.0, topics=None, publish_clock: bool = Fals
                         bar.update(n)
     finally:
         bar.close()
+        from rclpy.duration import Duration
+        for _cls, pub in pubs.values():           # the last ones delivered before the publishers go
+            pub.wait_for_all_acked(Duration(seconds=5))
         node.destroy_node()
         rclpy.shutdown()
     return n

@@ -122,8 +122,8 @@ class Rotor:
         n_nodes = geom.elements + 1
         self.n_nodes = n_nodes
         self.N = 4 * n_nodes
-        self.bearings = sorted(((self._node(n), b) for n, b in bearings), key=lambda nb: nb[0])
-        self.disks = sorted(((self._node(n), d) for n, d in disks), key=lambda nd: nd[0])
+        self.bearings = sorted(((self.node_index(n), b) for n, b in bearings), key=lambda nb: nb[0])
+        self.disks = sorted(((self.node_index(n), d) for n, d in disks), key=lambda nd: nd[0])
         if len({n for n, _ in self.bearings}) != len(self.bearings):
             raise ValueError("two bearings at one node")
         if not self.bearings:
@@ -158,9 +158,11 @@ class Rotor:
                 G[b, a] -= d.ip
         self.M, self.K, self.G = M, K, G
         self.M_inv = np.linalg.inv(M)       # the linearised systems' starts (M is positive definite)
-        self._bearing_xy = [np.array(self.node_dofs(n)[:2]) for n, _ in self.bearings]
+        # each bearing's (x, y) block of D, indexed once (D is built twice per Newton step)
+        self._bearing_xy = [np.ix_(*(2 * [np.array(self.node_dofs(n)[:2])])) for n, _ in self.bearings]
 
-    def _node(self, n) -> int:
+    def node_index(self, n) -> int:
+        """Node ``n`` (negative: from the end) as an index, or ValueError."""
         n = int(n)
         if n < 0:
             n += self.n_nodes
@@ -183,14 +185,14 @@ class Rotor:
         """D(s) at spin speed ``speed`` (rad/s)."""
         D = (s * s) * self.M + s * speed * self.G + self.K + 0j
         for idx, (_n, b) in zip(self._bearing_xy, self.bearings):
-            D[np.ix_(idx, idx)] += b.stiffness(s)
+            D[idx] += b.stiffness(s)
         return D
 
     def dynamic_stiffness_derivative(self, s: complex, speed: float) -> np.ndarray:
         """dD/ds."""
         D = 2 * s * self.M + speed * self.G + 0j
         for idx, (_n, b) in zip(self._bearing_xy, self.bearings):
-            D[np.ix_(idx, idx)] += b.stiffness_derivative(s)
+            D[idx] += b.stiffness_derivative(s)
         return D
 
     def linearised(self, omega: float):
@@ -203,8 +205,8 @@ class Rotor:
             kc = []
             for k, c, a in ((b.kxx, b.cxx, b.alpha_x), (b.kyy, b.cyy, b.alpha_y)):
                 kc.append((k + c * w ** a * math.cos(a * math.pi / 2), c * w ** (a - 1) * math.sin(a * math.pi / 2)))
-            K[np.ix_(idx, idx)] += np.array([[kc[0][0], b.kxy], [b.kyx, kc[1][0]]])
-            C[np.ix_(idx, idx)] += np.array([[kc[0][1], b.cxy], [b.cyx, kc[1][1]]])
+            K[idx] += np.array([[kc[0][0], b.kxy], [b.kyx, kc[1][0]]])
+            C[idx] += np.array([[kc[0][1], b.cxy], [b.cyx, kc[1][1]]])
         return C, K
 
     def modes(self, speed: float, n: int = 8, *, shapes: bool = False) -> RotorModes:
@@ -254,7 +256,7 @@ class RotorModes:
         return [m.whirl for m in self.modes]
 
 
-def whirl_direction(rotor: Rotor, v: np.ndarray) -> str:
+def whirl_direction(v: np.ndarray) -> str:
     """As ROSS says it: a node whirls forward when its orbit turns with the
     spin (from x towards y), else backward; the mode is forward when every
     node does, backward when every node does, mixed otherwise.  A node's
@@ -283,6 +285,14 @@ def _serial():
     except ImportError:
         return contextlib.nullcontext()
     return threadpool_limits(limits=1, user_api="blas")
+
+
+def _normalised(v: np.ndarray) -> np.ndarray:
+    """A mode shape scaled so that its largest translation is 1 (real)."""
+    size = np.maximum(np.abs(v[0::4]), np.abs(v[1::4]))
+    k = int(np.argmax(size))
+    ref = v[4 * k] if abs(v[4 * k]) >= abs(v[4 * k + 1]) else v[4 * k + 1]
+    return v / ref * (abs(ref) / size[k])
 
 
 def _residual(D: np.ndarray, iters: int = 40) -> float:
@@ -392,13 +402,8 @@ def _rotor_modes(rotor: Rotor, speed: float, n: int, shapes: bool) -> RotorModes
     found.sort(key=lambda sv: sv[0].imag)
     out = []
     for s, v in found[:n]:
-        D = rotor.dynamic_stiffness(s, speed)
-        X, Y = v[0::4], v[1::4]
-        scale = np.max(np.maximum(np.abs(X), np.abs(Y)))
-        k = int(np.argmax(np.maximum(np.abs(X), np.abs(Y))))
-        ref = X[k] if abs(X[k]) >= abs(Y[k]) else Y[k]
-        shape = v / (ref / abs(ref)) / scale
-        out.append(RotorMode(s, _residual(D), whirl_direction(rotor, v), shape if shapes else None))
+        out.append(RotorMode(s, _residual(rotor.dynamic_stiffness(s, speed)), whirl_direction(v),
+                             _normalised(v) if shapes else None))
     return RotorModes(float(speed), out)
 
 
@@ -493,7 +498,7 @@ def unbalance_force(rotor: Rotor, unbalances, speed: float) -> np.ndarray:
     force turns with the rotor, from x towards y)."""
     F = np.zeros(rotor.N, complex)
     for node, me, phase in unbalances:
-        x, y, _a, _b = rotor.node_dofs(rotor._node(node))
+        x, y, _a, _b = rotor.node_dofs(rotor.node_index(node))
         F[x] += me * speed ** 2 * np.exp(1j * phase)
         F[y] += -1j * me * speed ** 2 * np.exp(1j * phase)
     return F

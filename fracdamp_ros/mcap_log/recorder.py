@@ -121,10 +121,11 @@ class Recorder:
 
     def set_origin(self, t_ns: int) -> None:
         """The log time of the run's t = 0 (any thread, before its first
-        sample is written): piece k then holds [k, k + 1) × max_duration of
-        run time, whatever was logged before the run started (the latched
-        modes, parameters)."""
-        self.origin_ns = int(t_ns)
+        sample is written; later calls, a reset's, change nothing): piece k
+        then holds [k, k + 1) × max_duration of run time, whatever was
+        logged before the run started (the latched modes, parameters)."""
+        if self.origin_ns is None:
+            self.origin_ns = int(t_ns)
 
     def _due(self, t_ns) -> bool:
         if self._piece_start_ns is None:
@@ -280,7 +281,6 @@ class Recorder:
 
 class _Disabled:
     path = None
-    origin_ns = 0
 
     def __init__(self, why):
         self.why = why

@@ -28,6 +28,7 @@ from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -87,9 +88,7 @@ class Excite(Node):
         super().__init__("excite", automatically_declare_parameters_from_overrides=False)
         p = {name: _checked(name, self.declare_parameter(name, default, _descriptor(default, desc, rng)).value)
              for name, (default, desc, rng) in PARAMS.items()}
-        if p["signal"] not in SIGNALS:
-            raise ValueError(f"signal must be one of {SIGNALS}, got {p['signal']!r}")
-        if p["target"] not in TARGETS:
+        if p["target"] not in TARGETS:                 # (samples() names a bad signal itself)
             raise ValueError(f"target must be one of {TARGETS}, got {p['target']!r}")
         self.params = p
         self.tau, values = samples(p["signal"], float(p["rate"]), float(p["duration"]),
@@ -97,10 +96,9 @@ class Excite(Node):
                                    f1=float(p["f1"]), width=float(p["width"]),
                                    period=float(p["period"]), seed=int(p["seed"]), path=p["file"],
                                    scale=float(p["scale"]))
-        self.n_signal = self.tau.size
         # zeros over the settle, up to the closing one at duration + settle
         n_zero = int(round(float(p["settle"]) * float(p["rate"]))) + 1
-        self.tau = np.arange(self.n_signal + n_zero) / float(p["rate"])
+        self.tau = np.arange(self.tau.size + n_zero) / float(p["rate"])
         self.values = np.concatenate([values, np.zeros((n_zero,) + values.shape[1:])])
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
         if p["target"] == "force":
@@ -166,8 +164,8 @@ def main(args=None):
             rclpy.spin_once(node, timeout_sec=0.0005)
             if tty and node.sent % 200 == 0:
                 print(f"\rexcite {node.params['signal']}: {node.sent}/{node.tau.size}", end="", flush=True)
-        # let the reliable writer deliver (wall time: a sim-time clock may have stopped)
-        stop.wait(0.5)
+        if not stop.is_set():         # the reliable writer delivers the last ones before we go
+            node.pub.wait_for_all_acked(Duration(seconds=5))
         if tty:
             print(f"\rexcite {node.params['signal']}: {node.sent}/{node.tau.size} sent")
     except ValueError as e:

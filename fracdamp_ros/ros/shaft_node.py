@@ -146,7 +146,7 @@ class ShaftNode(Node):
         self.sync_topics = tuple(self.params["sync.inputs"])
         # lockstep: who answered the pending sample; follow: how far the stamps let the plant run
         self._answers = Answers(self.sync_topics, self.dt, self.steps_per_end * self.dt)
-        self._follow = Follow(self.sync_topics, self.dt)
+        self._follow = Follow(self.sync_topics)
         self._last_end = None        # lockstep: the pending sample (Raw, stamp s), republished while waiting
         self._stop = threading.Event()
         self._restart_clock = False  # set by reset services: the sim loop restarts its clock
@@ -323,7 +323,8 @@ class ShaftNode(Node):
         """Queue an input for the step it acts from; a lockstep answer counts."""
         with self.lock:
             try:
-                self.inputs.add(topic, key, value, stamp, self._now_step() if stamp is None else self._next_step())
+                rec = self.inputs.add(topic, key, value, stamp,
+                                      self._now_step() if stamp is None else self._next_step())
             except InputRejected as e:
                 self.stats["rejected"] += 1
                 self._warn(f"{topic} rejected: {e}")
@@ -331,7 +332,7 @@ class ShaftNode(Node):
             if self.lockstep:
                 self._answers.answer(topic, stamp)
             elif self.follow:
-                self._follow.answer(topic, stamp)
+                self._follow.answer(topic, None if stamp is None else rec.step)
             self._now_input = self._now_input or stamp is None
         self._record_input(topic, msg, info)
 
@@ -560,8 +561,7 @@ class ShaftNode(Node):
     def _republish_pending(self):
         """The pending sample and /clock again (a peer that started late
         gets them), not recorded twice."""
-        raw, _t = self._last_end                   # (_publish_sample or the last advance set it)
-        self.pub_end.publish(raw.data)
+        self.pub_end.publish(self._last_end[0].data)   # (_publish_sample or the last advance set it)
         if self.pub_clock is not None:
             self.pub_clock.publish(messages.clock(_ns(self._now_s())).data)
 
@@ -619,8 +619,8 @@ class ShaftNode(Node):
         the state just set by a reset)."""
         with self.lock:
             t = self._now_s()
-            if self.recorder is not None and self.recorder.origin_ns is None:
-                self.recorder.set_origin(_ns(t))   # the run's t = 0: split pieces count from here
+            if self.recorder is not None:
+                self.recorder.set_origin(_ns(t))   # the run's t = 0 (the first call): pieces count from here
             end = self._end_msg(t, self.plant.end_displacement)
             self._last_end = (end, t)
             out = []
