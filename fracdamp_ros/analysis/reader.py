@@ -90,10 +90,17 @@ class RunFile:
     def gap_text(self) -> str:
         return ""
 
-    def topic(self, suffix: str):
-        """The full topic name ending in ``suffix`` (runs may be namespaced)."""
+    def topic(self, role: str):
+        """The channel of ``role`` (``end_displacement``, ``force``, ...): as
+        the run's metadata maps it (``channels``: the names the node
+        published and subscribed under, remapping included), or, in a file
+        recorded before that map, the topic whose name ends in ``role``
+        (runs may be namespaced)."""
+        mapped = self.params.get("channels")
+        if isinstance(mapped, dict) and role in mapped:
+            return mapped[role] if mapped[role] in self.topics else None
         for t in self.topics:
-            if t == suffix or t.endswith("/" + suffix.lstrip("/")):
+            if t == role or t.endswith("/" + role.lstrip("/")):
                 return t
         return None
 

@@ -36,6 +36,52 @@ class Advance(NamedTuple):
     v_at: np.ndarray | None = None   # (len(at), N) velocities
 
 
+class Description(NamedTuple):
+    """What a plant is, as a program driving it needs to know (the ROS node
+    builds its topics, recording, services and markers from this and knows
+    nothing else of the model).
+
+    ``inputs``: what the plant can be given, each (name, what it sets,
+    size): ``base`` (a displacement under each bearing, m, in
+    ``bearing_names`` order) and ``force`` (a force, N, and moment, N m, at
+    one of ``n_nodes`` nodes).  ``outputs``: the quantities it gives, each
+    (name, unit, shape).  ``joint_names``: the state's coordinates in
+    order.  ``markers``: the geometry to draw (node x, diameter, bearing x;
+    m) or None.  ``has_modes``: complex eigenmodes and modal quantities;
+    ``has_initial_deflection``: the static-deflection start;
+    ``live_params``: the parameters (by prefix) a running plant takes
+    through :meth:`prepare_change` / :meth:`apply_change`."""
+
+    name: str
+    frame: str
+    end_x: float
+    joint_names: tuple
+    n_nodes: int
+    bearing_names: tuple
+    inputs: tuple
+    outputs: tuple
+    markers: tuple | None
+    has_modes: bool
+    has_initial_deflection: bool
+    live_params: tuple = ()         # prefixes of the parameters whose change rebuilds the plant
+
+    def has_input(self, name: str) -> bool:
+        return any(i[0] == name for i in self.inputs)
+
+    def has_output(self, name: str) -> bool:
+        return any(o[0] == name for o in self.outputs)
+
+
+def _io(n_nodes, bearing_names, n_state, n_modal=0):
+    inputs = (("base", "base displacement under each bearing (m)", len(bearing_names)),
+              ("force", "force (N) and moment (N m) at a node", n_nodes))
+    outputs = [("end_displacement", "m", ()), ("bearing_forces", "N", (len(bearing_names),)),
+               ("state", "m, rad; m/s, rad/s", (2, n_state))]
+    if n_modal:
+        outputs.append(("modal", "q: kg^0.5 m; energy: J", (n_modal, 5)))
+    return inputs, tuple(outputs)
+
+
 class _Plant:
     """What the node needs of a plant: inputs, stepping, state, outputs.
 
@@ -112,8 +158,6 @@ class ShaftPlant(_Plant):
     own scheme is ``substeps=1`` (a 1 ms, 100 N pulse at mid-span: 19.9 % of
     the peak off the exact solution at 1, 0.45 % at 32)."""
 
-    kind = "shaft"
-
     def __init__(self, geom: ShaftGeometry = ShaftGeometry(), left: Bearing = Bearing(),
                  right: Bearing | None = None, dt: float = 1e-3, history: str = "soe",
                  form: str = "caputo", n_modal: int = 10, max_energy: float = 1e12,
@@ -179,6 +223,21 @@ class ShaftPlant(_Plant):
         self.integrator.adopt_propagator(prepared)
         self.integrator.prepare()            # a no-op when the prepared propagator was taken
 
+    # -- a change of parameters, as the node makes it ------------------------
+    def prepare_change(self, cfg):
+        """What :meth:`apply_change` needs to take ``cfg``'s bearings (a
+        ``params.PlantConfig``): built without touching the plant, so that
+        the expensive part can run on another thread."""
+        bearings = [b for _n, b in cfg.bearings]
+        return bearings, self.integrator_with(bearings)
+
+    def apply_change(self, prepared) -> None:
+        self.set_bearings(*prepared)
+
+    def modes_system(self, cfg=None) -> Shaft:
+        """The system whose complex modes describe the plant (of ``cfg``'s bearings)."""
+        return self.shaft if cfg is None else Shaft(cfg.geometry, bearings=list(cfg.bearings))
+
     # -- stepping ------------------------------------------------------------
     def reset(self, u0=None) -> None:
         """Back to rest (or to ``u0``) with the history cleared; inputs zeroed."""
@@ -192,6 +251,16 @@ class ShaftPlant(_Plant):
         u0 = self.shaft.static_deflection(end_displacement)
         self.reset(u0)
         return u0
+
+    def describe(self, bearing_names=None) -> Description:
+        """The shaft as the node sees it (``bearing_names`` in bearing order;
+        default b0, b1, ...)."""
+        g, sh = self.shaft.geom, self.shaft
+        names = tuple(bearing_names or (f"b{j}" for j in range(len(sh.bearings))))
+        inputs, outputs = _io(g.elements + 1, names, sh.N, self.n_modal)
+        joints = tuple(f"{q}_{i}" for i in range(g.elements + 1) for q in ("w", "theta"))
+        return Description("shaft", "shaft", float(g.length), joints, g.elements + 1, names, inputs, outputs,
+                           (g.nodes_x, float(g.diameter), g.nodes_x[sh.bearing_nodes]), True, True, ("bearing_",))
 
     # -- state ---------------------------------------------------------------
     def modal(self, u=None, v=None):
@@ -212,7 +281,6 @@ class OscillatorPlant(_Plant):
     """The 1-DOF oscillator m x'' + c D^α x + k x = F as a plant; its
     'end displacement' is x, its 'bearing force' k x + c D^α x."""
 
-    kind = "oscillator"
     end_dof = 0
 
     def __init__(self, m=1.0, c=1.0, k=1.0, alpha=0.5, dt=1e-3, history="soe", form="caputo",
@@ -222,6 +290,14 @@ class OscillatorPlant(_Plant):
         self.params = OscillatorParams(m, c, k, alpha)
         self.base = np.zeros(1)
         self.reset()
+
+    def describe(self, bearing_names=None) -> Description:
+        """The oscillator as the node sees it: one node, one 'bearing' (its
+        spring and damper), no modes to draw."""
+        names = tuple(bearing_names or ("oscillator",))[:1]
+        inputs, outputs = _io(1, names, 1)
+        return Description("oscillator", "shaft", 0.0, ("x",), 1, names, inputs, outputs, None, False, False,
+                           ("oscillator.",))
 
     def reset(self, x0: float = 0.0) -> None:
         p = self.params
@@ -237,6 +313,15 @@ class OscillatorPlant(_Plant):
 
     def set_base(self, y_left: float, y_right: float = 0.0) -> None:
         self.base = np.array([y_left], dtype=float)
+
+    def prepare_change(self, cfg):
+        return cfg.oscillator
+
+    def apply_change(self, p) -> None:
+        self.set_params(c=p.c, k=p.k, alpha=p.alpha)
+
+    def modes_system(self, cfg=None):
+        return None                     # no complex modes (its poles are closed-form: oscillator.poles)
 
     def set_params(self, **changes) -> None:
         from .oscillator import OscillatorParams

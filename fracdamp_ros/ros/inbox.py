@@ -21,7 +21,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from rclpy.callback_groups import CallbackGroup
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+from . import rclpy_private
 
 
 class OwnThread(CallbackGroup):
@@ -63,11 +64,13 @@ class Inbox:
         self._guard = node.create_guard_condition(lambda: None, callback_group=self.group)
         self._ws = None
 
-    def subscribe(self, msg_type, topic: str, qos, handler: Callable[[bytes, dict], None]) -> None:
+    def subscribe(self, msg_type, topic: str, qos, handler: Callable[[bytes, dict], None]) -> str:
+        """Subscribe; returns the resolved topic name (remapping included)."""
         sub = self._node.create_subscription(msg_type, topic, _never, qos,
                                              callback_group=self.group, raw=True)
         self._subs.append((sub, handler))
         self._ws = None
+        return sub.topic_name
 
     def wake(self) -> None:
         """End the owner's current (or next) wait at once."""
@@ -77,7 +80,7 @@ class Inbox:
         """Wait up to ``timeout_s`` (≤ 0: just look) for an input or a wake,
         then hand every input waiting to its handler; returns how many."""
         if self._ws is None:
-            self._ws = _rclpy.WaitSet(len(self._subs), 1, 0, 0, 0, 0, self._node.context.handle)
+            self._ws = rclpy_private.wait_set(len(self._subs), 1, self._node.context)
         ws = self._ws
         ws.clear_entities()
         for sub, _h in self._subs:
@@ -95,7 +98,7 @@ class Inbox:
     def _drain(self, sub, handler) -> int:
         n = 0
         while n < self.MAX_TAKE:
-            got = sub.handle.take_message(sub.msg_type, True)
+            got = rclpy_private.take_raw(sub)
             if got is None:
                 break
             n += 1

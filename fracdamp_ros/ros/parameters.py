@@ -11,6 +11,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.parameter import Parameter
 
 from ..params import PARAMS
+from . import rclpy_private
 
 # set by rclpy itself, not in the table
 ROS_OWN = ("use_sim_time", "start_type_description_service")
@@ -47,7 +48,7 @@ def declare(node) -> dict:
     the command line and parameter files, coerced first; integers for
     doubles accepted from then on too) and return their values.  Raises
     StartupError for an override that is unknown, empty or invalid."""
-    overrides = node._parameter_overrides          # rclpy's, before declaration
+    overrides = rclpy_private.parameter_overrides(node)     # rclpy's, before declaration
     for name, value in list(overrides.items()):
         overrides[name] = as_double(value)
         if value.type_ == Parameter.Type.NOT_SET:
