@@ -109,13 +109,15 @@ def geometry_args(p):
     p.add_argument("--alpha", type=_finite("alpha"), default=1.0, help="both end bearings: α")
 
 
-def _shaft_args(p):
+def _shaft_args(p, bearing_type=None):
+    """The shaft's flags; ``bearing_type`` parses --bearing (default: the shaft's NODE:K:C:ALPHA)."""
+    bearing_type = bearing_type or _bearing_spec
     geometry_args(p)
     for side in ("left", "right"):
         for q in ("k", "c", "alpha"):
             p.add_argument(f"--{side}-{q}", type=_finite(f"{side}-{q}"), default=None,
                            help=f"{side} bearing {q} (overrides --{q})")
-    p.add_argument("--bearing", action="append", type=_bearing_spec, default=None, metavar="NODE:K:C:ALPHA",
+    p.add_argument("--bearing", action="append", type=bearing_type, default=None, metavar="NODE:K:C:ALPHA",
                    help="a bearing at NODE (0-based); repeat for each one. Given, the list replaces "
                         "the two end bearings (and --k/--c/--alpha, --left-*/--right-*)")
     p.add_argument("--json", action="store_true")
@@ -177,7 +179,16 @@ def cmd_modes(a):
 
 
 def cmd_simulate(a):
+    from .core.newmark import DEFAULT_SUBSTEPS
     from .core.plant import SEISMIC_CASES, ShaftPlant, run_seismic_case
+    if a.model == "rotor":
+        from .rotor_cli import cmd_simulate_rotor
+        return cmd_simulate_rotor(a)
+    if any(x for x in (a.unbalance, a.disk, a.probe, a.speed, a.speed_profile)):
+        raise ValueError("--unbalance, --disk, --probe, --speed and --speed-profile need --model rotor")
+    if a.bearing:
+        a.bearing = [_bearing_spec(b) for b in a.bearing]
+    a.substeps = DEFAULT_SUBSTEPS if a.substeps is None else a.substeps
     if a.case is not None:
         t, w = run_seismic_case(a.case, elements=a.elements, diameter=a.diameter, t_end=a.t_end,
                                 steps=a.steps, history=a.history, form=a.form, imposed=a.imposed,
@@ -204,7 +215,9 @@ def cmd_simulate(a):
     return "\n".join(lines)
 
 
-def _substeps_arg(p):
+def _substeps_arg(p, model_default=False):
+    """--substeps; with ``model_default`` its default is the model's (None
+    here: the shaft's 32, the rotor's 128)."""
     from .core.newmark import DEFAULT_SUBSTEPS, MAX_SUBSTEPS
 
     def substeps(text):
@@ -212,8 +225,9 @@ def _substeps_arg(p):
         if not 1 <= n <= MAX_SUBSTEPS:
             raise argparse.ArgumentTypeError(f"must be an integer in [1, {MAX_SUBSTEPS}]")
         return n
-    p.add_argument("--substeps", type=substeps, default=DEFAULT_SUBSTEPS,
-                   help=f"internal steps per output step (default {DEFAULT_SUBSTEPS}; 1 = the paper's "
+    which = "; the rotor's 128" if model_default else ""
+    p.add_argument("--substeps", type=substeps, default=None if model_default else DEFAULT_SUBSTEPS,
+                   help=f"internal steps per output step (default {DEFAULT_SUBSTEPS}{which}; 1 = the paper's "
                         f"step; the newmark scheme only)")
 
 
@@ -325,8 +339,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shapes", action="store_true", help="include mode shapes in --json")
     p.set_defaults(func=cmd_modes)
 
-    p = sub.add_parser("simulate", help="time response of the shaft (seismic cases)")
-    _shaft_args(p)
+    p = sub.add_parser("simulate", help="time response of the shaft (seismic cases) or of the spinning rotor")
+    _shaft_args(p, bearing_type=str)
+    from .rotor_cli import simulate_rotor_args
+    simulate_rotor_args(p)
     p.add_argument("--case", type=int, choices=[1, 2, 3, 4], default=None)
     p.add_argument("--t-end", type=_finite("t-end"), default=1.0)
     p.add_argument("--steps", type=int, default=1000)
@@ -336,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="soe: bounded history (the plant's; 1e-8 relative); full: exact GL sum, "
                         "cost growing with the run (for verification)")
     p.add_argument("--form", choices=FORMS, default="caputo")
-    _substeps_arg(p)
+    _substeps_arg(p, model_default=True)
     p.add_argument("--out", default=None, help="write t, w_end columns to this file")
     p.add_argument("--rows", type=int, default=21)
     p.set_defaults(func=cmd_simulate)

@@ -209,6 +209,70 @@ def plot_bode(doc, path):
     return path
 
 
+def unbalance_spec(text):
+    """NODE:ME:PHASE (m e in kg m, phase in rad)."""
+    v = _floats(text, (3,), "NODE:ME:PHASE")
+    if v[1] < 0:
+        raise argparse.ArgumentTypeError(f"--unbalance {text!r}: m e must be non-negative")
+    return _node(v[0], text), v[1], v[2]
+
+
+def simulate_rotor_args(p):
+    """`fracdamp simulate --model rotor`: the rotor flags of `campbell` (its
+    --bearing, parsed by the model; --k/--c/--alpha and the geometry are
+    shared with the shaft) and the run's."""
+    from .cli import _finite
+    p.add_argument("--model", choices=("shaft", "rotor"), default="shaft")
+    p.add_argument("--disk", action="append", type=disk_spec, default=[], metavar="NODE:M:ID:IP",
+                   help="rotor: a rigid disk; repeatable")
+    p.add_argument("--no-rotary-inertia", action="store_true")
+    p.add_argument("--no-gyroscopic", action="store_true")
+    p.add_argument("--unbalance", action="append", type=unbalance_spec, default=[], metavar="NODE:ME:PHASE",
+                   help="rotor: an unbalance m e (kg m) at a phase (rad); repeatable")
+    p.add_argument("--speed", type=_finite("speed"), default=None, help="rotor: constant speed (rad/s)")
+    p.add_argument("--speed-profile", default=None, metavar="T0:W0,T1:W1,...",
+                   help="rotor: speed (rad/s) through these times (s), linear between")
+    p.add_argument("--probe", type=int, action="append", default=None, help="rotor: node to record; repeatable")
+    p.add_argument("--band", type=_finite("band"), default=5.0,
+                   help="rotor: speed band (rad/s) of the step maps of a changing speed")
+
+
+def cmd_simulate_rotor(a):
+    from .core.rotor_time import ROTOR_SUBSTEPS, RotorPlant, SpeedProfile
+    if a.case is not None:
+        raise ValueError("--case is the shaft's seismic test, not a rotor run")
+    if (a.speed is None) == (a.speed_profile is None):
+        raise ValueError("--model rotor needs one of --speed W or --speed-profile T0:W0,T1:W1,...")
+    a.bearing = [rotor_bearing_spec(b) for b in a.bearing] if a.bearing else None
+    rotor = rotor_from(a)
+    profile = SpeedProfile.constant(a.speed) if a.speed is not None else SpeedProfile.parse(a.speed_profile)
+    probes = a.probe or [rotor.n_nodes // 2]
+    for n in [*probes, *(u[0] for u in a.unbalance)]:
+        rotor.node_index(n)                             # ValueError naming a node not on the rotor
+    plant = RotorPlant(rotor, a.unbalance, profile, dt=a.t_end / a.steps,
+                       substeps=ROTOR_SUBSTEPS if a.substeps is None else a.substeps,
+                       history=a.history, form=a.form, band=a.band)
+    run = plant.run(a.t_end, probes)
+    doc = {"t": run.t.tolist(), "speed": run.speed.tolist(),
+           "probes": [{"node": n, "x": run.probes[rotor.node_index(n)][0].tolist(),
+                       "y": run.probes[rotor.node_index(n)][1].tolist()} for n in probes]}
+    if a.out:
+        cols = [run.t, run.speed] + [c for n in probes for c in run.probes[rotor.node_index(n)]]
+        head = "t_s speed_rad_s " + " ".join(f"x{n}_m y{n}_m" for n in probes)
+        np.savetxt(a.out, np.column_stack(cols), header=head, comments="")
+    if a.json:
+        return doc
+    every = max(1, len(run.t) // a.rows)
+    lines = [f"rotor: {len(rotor.bearings)} bearings, {len(rotor.disks)} disks, {len(a.unbalance)} unbalances; "
+             f"{plant.maps_built} step maps built",
+             f"{'t (s)':>10} {'speed (rad/s)':>14} " + " ".join(f"{f'x{n} (m)':>14} {f'y{n} (m)':>14}" for n in probes)]
+    for i in range(0, len(run.t), every):
+        vals = " ".join(f"{run.probes[rotor.node_index(n)][0][i]:14.6e} {run.probes[rotor.node_index(n)][1][i]:14.6e}"
+                        for n in probes)
+        lines.append(f"{run.t[i]:10.5g} {run.speed[i]:14.6g} {vals}")
+    return "\n".join(lines)
+
+
 def register(sub):
     from .cli import _finite
     p = sub.add_parser("campbell", help="Campbell diagram, critical speeds and stability of the spinning rotor")

@@ -3,7 +3,9 @@ rotors with disks and viscous bearings (α = 1; ROSS shaft elements with
 shear_effects=False, rotary_inertia=True, gyroscopic=True) the lateral
 M, K, G equal ROSS's entry by entry, the first 8 lateral modes at three
 speeds agree (damped frequency 1e-6 relative, log decrement 1e-4, whirl),
-and so does the unbalance response across the first critical speed."""
+and so does the unbalance response across the first critical speed; the
+Ω̇ stiffness K_sdt equals ROSS's Ksdt, and our Newmark–GL time response
+equals ROSS's Newmark one step by step."""
 import numpy as np
 import pytest
 
@@ -54,6 +56,7 @@ def test_matrices_equal_ross(rs, name):
     sub = lambda A: A[np.ix_(lat, lat)]  # noqa: E731
     np.testing.assert_allclose(ours.M, sub(ross_rotor.M()), rtol=0, atol=1e-13 * np.abs(ours.M).max())
     np.testing.assert_allclose(ours.G, sub(ross_rotor.G()), rtol=0, atol=1e-13 * np.abs(ours.G).max())
+    np.testing.assert_allclose(ours.Ksdt, sub(ross_rotor.Ksdt()), rtol=0, atol=1e-13 * np.abs(ours.G).max())
     C_b, K_b = ours.linearised(1.0)            # α = 1: the bearings' k and c exactly
     np.testing.assert_allclose(K_b, sub(ross_rotor.K(0.0)), rtol=0, atol=1e-13 * np.abs(K_b).max())
     np.testing.assert_allclose(C_b, sub(ross_rotor.C(0.0)), rtol=0, atol=1e-13 * np.abs(C_b).max())
@@ -86,3 +89,31 @@ def test_unbalance_response_equals_ross_across_the_first_critical_speed(rs, name
             a, b = got[:, 4 * n + q], ref[6 * n + q_ross]
             np.testing.assert_allclose(np.abs(a), np.abs(b), rtol=1e-6)
             np.testing.assert_allclose(np.angle(a / b), 0.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["two_disks_anisotropic", "three_disks_cross_coupled_overhung"])
+def test_time_response_equals_ross_newmark(rs, name):
+    """ROSS's Newmark time response at 300 rad/s to an unbalance force
+    ramped in over 50 ms (from rest: ROSS starts with zero acceleration, so
+    the force starts at zero) and ours, one internal step per step (the
+    same average-acceleration scheme; an α = 1 bearing's GL damper is then
+    ROSS's viscous one), agree to 1e-9 of the orbit at every step."""
+    from fracdamp_ros.core.rotor_time import RotorPlant
+    ross_rotor, ours, _lat = _pair(rs, name)
+    W, me, phase, node, dt = 300.0, 1e-4, 0.3, 8, 1e-4
+    t = np.arange(0.0, 0.2 + dt / 2, dt)
+    ramp = np.where(t < 0.05, 0.5 * (1 - np.cos(np.pi * t / 0.05)), 1.0)
+    F = np.zeros((t.size, ross_rotor.ndof))
+    F[:, 6 * node] = ramp * me * W ** 2 * np.cos(W * t + phase)
+    F[:, 6 * node + 1] = ramp * me * W ** 2 * np.sin(W * t + phase)
+    ref = ross_rotor.run_time_response(W, F, t, method="newmark").yout
+    plant = RotorPlant(ours, [], W, dt=dt, substeps=1)
+    f = np.zeros(ours.N)
+    got = [np.zeros(2)]
+    for k in range(1, t.size):
+        f[4 * node], f[4 * node + 1] = F[k, 6 * node], F[k, 6 * node + 1]
+        plant.ig.advance(1, F=f)
+        got.append(plant.ig.u[[4 * node, 4 * node + 1]])
+    got = np.array(got)
+    want = ref[:, [6 * node, 6 * node + 1]]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())

@@ -133,11 +133,11 @@ class NewmarkGL:
         Internal steps per output step ``dt`` (inputs held over ``dt``).
     """
 
-    u, v, a, fd, yprev, hist = (_state(n) for n in ("u", "v", "a", "fd", "yprev", "hist"))
+    u, v, a, fd, yprev, hist, p = (_state(n) for n in ("u", "v", "a", "fd", "yprev", "hist", "p"))
 
     def __init__(self, M, K_struct, dofs, k, c, alpha, dt, *, u0=None, v0=None,
                  F0=None, y0=None, history="soe", form="caputo",
-                 max_energy=1e12, history_opts=None, substeps=1):
+                 max_energy=1e12, history_opts=None, substeps=1, C=None, phasor=None):
         self._deferred = None      # steps taken but not yet formed into the state (_Deferred)
         self.M = np.array(M, dtype=float)
         self.K_struct = np.array(K_struct, dtype=float)
@@ -168,6 +168,20 @@ class NewmarkGL:
             self._history_opts.setdefault("max_lag", SOE_MAX_LAG * self.substeps)
         self.E = np.zeros((N, B))
         self.E[self.dofs, np.arange(B)] = 1.0
+        # a viscous damping matrix beside the supports (a rotor: Ω G and
+        # viscous cross-coupling; any real matrix), and a rotating force
+        # U p(t): p turns by dphi per internal step, so the force is
+        # evaluated at every internal step (an unbalance at constant speed)
+        self.C = np.zeros((N, N)) if C is None else np.array(C, dtype=float).reshape(N, N)
+        if phasor is None:
+            self.U, self.dphi, p0 = np.zeros((N, 0)), 0.0, np.zeros(0)
+        else:
+            U, dphi, p0 = phasor
+            self.U, self.dphi = np.array(U, dtype=float).reshape(N, 2), float(dphi)
+            p0 = np.array(p0, dtype=float).reshape(2)
+        c_, s_ = math.cos(self.dphi), math.sin(self.dphi)
+        self.R = np.array([[c_, -s_], [s_, c_]])[:self.U.shape[1], :self.U.shape[1]]
+        self._p0 = p0
         dt_ = self.h
         self._coef = (1 / (BETA * dt_**2), GAMMA / (BETA * dt_), 1 / (BETA * dt_),
                       1 / (2 * BETA) - 1, GAMMA / BETA - 1, dt_ * (GAMMA / (2 * BETA) - 1))
@@ -180,11 +194,13 @@ class NewmarkGL:
         self.h_neg_alpha = self.h ** (-self.alpha)     # h^(-α) per support (h = Δt without substeps)
         self.cbar = self.c * self.h ** (1.0 - self.alpha)   # (21)
         a0, a1 = self._coef[0], self._coef[1]
-        Keff = self.K + a0 * self.M + a1 * (self.E * self.cbar) @ self.E.T
+        Keff = self.K + a0 * self.M + a1 * (self.C + (self.E * self.cbar) @ self.E.T)
         self.Keff_inv = np.linalg.inv(Keff)
-        # the solve of a step, folded into products: u1 = K⁻¹F + K⁻¹M p + K⁻¹E s
+        # the solve of a step, folded into products: u1 = K⁻¹F + K⁻¹M p + K⁻¹E s (+ K⁻¹C q + K⁻¹U p)
         self.KM = self.Keff_inv @ self.M
         self.KE = self.Keff_inv @ self.E
+        self.KC = self.Keff_inv @ self.C if self.C.any() else None
+        self.KU = self.Keff_inv @ self.U
         self._KF = (None, None)          # (F, K⁻¹F) of the last held force
         self._prop = None
 
@@ -198,7 +214,8 @@ class NewmarkGL:
         self.offset = z0.copy() if self.form == "caputo" else np.zeros(B)
         hist_z0 = z0 if self.form == "riemann_liouville" else np.zeros(B)
         fd0 = self._initial_damper_force(z0, v[self.dofs])
-        a = np.linalg.solve(self.M, F + self.E @ (self.k * y) - self.K @ u - self.E @ fd0)
+        a = np.linalg.solve(self.M, F + self.U @ self._p0 + self.E @ (self.k * y) - self.K @ u - self.C @ v
+                            - self.E @ fd0)
         self.n = 0
         if self.history_kind == "full":
             self.hist = FullGLHistory(self.alpha, hist_z0)
@@ -207,6 +224,7 @@ class NewmarkGL:
         self.u, self.v, self.a = u, v, a
         self.yprev = y.copy()
         self.fd = fd0
+        self.p = self._p0.copy()
 
     def _initial_damper_force(self, z0, vz0):
         """Damper force at t = 0 that makes a_0 consistent with the history."""
@@ -229,13 +247,33 @@ class NewmarkGL:
             self.hist.set_alpha(j, newa)
         self._rebuild_matrices()
 
+    def set_viscous(self, C, dphi: float | None = None, cache=None, key=None) -> None:
+        """Change the viscous matrix C (and the rotating force's turn per
+        internal step) between steps, state and history kept (a rotor whose
+        speed changes: C = C_0 + Ω G).  With ``cache`` (a dict) and ``key``,
+        the SOE propagator of that system is kept there and reused when the
+        same key comes again (a run-up through speed bands)."""
+        self._settle()
+        self.C = np.array(C, dtype=float).reshape(self.N, self.N)
+        if dphi is not None and self.U.shape[1]:
+            self.dphi = float(dphi)
+            c_, s_ = math.cos(self.dphi), math.sin(self.dphi)
+            self.R = np.array([[c_, -s_], [s_, c_]])
+        old = None if cache is None else cache.get(key)
+        self._rebuild_matrices()
+        if old is not None:
+            self._prop, old.ig = old, self
+        elif cache is not None and self.history_kind == "soe":
+            cache[key] = self._propagator()
+
     # ------------------------------------------------------------- stepping
     @property
     def t(self) -> float:
         return self.n * self.dt
 
-    def _newmark(self, u, v, a, yprev, F, y, H):
-        """One Newmark step given the GL history term H (per support).
+    def _newmark(self, u, v, a, yprev, F, y, H, p1=None):
+        """One Newmark step given the GL history term H (per support) and
+        the rotating force's phasor at the step's end ``p1``.
 
         Works on single states (N,) or on column stacks (N, ncols), which is
         how the SOE propagator is assembled from this very code.
@@ -246,6 +284,10 @@ class NewmarkGL:
         s_supp = (self.k[col] * y + self.cbar[col] * (a1 * u[d] + a4 * v[d] + a5 * a[d])
                   - self.c[col] * self.h_neg_alpha[col] * (H - (y - yprev)))
         u1 = self._solve_force(F) + self.KM @ (a0 * u + a2 * v + a3 * a) + self.KE @ s_supp
+        if self.KC is not None:
+            u1 = u1 + self.KC @ (a1 * u + a4 * v + a5 * a)
+        if p1 is not None and p1.shape[0]:
+            u1 = u1 + self.KU @ p1
         acc1 = a0 * (u1 - u) - a2 * v - a3 * a
         v1 = v + self.h * ((1 - GAMMA) * a + GAMMA * acc1)
         fd1 = self.c[col] * self.h_neg_alpha[col] * (self.h * v1[d] - (y - yprev) + H)
@@ -277,9 +319,10 @@ class NewmarkGL:
         """One output step: ``substeps`` internal steps with F and y held."""
         for _ in range(self.substeps):
             H = self._newest(self.u, self.yprev) + self.hist.lagged()
-            u1, v1, acc1, fd1 = self._newmark(self.u, self.v, self.a, self.yprev, F, y, H)
+            p1 = self.R @ self.p
+            u1, v1, acc1, fd1 = self._newmark(self.u, self.v, self.a, self.yprev, F, y, H, p1)
             self.hist.push(u1[self.dofs] - y - self.offset)
-            self.u, self.v, self.a, self.fd, self.yprev = u1, v1, acc1, fd1, y.copy()
+            self.u, self.v, self.a, self.fd, self.yprev, self.p = u1, v1, acc1, fd1, y.copy(), p1
         self.n += 1
 
     def advance(self, n: int, F=None, y=None, record_dofs=None, at=()):
@@ -379,17 +422,18 @@ class NewmarkGL:
         # arrays are replaced, never mutated, by a step: references suffice,
         # except for the history and a deferred block, which are copied
         d = self._deferred
-        return (self._u, self._v, self._a, self._fd, self._yprev, self.n, self._hist.snapshot(),
+        return (self._u, self._v, self._a, self._fd, self._yprev, self._p, self.n, self._hist.snapshot(),
                 None if d is None else d.copy())
 
     def _restore(self, s):
-        self._u, self._v, self._a, self._fd, self._yprev, self.n, hs, self._deferred = s
+        self._u, self._v, self._a, self._fd, self._yprev, self._p, self.n, hs, self._deferred = s
         self._hist.restore(hs)
 
     def _system_key(self):
         """What T and Bw depend on: the system and its parameters, not the state."""
         return (self.history_kind, self.form, self.dt, self.substeps, sorted(self._history_opts.items()),
-                *(x.tobytes() for x in (self.M, self.K_struct, self.dofs, self.k, self.c, self.alpha)))
+                *(x.tobytes() for x in (self.M, self.K_struct, self.dofs, self.k, self.c, self.alpha, self.C,
+                                        self.U, self.R)))
 
     def adopt_propagator(self, other: "NewmarkGL | None") -> None:
         """Reuse the SOE propagator of another integrator of the same system
@@ -430,6 +474,22 @@ def _repeat(step, m: int):
         power = _compose(power, power)
 
 
+class _Powers(dict):
+    """(T^m, G_m) of the block sizes, each composed from two smaller ones
+    the first time it is asked for (a map used for single steps only, as
+    in a run-up's speed bands, never pays for the others)."""
+
+    RECIPE = {2: (1, 1), 4: (2, 2), 5: (4, 1), 8: (4, 4), 10: (8, 2), 20: (10, 10), 40: (20, 20)}
+
+    def __init__(self, T, Bw):
+        super().__init__({1: (T, Bw)})
+
+    def __missing__(self, m):
+        a, b = self.RECIPE[m]
+        self[m] = _compose(self[a], self[b])
+        return self[m]
+
+
 class SOEPropagator:
     """The SOE Newmark–GL output step as an affine map X_{n+1} = T X_n + Bw w.
 
@@ -445,13 +505,13 @@ class SOEPropagator:
     # the state X, part by part: displacement, velocity, acceleration (N each),
     # base displacement at the last step and damper force (B each), the
     # exact GL window (B × K) and the exponential tail (B × L)
-    PARTS = ("u", "v", "a", "y_prev", "f_damper", "window", "tail")
+    PARTS = ("u", "v", "a", "y_prev", "f_damper", "window", "tail", "phasor")
 
     def __init__(self, integrator: NewmarkGL):
         self.ig = ig = integrator   # the integrator whose step this map is
         h = ig.hist
         N, B, K, L = ig.N, ig.B, h.W.shape[1], h.S.shape[1]
-        edges = np.cumsum([0, N, N, N, B, B, B * K, B * L])
+        edges = np.cumsum([0, N, N, N, B, B, B * K, B * L, ig.U.shape[1]])
         self.part = {name: slice(int(edges[i]), int(edges[i + 1])) for i, name in enumerate(self.PARTS)}
         self.dim = int(edges[-1])
         self.nw = N + 2 * B
@@ -460,11 +520,8 @@ class SOEPropagator:
         fine = (self._affine_step(I, np.zeros((self.nw, self.dim))),
                 self._affine_step(np.zeros((self.dim, self.nw)), np.eye(self.nw)))
         self.T, self.Bw = _repeat(fine, ig.substeps)
-        # (T^m, G_m = Σ_{i<m} T^i Bw) for every block size
-        pw = {1: (self.T, self.Bw)}
-        for a, b in ((1, 1), (2, 2), (4, 1), (4, 4), (8, 2), (10, 10), (20, 20)):
-            pw[a + b] = _compose(pw[a], pw[b])
-        self.powers = pw
+        # (T^m, G_m = Σ_{i<m} T^i Bw) for every block size, made when first used
+        self.powers = _Powers(self.T, self.Bw)
         self.block = max(self.BLOCKS)
         self._out_cache = {}
         self._w, self._gw, self._pw = None, {}, {}   # the held input and its products (_input_terms)
@@ -476,28 +533,29 @@ class SOEPropagator:
 
     def _affine_step(self, X, w):
         ig, B = self.ig, self.ig.B
-        u, v, a, yprev, _fd, W, S = self._split(X)
+        u, v, a, yprev, _fd, W, S, p = self._split(X)
         ncol = X.shape[1]
         W = W.reshape(B, self.K, ncol)
         S = S.reshape(B, self.L, ncol)
         F, y, off = w[:ig.N], w[ig.N:ig.N + B], w[ig.N + B:]
         h = ig.hist
         H = u[ig.dofs] - yprev - off + h.lagged_of(W, S)
-        u1, v1, acc1, fd1 = ig._newmark(u, v, a, yprev, F, y, H)
+        p1 = ig.R @ p
+        u1, v1, acc1, fd1 = ig._newmark(u, v, a, yprev, F, y, H, p1)
         W1, S1 = h.shifted(W, S, u1[ig.dofs] - y - off)
-        return np.vstack((u1, v1, acc1, y, fd1, W1.reshape(-1, ncol), S1.reshape(-1, ncol)))
+        return np.vstack((u1, v1, acc1, y, fd1, W1.reshape(-1, ncol), S1.reshape(-1, ncol), p1))
 
     def pack(self):
         ig = self.ig
         h = ig.hist
-        return np.concatenate((ig.u, ig.v, ig.a, ig.yprev, ig.fd, h.W.ravel(), h.S.ravel()))
+        return np.concatenate((ig.u, ig.v, ig.a, ig.yprev, ig.fd, h.W.ravel(), h.S.ravel(), ig.p))
 
     def unpack(self, X, n_steps, zmax):
         """X into the integrator's state, ``n_steps`` output steps after the
         state it was formed from (the step counter is the caller's)."""
         ig = self.ig
-        u, v, a, yprev, fd, W, S = self._split(X)
-        ig._u, ig._v, ig._a, ig._yprev, ig._fd = u.copy(), v.copy(), a.copy(), yprev.copy(), fd.copy()
+        u, v, a, yprev, fd, W, S, p = self._split(X)
+        ig._u, ig._v, ig._a, ig._yprev, ig._fd, ig._p = u.copy(), v.copy(), a.copy(), yprev.copy(), fd.copy(), p.copy()
         h = ig._hist
         h.W = W.reshape(ig.B, self.K).copy()
         h.S = S.reshape(ig.B, self.L).copy()

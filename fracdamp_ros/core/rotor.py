@@ -157,9 +157,32 @@ class Rotor:
                 G[a, b] += d.ip
                 G[b, a] -= d.ip
         self.M, self.K, self.G = M, K, G
+        self.Ksdt = self._ksdt() if self.gyroscopic else np.zeros((N, N))
         self.M_inv = np.linalg.inv(M)       # the linearised systems' starts (M is positive definite)
         # each bearing's (x, y) block of D, indexed once (D is built twice per Newton step)
         self._bearing_xy = [np.ix_(*(2 * [np.array(self.node_dofs(n)[:2])])) for n, _ in self.bearings]
+
+    def _ksdt(self) -> np.ndarray:
+        """The stiffness that multiplies the spin's acceleration Ω̇ in a
+        run-up (M q̈ + (C + Ω G) q̇ + (K + Ω̇ K_sdt) q = F), as ROSS 2.3.0
+        assembles it (its ``Ksdt``): per element ρ I/(15 L) times the
+        matrix below, from (y, α) into the (x, β) equations; per disk I_p
+        from α into β (the Lagrangian of small tilts, d/dt(I_p Ω θ) = I_p Ω θ̇ + I_p Ω̇ θ,
+        keeps only one of the two tilt products)."""
+        g = self.geom
+        l = g.length / g.elements
+        block = np.array([[-36, 3 * l, 36, 3 * l], [-3 * l, 4 * l * l, 3 * l, -l * l],
+                          [36, -3 * l, -36, -3 * l], [-3 * l, -l * l, 3 * l, 4 * l * l]]) * (
+            g.density * g.inertia / (15 * l))
+        Ks = np.zeros((self.N, self.N))
+        for e in range(g.elements):
+            rows = [4 * e, 4 * e + 3, 4 * e + 4, 4 * e + 7]        # x_a, β_a, x_b, β_b
+            cols = [4 * e + 1, 4 * e + 2, 4 * e + 5, 4 * e + 6]    # y_a, α_a, y_b, α_b
+            Ks[np.ix_(rows, cols)] += block
+        for n, d in self.disks:
+            _x, _y, a, b = self.node_dofs(n)
+            Ks[b, a] += d.ip
+        return Ks
 
     def node_index(self, n) -> int:
         """Node ``n`` (negative: from the end) as an index, or ValueError."""

@@ -1,0 +1,235 @@
+"""The spinning rotor in time: unbalance at constant speed and through
+run-ups, with the bearings' fractional dampers (docs/model.md, "The rotor
+in time").
+
+The equation of motion (ROSS's, with fractional bearings):
+
+    M q̈ + (C_x + Ω G) q̇ + (K + K_x + Ω̇ K_sdt) q + Σ_b c D^α (x_b, y_b) = F_unb + F,
+
+C_x, K_x the bearings' viscous cross-coupling and cross stiffness, the
+direct springs and fractional dampers of each bearing supports on its x
+and y (``NewmarkGL`` supports: bounded SOE history, substeps), and the
+unbalance force of a mass m e at phase ψ
+
+    F_x + i F_y = m e (Ω² − i Ω̇) e^{i(φ + ψ)},   φ(t) = ∫ Ω dt.
+
+**Constant speed.** The unbalance is a rotating phasor carried in the
+integrator's affine state (``NewmarkGL(phasor=...)``): it turns by Ω h at
+every internal step h = Δt/substeps, so the force is evaluated inside every
+substep (held over a 1 ms step at 300 rad/s it would err by Ω Δt / 2 = 15 %),
+and a step costs one affine map, as the planar shaft's.
+
+**Speed profiles** (run-up, coast-down: Ω(t) piecewise linear).  The step
+map depends on Ω through Ω G.  It is built per *speed band* (the speed
+rounded to a multiple of ``band`` rad/s; maps kept in a cache, so a
+coast-down through the same speeds reuses the run-up's), and within a step
+the difference from the band's speed and the Ω̇ term act as a force held
+over the step, from the state at its start:
+
+    F_corr = −(Ω − Ω_b) G q̇_n − Ω̇ K_sdt q_n,
+
+with the phasor set at every step start to (Ω² − i Ω̇) e^{iφ(t_n)} (φ exact
+for the piecewise-linear profile).  The error is first order in Δt times
+the band's half-width (measured: bench/bench_rotor_time.py, test_rotor_time.py).
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .newmark import NewmarkGL
+from .rotor import Rotor
+
+# Internal steps per output step of the rotor.  The GL damper term is first
+# order in the internal step, and a rotor's bearings work at the running
+# speed: at 200 rad/s with c ω^α as large as k (α = 0.7) the steady orbit
+# errs by 1.7e-3 of its amplitude at 32, 8.9e-4 at 64, 4.7e-4 at 128 (first
+# order, measured); with the bounded history they cost nothing per step,
+# only log2(substeps) compositions when a step map is built.
+ROTOR_SUBSTEPS = 128
+
+
+class SpeedProfile:
+    """Ω(t) through the points (t_i, Ω_i) (s, rad/s), linear between them
+    and constant beyond the ends; φ(t) = ∫₀ᵗ Ω dt exactly."""
+
+    def __init__(self, points):
+        pts = sorted((float(t), float(w)) for t, w in points)
+        if not pts:
+            raise ValueError("a speed profile needs at least one point")
+        ts = [t for t, _ in pts]
+        if len(set(ts)) != len(ts):
+            raise ValueError("two points of a speed profile at one time")
+        if not all(math.isfinite(t) and math.isfinite(w) for t, w in pts):
+            raise ValueError("speed profile points must be finite")
+        self.t = np.array(ts)
+        self.w = np.array([w for _, w in pts])
+        # φ at each point: trapezoids (exact for a linear Ω)
+        self._phi = np.concatenate(([0.0], np.cumsum(np.diff(self.t) * 0.5 * (self.w[1:] + self.w[:-1]))))
+
+    @classmethod
+    def constant(cls, speed: float) -> SpeedProfile:
+        return cls([(0.0, speed)])
+
+    @classmethod
+    def parse(cls, text: str) -> SpeedProfile:
+        """``T0:W0,T1:W1,...`` (s:rad/s)."""
+        try:
+            return cls([tuple(float(x) for x in item.split(":")) for item in text.split(",") if item.strip()])
+        except ValueError as e:
+            raise ValueError(f"speed profile {text!r}: {e} (expected T0:W0,T1:W1,...)") from None
+
+    def speed(self, t: float) -> float:
+        return float(np.interp(t, self.t, self.w))
+
+    def accel(self, t: float) -> float:
+        """dΩ/dt at t (the slope of the segment t lies in; 0 beyond the ends)."""
+        if self.t.size < 2 or t < self.t[0] or t >= self.t[-1]:
+            return 0.0
+        i = int(np.searchsorted(self.t, t, side="right")) - 1
+        return float((self.w[i + 1] - self.w[i]) / (self.t[i + 1] - self.t[i]))
+
+    def angle(self, t: float) -> float:
+        """φ(t) = ∫₀ᵗ Ω dt (rad), with φ(t_0) counted from t = 0 at the first speed."""
+        t0 = self.t[0]
+        if t <= t0:
+            return self.w[0] * t
+        i = min(int(np.searchsorted(self.t, t, side="right")) - 1, self.t.size - 1)
+        dt = t - self.t[i]
+        w = self.speed(t)
+        return float(self.w[0] * t0 + self._phi[i] + 0.5 * dt * (self.w[i] + w))
+
+    def constant_over(self, t0: float, t1: float) -> bool:
+        """Ω is the same over [t0, t1]."""
+        inside = self.w[(self.t > t0) & (self.t < t1)]
+        w0 = self.speed(t0)
+        return self.speed(t1) == w0 and bool(np.all(inside == w0))
+
+
+class RotorRun(NamedTuple):
+    t: np.ndarray            # (n + 1,) s, from 0
+    speed: np.ndarray        # rad/s at each t
+    probes: dict             # node -> (x, y), each (n + 1,) m
+
+
+class RotorPlant:
+    """The rotor stepped in time (Newmark–GL, bounded fractional memory,
+    ``substeps`` internal steps per ``dt``), under unbalances [(node, m e
+    (kg m), phase (rad)), ...], at the speed of ``profile`` (a SpeedProfile
+    or a constant speed in rad/s), from rest."""
+
+    def __init__(self, rotor: Rotor, unbalances=(), profile=0.0, *, dt: float = 1e-3,
+                 substeps: int = ROTOR_SUBSTEPS, history: str = "soe", form: str = "caputo",
+                 band: float = 2.0, max_energy: float = 1e12):
+        self.rotor = rotor
+        self.profile = profile if isinstance(profile, SpeedProfile) else SpeedProfile.constant(profile)
+        if not band > 0:
+            raise ValueError(f"band must be positive (rad/s), got {band!r}")
+        self.band = float(band)
+        self.dt = float(dt)
+        N = rotor.N
+        dofs, k, c, alpha = [], [], [], []
+        K, C0 = rotor.K.copy(), np.zeros((N, N))
+        for n, b in rotor.bearings:
+            x, y, _a, _b = rotor.node_dofs(n)
+            dofs += [x, y]
+            k += [b.kxx, b.kyy]
+            c += [b.cxx, b.cyy]
+            alpha += [b.alpha_x, b.alpha_y]
+            K[x, y] += b.kxy
+            K[y, x] += b.kyx
+            C0[x, y] += b.cxy
+            C0[y, x] += b.cyx
+        self.C0 = C0
+        # the unbalance force per unit phasor (p = Ω² e^{iφ} at constant speed): F = U [Re p, Im p]
+        U = np.zeros((N, 2))
+        for node, me, phase in unbalances:
+            x, y, _a, _b = rotor.node_dofs(rotor.node_index(node))
+            U[x] += me * np.array([math.cos(phase), -math.sin(phase)])
+            U[y] += me * np.array([math.sin(phase), math.cos(phase)])
+        self.unbalances = list(unbalances)
+        self._maps = {}              # band speed -> SOE propagator
+        w0 = self.profile.speed(0.0)
+        self._wb = w0 if self.profile.constant_over(0.0, self.dt) else self._band_of(w0)
+        self.ig = NewmarkGL(rotor.M, K, dofs, k, c, alpha, self.dt, history=history, form=form,
+                            max_energy=max_energy, substeps=substeps, C=C0 + self._wb * rotor.G,
+                            phasor=(U, self._wb * self.dt / substeps, self._phasor(0.0)))
+        self.ig.set_viscous(self.ig.C, cache=self._maps, key=self._wb)
+        self.switches = 0            # changes of the step map so far
+        self.maps_built = 1          # step maps built so far (one per speed band met, again once dropped)
+        self._resync = False         # the phasor was set by a changing speed: set it again when it holds
+
+    def _band_of(self, w: float) -> float:
+        return round(w / self.band) * self.band
+
+    MAPS = 12     # step maps kept (the newest): a speed about a band's edge does not rebuild
+
+    def _use(self, wb: float) -> None:
+        """The step map of speed wb (built once, kept while among the newest MAPS)."""
+        self._wb = wb
+        self.switches += 1
+        if wb in self._maps:
+            self._maps[wb] = self._maps.pop(wb)          # the newest again
+        else:
+            self.maps_built += 1
+            if len(self._maps) >= self.MAPS:
+                self._maps.pop(next(iter(self._maps)))
+        self.ig.set_viscous(self.C0 + wb * self.rotor.G, wb * self.ig.h, cache=self._maps, key=wb)
+
+    def _phasor(self, t: float) -> np.ndarray:
+        """(Ω² − i Ω̇) e^{iφ(t)} as [Re, Im]."""
+        pr = self.profile
+        p = (pr.speed(t) ** 2 - 1j * pr.accel(t)) * np.exp(1j * pr.angle(t))
+        return np.array([p.real, p.imag])
+
+    @property
+    def t(self) -> float:
+        return self.ig.t
+
+    def advance(self, n: int, dofs=()):
+        """n steps; the displacements of ``dofs`` after each, (n, len(dofs))."""
+        dofs = [int(d) for d in dofs]
+        t0, pr = self.ig.t, self.profile
+        if pr.constant_over(t0, t0 + n * self.dt):
+            w = pr.speed(t0)
+            if w != self._wb or self._resync:         # the exact speed's map; the phasor from the profile
+                self._use(w)
+                self.ig.p = self._phasor(t0)
+                self._resync = False
+            rec = self.ig.advance(n, record_dofs=dofs or [0])         # the phasor turns by itself
+            return rec.u[:, :len(dofs)]
+        out = np.empty((n, len(dofs)))
+        for i in range(n):
+            out[i] = self._step()[dofs]
+        return out
+
+    def _step(self) -> np.ndarray:
+        """One step of a changing speed: the band's map, the phasor set to
+        the profile's, the band's residual and Ω̇ as a force held over it."""
+        ig, r, pr = self.ig, self.rotor, self.profile
+        t = ig.t
+        tm = t + 0.5 * self.dt
+        w, wdot = pr.speed(tm), pr.accel(tm)
+        wb = self._band_of(w)
+        if wb != self._wb:
+            self._use(wb)
+        ig.p = self._phasor(t)
+        self._resync = True
+        F = -(w - wb) * (r.G @ ig.v) - wdot * (r.Ksdt @ ig.u)
+        ig.advance(1, F=F)
+        return ig.u
+
+    def run(self, t_end: float, probes=()) -> RotorRun:
+        """From now to ``t_end`` (s): the speed and the x, y of each probe node at every step."""
+        n = int(round((t_end - self.ig.t) / self.dt))
+        if n < 0:
+            raise ValueError(f"t_end {t_end} is before the plant's time {self.ig.t}")
+        nodes = [self.rotor.node_index(p) for p in probes]
+        dofs = [d for node in nodes for d in self.rotor.node_dofs(node)[:2]]
+        u0 = self.ig.u[dofs]
+        out = np.vstack((u0, self.advance(n, dofs))) if n else u0[None, :]
+        t = (self.ig.n - n + np.arange(n + 1)) * self.dt
+        speed = np.array([self.profile.speed(x) for x in t])
+        return RotorRun(t, speed, {node: (out[:, 2 * j], out[:, 2 * j + 1]) for j, node in enumerate(nodes)})
