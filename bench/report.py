@@ -104,7 +104,43 @@ def render() -> str:
     ident = _load("identify")
     rot = _load("rotor")
     cov = _load("identify_coverage")
+    ad, rt = _load("adapter"), _load("rotor_time")
     L = []
+    if ad:
+        m = ad["median"]
+        L += [f"The ROS adapter against baselines of the same run (`bench/bench_adapter.py`, {ad['date']}, medians "
+              f"of {ad['repeats']} × {ad['seconds']:.0f} s): sim-time speed with the shipped config and MCAP on "
+              f"{m['node_sim_time_steps_per_s']:,.0f} steps/s = **{m['sim_speed_ratio']:.3f}** of the core's bulk "
+              f"stepping ({m['core_bulk_steps_per_s']:,.0f} steps/s; target ≥ 0.1: "
+              f"{'met' if m['sim_speed_ratio'] >= 0.1 else 'not met'} — the node forms the full state at every "
+              f"100 Hz tick where the bulk forms it every 40 steps, and the MCAP writer thread takes about 30 % of "
+              f"the interpreter); CPU at 1 kHz end_displacement **{m['cpu_ratio']:.2f}×** a plain rclpy process "
+              f"publishing PointStamped at 1 kHz ({100 * m['cpu_node_1khz']:.0f} % against "
+              f"{100 * m['cpu_plain_rclpy_1khz']:.0f} % of a core; target ≤ 1: "
+              f"{'met' if m['cpu_ratio'] <= 1 else 'not met'}); closed-loop delay (sample stamp → receipt of its "
+              f"answer, the velocity-feedback example) **{m['delay_ratio']:.2f}×** a trivial rclpy plant's "
+              f"({m['delay_ms_node']:.2f} against {m['delay_ms_trivial']:.2f} ms; target ≤ 1.2: "
+              f"{'met' if m['delay_ratio'] <= 1.2 else 'not met'}).", ""]
+    if rt:
+        ps = rt["per_step"]
+        ru, vr = rt["run_up"], rt["vs_ross"]
+        L += [f"The rotor in time (`bench/bench_rotor_time.py`, {rt['date']}, one BLAS thread, medians of "
+              f"{rt['repeats']}, {ps[0]['substeps']} substeps both): per step, rotor against the planar shaft at the "
+              f"same mesh (two end bearings, one disk): " + "; ".join(
+                  f"{p['elements']} elements: bulk {p['rotor_bulk_us']:.1f} against {p['shaft_bulk_us']:.1f} µs "
+                  f"(**{p['bulk_ratio']:.1f}×**), one step per call {p['rotor_single_us']:.0f} against "
+                  f"{p['shaft_single_us']:.0f} µs (**{p['single_ratio']:.2f}×**)" for p in ps) +
+              f" (target ≤ 3×: met for single steps, not in bulk, where the state is twice as large — "
+              f"{ps[0]['state_dim_rotor']} against {ps[0]['state_dim_shaft']} at {ps[0]['elements']} elements — "
+              f"and the block powers leave the cache). "
+              f"A run-up 0 → 300 rad/s in 2 s (12 elements, {ru['band_rad_s']:g} rad/s bands): "
+              f"{ru['maps_built']} step maps of {ru['per_map_ms']:.0f} ms each, **{ru['per_step_us'] / 1e3:.1f} ms "
+              f"per step** in all (the maps are almost all of it)."]
+        if "ross_per_step_us" in vr:
+            L[-1] += (f" Time response against ROSS {vr['ross_version']}'s Newmark (two disks, {vr['steps']} steps "
+                      f"at 0.1 ms, one internal step: the same scheme): ROSS {vr['ross_per_step_us']:.0f} µs per "
+                      f"step, ours {vr['ours_per_step_us']:.1f} µs (**{vr['ross_over_ours']:.0f}×**).")
+        L.append("")
     if cov:
         L += [f"Interval coverage (`bench/bench_identify_coverage.py`, {cov['date']}, {cov['case']}, per bearing, "
               f"{cov['draws']} noise draws per level): " + "; ".join(
@@ -226,7 +262,8 @@ def render() -> str:
 def main():
     text = render()
     merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep", "closed_loop",
-                                    "bearing_changes", "identify", "rotor", "identify_coverage")}
+                                    "bearing_changes", "identify", "rotor", "identify_coverage", "adapter",
+                                    "rotor_time")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

@@ -64,7 +64,7 @@ class RealTimePacing(_Pacing):
     def __init__(self, sim, dt, rtf, steps_per_pub, steps_per_end):
         self.sim, self.args = sim, (dt, rtf, steps_per_pub, steps_per_end)
         self.schedule = None        # scheduler.RealTime: its counts are the node's late ticks
-        self._woken = False
+        self._woken, self._woke_at = False, 0.0
 
     def start(self, now: float) -> None:
         if self.schedule is None:
@@ -79,14 +79,16 @@ class RealTimePacing(_Pacing):
         if not self._woken:
             if c.timeout(now) > 0 and not sim.now_input:
                 return 0                   # woken early by a stamped input: it acts at the tick
-            self._woken = True
+            self._woken, self._woke_at = True, now
             owed = c.woke(now)
             if owed > 0:
                 return owed                # the elapsed time, each input from its step
         if sim.now_input and sim.input_due_now() and c.may_lead(now):
             sim.respond_next()             # the first step with the new input, published at once
             return 1
-        c.schedule(now)
+        # the next tick after this wake (not after now: a stall during the
+        # steps just taken must show at the next wake, late)
+        c.schedule(self._woke_at)
         self._woken = False
         return 0
 

@@ -233,8 +233,10 @@ def simulate_rotor_args(p):
     p.add_argument("--speed-profile", default=None, metavar="T0:W0,T1:W1,...",
                    help="rotor: speed (rad/s) through these times (s), linear between")
     p.add_argument("--probe", type=int, action="append", default=None, help="rotor: node to record; repeatable")
-    p.add_argument("--band", type=_finite("band"), default=5.0,
+    p.add_argument("--band", type=_finite("band"), default=20.0,
                    help="rotor: speed band (rad/s) of the step maps of a changing speed")
+    p.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="rotor: the orbit at each probe and its amplitude against speed, beside the steady response")
 
 
 def cmd_simulate_rotor(a):
@@ -256,6 +258,8 @@ def cmd_simulate_rotor(a):
     doc = {"t": run.t.tolist(), "speed": run.speed.tolist(),
            "probes": [{"node": n, "x": run.probes[rotor.node_index(n)][0].tolist(),
                        "y": run.probes[rotor.node_index(n)][1].tolist()} for n in probes]}
+    if a.plot:
+        doc["plot"] = plot_rotor_run(rotor, a.unbalance, run, probes, a.plot)
     if a.out:
         cols = [run.t, run.speed] + [c for n in probes for c in run.probes[rotor.node_index(n)]]
         head = "t_s speed_rad_s " + " ".join(f"x{n}_m y{n}_m" for n in probes)
@@ -271,6 +275,46 @@ def cmd_simulate_rotor(a):
                         for n in probes)
         lines.append(f"{run.t[i]:10.5g} {run.speed[i]:14.6g} {vals}")
     return "\n".join(lines)
+
+
+def plot_rotor_run(rotor, unbalances, run, probes, path):
+    """Left: the orbit at each probe (the last 0.5 s); right: its radius's
+    envelope against speed (a run-up) or time (a constant speed), with the
+    steady response's semi-major axis at the same speeds (dashed)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .core.rotor import unbalance_response
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4.2))
+    dt = run.t[1] - run.t[0] if run.t.size > 1 else 1.0
+    win = max(1, int(round(0.05 / dt)))
+    ends = np.arange(win, run.t.size + 1, win)
+    varying = run.speed.max() > run.speed.min()
+    axis = run.speed[ends - 1] if varying else run.t[ends - 1]
+    steady = unbalance_response(rotor, unbalances, run.speed[ends - 1]) if unbalances else None
+    tail = run.t >= run.t[-1] - 0.5
+    for n in probes:
+        x, y = run.probes[rotor.node_index(n)]
+        a1.plot(x[tail] * 1e6, y[tail] * 1e6, lw=0.8, label=f"node {n}")
+        r = np.hypot(x, y)
+        line, = a2.plot(axis, [r[e - win:e].max() * 1e6 for e in ends], lw=1.0, label=f"node {n}")
+        if steady is not None:
+            a2.plot(axis, steady.probe(rotor.node_index(n))["major_axis"] * 1e6, "--", lw=0.8, color=line.get_color(),
+                    label=f"node {n}, steady")
+    a1.set_aspect("equal", "datalim")
+    a1.set_xlabel("x (µm)")
+    a1.set_ylabel("y (µm)")
+    a1.set_title("orbit (the last 0.5 s)")
+    a1.legend(fontsize=8)
+    a2.set_xlabel("speed Ω (rad/s)" if varying else "t (s)")
+    a2.set_ylabel("orbit radius, envelope (µm)")
+    a2.set_title("run-up against the steady response" if varying else "orbit radius")
+    a2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def register(sub):

@@ -86,7 +86,9 @@ def test_use_sim_time_at_run_time_follows_the_domain_clock(ros, install, tmp_pat
             clock.publish(_clock(t_clock))
             spin_until(ros, lambda: False, 0.02)
         assert spin_until(ros, lambda: stamps and stamps[-1] >= 5000.3, 30), f"plant at {stamps[-1:]} (hang?)"
-        assert all(4999.99 <= s <= 5000.41 for s in stamps), stamps[:5]
+        first = next(i for i, s in enumerate(stamps) if s < 1e9)      # (samples sent before the switch came first)
+        assert all(4999.99 <= s <= 5000.41 for s in stamps[first:]), stamps[first:first + 5]
+        assert stamps[first] == pytest.approx(5000.0, abs=0.011)       # re-anchored at the first clock it saw
         [res] = _set(ros, "/simt/shaft", [Parameter("use_sim_time", value=False)])
         assert res.successful, res.reason
         stamps.clear()

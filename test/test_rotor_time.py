@@ -95,17 +95,18 @@ def test_ksdt_is_the_tilt_part_of_the_gyroscopic_matrix():
 
 
 def test_speed_bands_converge():
-    """A run-up through 100-175 rad/s in 0.5 s: the maps of 10 rad/s bands
-    against 2.5 rad/s ones differ by less than 1 % of the orbit, and halving
-    the band at least halves the difference (first order, or better).  (32
-    substeps: the bands' error does not depend on them.)"""
+    """A run-up through 100-175 rad/s in 0.5 s: step maps of 20 and 10 rad/s
+    bands against 5 rad/s ones differ by less than 1e-3 of the orbit, the
+    narrower band less (the band's residual acts as a force from the state
+    at the step's middle and the phasor is aligned there: second order).
+    (32 substeps: the bands' error does not depend on them.)"""
     r = rotor()
     prof = SpeedProfile([(0.0, 100.0), (0.5, 175.0)])
     runs = {band: RotorPlant(r, UNB, prof, dt=1e-3, band=band, substeps=32).run(0.5, probes=[6]).probes[6][0]
-            for band in (20.0, 10.0, 2.5)}
-    amp = np.abs(runs[2.5]).max()
-    d20, d10 = (np.abs(runs[b] - runs[2.5]).max() / amp for b in (20.0, 10.0))
-    assert d10 < 0.01 and d10 < 0.6 * d20
+            for band in (20.0, 10.0, 5.0)}
+    amp = np.abs(runs[5.0]).max()
+    d20, d10 = (np.abs(runs[b] - runs[5.0]).max() / amp for b in (20.0, 10.0))
+    assert d10 < d20 < 1e-3
 
 
 def test_a_slow_run_up_follows_the_steady_response_and_peaks_at_the_critical_speed():

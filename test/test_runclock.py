@@ -200,3 +200,16 @@ def test_choose_takes_the_strategy_the_parameters_name():
     assert isinstance(choose(sim, mode="free", follow_clock=True, **args), ExternalClockPacing)
     assert isinstance(choose(sim, mode="free", follow_clock=False, **args), RealTimePacing)
     assert isinstance(choose(sim, mode="free", follow_clock=False, **{**args, "rtf": 0.0}), FastPacing)
+
+
+def test_real_time_counts_a_stall_during_its_steps():
+    """A stall that falls while the owed steps run (SIGSTOP mid-advance)
+    shows at the next wake: the next tick is scheduled from the wake, not
+    from after the steps."""
+    sim = FakeSim()
+    p = RealTimePacing(sim, 1e-3, 1.0, 10, 10)
+    p.start(0.0)
+    assert p.steps(0.010) == 10
+    p.took(10, 0.010)
+    assert p.steps(2.010) == 0                        # the stall happened while the steps ran
+    assert p.steps(2.011) > 0 and p.schedule.stall_s > 1.9 and p.schedule.late_ticks >= 198

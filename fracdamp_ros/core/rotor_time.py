@@ -21,16 +21,17 @@ and a step costs one affine map, as the planar shaft's.
 
 **Speed profiles** (run-up, coast-down: Ω(t) piecewise linear).  The step
 map depends on Ω through Ω G.  It is built per *speed band* (the speed
-rounded to a multiple of ``band`` rad/s; maps kept in a cache, so a
+rounded to a multiple of ``band`` rad/s; the newest maps kept, so a
 coast-down through the same speeds reuses the run-up's), and within a step
 the difference from the band's speed and the Ω̇ term act as a force held
-over the step, from the state at its start:
+over the step, from the state extrapolated to the step's middle:
 
-    F_corr = −(Ω − Ω_b) G q̇_n − Ω̇ K_sdt q_n,
+    F_corr = −(Ω − Ω_b) G (q̇_n + ½Δt q̈_n) − Ω̇ K_sdt (q_n + ½Δt q̇_n),
 
-with the phasor set at every step start to (Ω² − i Ω̇) e^{iφ(t_n)} (φ exact
-for the piecewise-linear profile).  The error is first order in Δt times
-the band's half-width (measured: bench/bench_rotor_time.py, test_rotor_time.py).
+with the phasor set at every step start so that its phase is the
+profile's, (Ω² − i Ω̇) e^{iφ}, at the step's middle (it turns at Ω_b
+within the step: the rate error then cancels to second order).  Measured:
+20 rad/s bands within 1.1e-4 of the orbit of 1 rad/s ones (docs/model.md).
 """
 from __future__ import annotations
 
@@ -122,7 +123,7 @@ class RotorPlant:
 
     def __init__(self, rotor: Rotor, unbalances=(), profile=0.0, *, dt: float = 1e-3,
                  substeps: int = ROTOR_SUBSTEPS, history: str = "soe", form: str = "caputo",
-                 band: float = 2.0, max_energy: float = 1e12):
+                 band: float = 20.0, max_energy: float = 1e12):
         self.rotor = rotor
         self.profile = profile if isinstance(profile, SpeedProfile) else SpeedProfile.constant(profile)
         if not band > 0:
@@ -215,9 +216,15 @@ class RotorPlant:
         wb = self._band_of(w)
         if wb != self._wb:
             self._use(wb)
-        ig.p = self._phasor(t)
+        # the phasor turns at the band's speed within the step: set so that
+        # its phase is the profile's at the step's middle (the error of the
+        # turn rate then cancels over the step, to second order)
+        pm = self._phasor(tm)
+        rot = np.exp(-0.5j * wb * self.dt)
+        ig.p = np.array([(pm[0] + 1j * pm[1]) * rot]).view(float)
         self._resync = True
-        F = -(w - wb) * (r.G @ ig.v) - wdot * (r.Ksdt @ ig.u)
+        h = 0.5 * self.dt            # the state at the step's middle, extrapolated: a second-order hold
+        F = -(w - wb) * (r.G @ (ig.v + h * ig.a)) - wdot * (r.Ksdt @ (ig.u + h * ig.v))
         ig.advance(1, F=F)
         return ig.u
 
