@@ -312,6 +312,8 @@ def plot_rotor_run(rotor, unbalances, run, probes, path):
     a2.set_title("run-up against the steady response" if varying else "orbit radius")
     a2.legend(fontsize=8)
     fig.tight_layout()
+    if os.path.dirname(path):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
