@@ -89,6 +89,11 @@ def parse_force(frame_id: str, force_y, torque_z, *, default_node: int, n_nodes:
                       _finite("torque.z", torque_z, max_moment))
 
 
+def check_effort(name: str, value, limit: float) -> float:
+    """A joint effort: finite and within ``limit``."""
+    return _finite(f"effort on {name}", value, limit)
+
+
 def check_stamp(stamp_s: float, clocks, tolerance_s: float = 3600.0) -> None:
     """Reject a stamp more than ``tolerance_s`` from every one of ``clocks``
     (e.g. the node's ROS clock and the plant's run time: users stamp with

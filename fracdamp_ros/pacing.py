@@ -133,8 +133,9 @@ class ExternalClockPacing(_Pacing):
     anchored there and sample 0 published); a clock that goes back is
     waited for, and warned about once (``warn(text)``)."""
 
-    def __init__(self, sim, dt, ros_now, warn):
+    def __init__(self, sim, dt, ros_now, warn, chunk=1000):
         self.sim, self.dt, self.ros_now, self.warn = sim, float(dt), ros_now, warn
+        self.chunk = int(chunk)     # steps per turn at most: a clock far ahead is caught up turn by turn
         self.started = self.warned = False
 
     def start(self, now: float) -> None:
@@ -153,7 +154,10 @@ class ExternalClockPacing(_Pacing):
         if owed < -1 and not self.warned:
             self.warned = True
             self.warn(f"/clock went back to {ros:.3f} s (plant at {sim.stamp_now():.3f} s): waiting for it")
-        return max(owed, 0)
+        # at most a chunk per turn: the loop sees a stop, a reset or a new
+        # pacing in between (the clock source switched back to the system's
+        # reads the system time here until the loop takes the new pacing)
+        return min(max(owed, 0), self.chunk)
 
     def took(self, n: int, now: float) -> None:
         pass
@@ -266,7 +270,7 @@ def choose(sim, *, mode: str, follow_clock: bool, dt: float, rtf: float, steps_p
         idle = 0.05 if rtf == 0 else max(1e-3, min(0.05, steps_per_end * dt / rtf))
         return FollowPacing(sim, dt, chunk, rtf, idle)
     if follow_clock:
-        return ExternalClockPacing(sim, dt, ros_now, warn)
+        return ExternalClockPacing(sim, dt, ros_now, warn, chunk)
     if rtf == 0:
         return FastPacing(sim, chunk)
     return RealTimePacing(sim, dt, rtf, steps_per_pub, steps_per_end)

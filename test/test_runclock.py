@@ -213,3 +213,14 @@ def test_real_time_counts_a_stall_during_its_steps():
     p.took(10, 0.010)
     assert p.steps(2.010) == 0                        # the stall happened while the steps ran
     assert p.steps(2.011) > 0 and p.schedule.stall_s > 1.9 and p.schedule.late_ticks >= 198
+
+
+def test_external_clock_far_ahead_is_caught_up_a_chunk_per_turn():
+    """A clock that jumps hours ahead (or the system time read while the
+    source switches back) never asks for more than a chunk at once: the
+    loop sees a stop or a new pacing between turns."""
+    sim, ros = FakeSim(), [100.0]
+    p = ExternalClockPacing(sim, 1e-3, lambda: ros[0], print, chunk=1000)
+    p.steps(0.0)
+    ros[0] = 1.8e9
+    assert p.steps(0.0) == 1000

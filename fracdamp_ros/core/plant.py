@@ -64,6 +64,7 @@ class Description(NamedTuple):
     has_modes: bool
     has_initial_deflection: bool
     live_params: tuple = ()         # prefixes of the parameters whose change rebuilds the plant
+    joint_loads: tuple = ()         # per joint: "force" (N) or "moment" (N m), what an effort on it is
 
     def has_input(self, name: str) -> bool:
         return any(i[0] == name for i in self.inputs)
@@ -74,7 +75,8 @@ class Description(NamedTuple):
 
 def _io(n_nodes, bearing_names, n_state, n_modal=0):
     inputs = (("base", "base displacement under each bearing (m)", len(bearing_names)),
-              ("force", "force (N) and moment (N m) at a node", n_nodes))
+              ("force", "force (N) and moment (N m) at a node", n_nodes),
+              ("joints", "efforts on the state's coordinates (N, N m), by joint name", n_state))
     outputs = [("end_displacement", "m", ()), ("bearing_forces", "N", (len(bearing_names),)),
                ("state", "m, rad; m/s, rad/s", (2, n_state))]
     if n_modal:
@@ -112,6 +114,14 @@ class _Plant:
     @max_energy.setter
     def max_energy(self, value: float) -> None:
         self._max_energy = self.integrator.max_energy = float(value)
+
+    def set_joint_efforts(self, joints, efforts) -> None:
+        """Loads on the state's coordinates (indices into the description's
+        joint names: a force on a displacement, a moment on a rotation),
+        the others kept."""
+        f = self.force.copy()
+        f[list(joints)] = efforts
+        self.force = f
 
     def advance(self, n: int, at=()) -> Advance:
         """n steps with the held inputs: every step's end displacement and
@@ -260,7 +270,8 @@ class ShaftPlant(_Plant):
         inputs, outputs = _io(g.elements + 1, names, sh.N, self.n_modal)
         joints = tuple(f"{q}_{i}" for i in range(g.elements + 1) for q in ("w", "theta"))
         return Description("shaft", "shaft", float(g.length), joints, g.elements + 1, names, inputs, outputs,
-                           (g.nodes_x, float(g.diameter), g.nodes_x[sh.bearing_nodes]), True, True, ("bearing_",))
+                           (g.nodes_x, float(g.diameter), g.nodes_x[sh.bearing_nodes]), True, True, ("bearing_",),
+                           ("force", "moment") * (g.elements + 1))
 
     # -- state ---------------------------------------------------------------
     def modal(self, u=None, v=None):
@@ -297,7 +308,7 @@ class OscillatorPlant(_Plant):
         names = tuple(bearing_names or ("oscillator",))[:1]
         inputs, outputs = _io(1, names, 1)
         return Description("oscillator", "shaft", 0.0, ("x",), 1, names, inputs, outputs, None, False, False,
-                           ("oscillator.",))
+                           ("oscillator.",), ("force",))
 
     def reset(self, x0: float = 0.0) -> None:
         p = self.params

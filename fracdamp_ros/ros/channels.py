@@ -31,7 +31,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
-from ..inputs import parse_base_excitation, parse_base_vector, parse_force
+from ..inputs import InputRejected, check_effort, parse_base_excitation, parse_base_vector, parse_force
 from . import messages
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -86,6 +86,33 @@ def _check_force(ctx, fields):
     return ("force", f.node), (f.force, f.moment), ctx.stamp_run(stamp)
 
 
+def _check_joints(ctx, fields):
+    """effort[i] on name[i]: a force (N) on a displacement joint (``w_<n>``),
+    a moment (N m) on a rotation (``theta_<n>``); the joints not named keep
+    their loads.  A message without efforts, with an unknown or repeated
+    name, or a non-finite or too large effort is rejected."""
+    stamp, _frame, names, _pos, _vel, effort = fields
+    desc, p = ctx.desc, ctx.params
+    if not names or len(effort) != len(names):
+        raise InputRejected(f"joint_commands needs one effort per name ({len(names)} names, {len(effort)} efforts)")
+    if len(set(names)) != len(names):
+        raise InputRejected("joint_commands names a joint twice")
+    index = ctx.joint_index
+    idx, vals = [], []
+    for name, e in zip(names, effort):
+        j = index.get(name)
+        if j is None:
+            raise InputRejected(f"unknown joint {name!r} (joints: {desc.joint_names[0]} .. {desc.joint_names[-1]})")
+        limit = p["limits.max_moment"] if desc.joint_loads[j] == "moment" else p["limits.max_force"]
+        idx.append(j)
+        vals.append(check_effort(name, e, limit))
+    return ("joints", tuple(idx)), tuple(vals), ctx.stamp_run(stamp)
+
+
+def _set_joints(plant, key, value):
+    plant.set_joint_efforts(key[1], value)
+
+
 def _set_base(plant, key, value):
     plant.set_base(*value)
 
@@ -110,6 +137,7 @@ INPUTS = (
     InputTopic("base_excitation_stamped", Vector3Stamped, messages.read_vector3_stamped, _check_base_stamped,
                "base", _set_base, True),
     InputTopic("force", WrenchStamped, messages.read_wrench_stamped, _check_force, "force", _set_force, True),
+    InputTopic("joint_commands", JointState, messages.read_joint_state, _check_joints, "joints", _set_joints, True),
 )
 SETTERS = {row.sets: row.setter for row in INPUTS}   # the plant setter of each input key
 

@@ -130,6 +130,23 @@ def read_vector3_stamped(data: bytes):
     return r.stamp(), r.string(), r.f64(3)
 
 
+def read_joint_state(data: bytes):
+    """sensor_msgs/JointState: ((sec, nanosec), frame_id, names, position, velocity, effort)."""
+    r = _Reader(data)
+    stamp, frame = r.stamp(), r.string()
+    n = r.u32()
+    if n > len(data):
+        raise CdrError(f"{n} names announced in {len(data)} bytes")
+    names = [r.string() for _ in range(n)]
+    seqs = []
+    for _ in range(3):
+        k = r.u32()
+        if k > (len(data) - r.pos) // 8:
+            raise CdrError(f"{k} values announced, {len(data) - r.pos} bytes left")
+        seqs.append(r.f64(k) if k else ())
+    return stamp, frame, names, *seqs
+
+
 def read_float64_array(data: bytes) -> tuple:
     """std_msgs/Float64MultiArray: its data (the layout is read past)."""
     r = _Reader(data)

@@ -73,6 +73,7 @@ class Simulation:
         self.paused_reason = ""
         self.modes = None
         self.input_names = {}          # role -> resolved topic name (recording)
+        self.joint_index = {name: j for j, name in enumerate(desc.joint_names)}
         self.stop, self.restart, self.finished = threading.Event(), threading.Event(), threading.Event()
         self.pacing = self._request = None
         self.now_input = False         # an unstamped input ("now") arrived: step at once
@@ -209,7 +210,7 @@ class Simulation:
         """Advance up to n steps, each input from the step it acts from;
         returns the steps taken (fewer when paused or at run.duration)."""
         done = 0
-        while done < n:
+        while done < n and not self.stop.is_set():
             with self.lock:
                 k = self.run_step()
                 nxt = self.inputs.next_step()
