@@ -26,6 +26,7 @@ setup(
     entry_points={
         "console_scripts": [
             "shaft_node = fracdamp_ros.ros.shaft_node:main",
+            "shaft_lifecycle_node = fracdamp_ros.ros.lifecycle_node:main",
             "excite = fracdamp_ros.ros.excite:main",
             "fracdamp = fracdamp_ros.cli:main",
         ],

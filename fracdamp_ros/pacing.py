@@ -20,7 +20,8 @@ and the strategy uses these of the simulation (``sim``): ``run_step()``
 * :class:`FastPacing`: as fast as the core goes (real_time_factor 0);
 * :class:`ExternalClockPacing`: as the domain's /clock advances (use_sim_time);
 * :class:`LockstepPacing`: each end_displacement sample held until answered;
-* :class:`FollowPacing`: up to the newest stamp every sync.inputs topic sent.
+* :class:`FollowPacing`: up to the newest stamp every sync.inputs topic sent;
+* :class:`Held`: none (an inactive lifecycle node).
 """
 from __future__ import annotations
 
@@ -256,6 +257,23 @@ class FollowPacing(_Pacing):
 
     def wait(self, now: float) -> float:
         return self.left(now) if self.holding(now) else self.idle_wait
+
+
+class Held(_Pacing):
+    """An inactive plant (lifecycle ``deactivate``): no steps until another
+    pacing is handed over (which counts from then)."""
+
+    def start(self, now: float) -> None:
+        pass
+
+    def steps(self, now: float) -> int:
+        return 0
+
+    def took(self, n: int, now: float) -> None:
+        pass
+
+    def wait(self, now: float) -> float:
+        return PAUSED_S
 
 
 def choose(sim, *, mode: str, follow_clock: bool, dt: float, rtf: float, steps_per_pub: int,

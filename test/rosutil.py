@@ -36,8 +36,8 @@ def _env(install):
     return env
 
 
-def start_node(install, tmp_path, *params, ns="/rig", params_files=(), remaps=()):
-    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "shaft_node"
+def start_node(install, tmp_path, *params, ns="/rig", params_files=(), remaps=(), exe="shaft_node"):
+    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / exe
     cfg = install / "fracdamp_ros" / "share" / "fracdamp_ros" / "config" / "shaft.yaml"
     args = [str(exe), "--ros-args", "--params-file", str(cfg)]
     for f in params_files:
@@ -132,10 +132,10 @@ def step_response(ros, ns, frame_id, force, n):
 
 @contextlib.contextmanager
 def running_node(install, tmp_path, ros, *params, ns="/rig", stop_signal=signal.SIGTERM,
-                 expect_rc=0, params_files=()):
+                 expect_rc=0, params_files=(), exe="shaft_node"):
     """The installed plant in ``ns``, up on the graph; stopped on exit (its
     exit code checked against ``expect_rc``)."""
-    proc = start_node(install, tmp_path, *params, ns=ns, params_files=params_files)
+    proc = start_node(install, tmp_path, *params, ns=ns, params_files=params_files, exe=exe)
     try:
         _wait_up(ros, ns, proc)
         yield proc

@@ -29,7 +29,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("node")]   # one worker: 
 
 def test_installed_layout(install):
     pkg = install / "fracdamp_ros"
-    for exe in ("shaft_node", "fracdamp", "excite"):
+    for exe in ("shaft_node", "shaft_lifecycle_node", "fracdamp", "excite"):
         assert os.access(pkg / "lib" / "fracdamp_ros" / exe, os.X_OK)
     assert (pkg / "share" / "ament_index" / "resource_index" / "packages" / "fracdamp_ros").exists()
     assert (pkg / "share" / "fracdamp_ros" / "package.xml").exists()

@@ -30,6 +30,7 @@ so at most the last chunk (about a second at 1 kHz) is lost.
 from __future__ import annotations
 
 import datetime as _dt
+import glob
 import heapq
 import json
 import math
@@ -141,6 +142,10 @@ class Recorder:
                  max_duration_s: float = 0.0, max_size_bytes: int = 0):
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         path = os.path.join(directory, f"fracdamp_{stamp}_{os.getpid()}.mcap")
+        k = 1
+        while glob.glob(path[:-5] + "*.mcap"):   # a second recording of one process in one second (lifecycle)
+            k += 1
+            path = os.path.join(directory, f"fracdamp_{stamp}_{os.getpid()}-{k}.mcap")
         try:
             os.makedirs(directory, exist_ok=True)
             return cls(path, params, version, namespace=node.get_namespace(),

@@ -72,6 +72,13 @@ class Inbox:
         self._ws = None
         return sub.topic_name
 
+    def destroy(self) -> None:
+        """Take the subscriptions and the guard condition off the node."""
+        for sub, _h in self._subs:
+            self._node.destroy_subscription(sub)
+        self._node.destroy_guard_condition(self._guard)
+        self._subs, self._ws = [], None
+
     def wake(self) -> None:
         """End the owner's current (or next) wait at once."""
         self._guard.trigger()

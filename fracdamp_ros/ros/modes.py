@@ -74,6 +74,20 @@ class Computations:
         if any(k.startswith("oscillator.") for k in changed):
             self.publish_poles()
 
+    def publish_latched(self) -> None:
+        """The poles and the newest modes again (a recording started after
+        they were solved gets them)."""
+        self.publish_poles()
+        sim = self.sim
+        with sim.lock:
+            modes = sim.modes
+        if modes is not None:
+            t = sim.stamp_now()
+            sim.out.emit([(t, "eigenmodes", sim.out.make("eigenmodes", t, modes))])
+
+    def destroy(self) -> None:
+        self.node.destroy_guard_condition(self._modes_in)
+
     def wait_for_system(self) -> None:
         """Until the newest change is swapped in (lockstep: it acts from the next sample)."""
         self.system.wait(self.system.generation, timeout=30.0)

@@ -35,7 +35,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from .. import __version__
-from ..pacing import choose
+from ..pacing import Held, choose
 from ..params import BEARING_SIDES, PARAMS, build_plant, plant_config, validate_changes
 from . import parameters
 from .channels import INPUT_QOS, INPUTS
@@ -51,53 +51,60 @@ from .simulation import Simulation, taker
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 
-class ShaftNode(Node):
-    def __init__(self, **kwargs):
-        super().__init__("shaft", automatically_declare_parameters_from_overrides=False, **kwargs)
-        self.params = parameters.declare(self)      # raises StartupError
-        try:
-            validate_changes(self.params, self.params, running=False)
-        except ValueError as e:
-            raise StartupError(str(e)) from None
-        p = self.params
+def declare(node) -> dict:
+    """The node's parameters, declared and checked (raises StartupError)."""
+    params = parameters.declare(node)
+    try:
+        validate_changes(params, params, running=False)
+    except ValueError as e:
+        raise StartupError(str(e)) from None
+    return params
+
+
+class Plant:
+    """Everything the plant is in ROS, built on ``node`` (a plain Node or a
+    LifecycleNode: its parameters already declared, ``params``): the model,
+    its topics from the tables, the simulation thread, the services, the
+    diagnostics and the recorder.  :meth:`activate` starts the clock, the
+    stepping and the recording; :meth:`deactivate` holds the clock and
+    refuses the inputs; :meth:`close` finishes the MCAP; :meth:`destroy`
+    takes its entities off the node."""
+
+    def __init__(self, node, params: dict):
+        self.node, self.params, self.log = node, params, node.get_logger()
+        p = params
         self.rtf = float(p["real_time_factor"])
         self.plant = build_plant(plant_config(p))
         self.desc = self.plant.describe(BEARING_SIDES)
-        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.use_sim_time = bool(node.get_parameter("use_sim_time").value)
         # /clock of its own (lockstep, or a real_time_factor other than 1) unless
         # told not to, or following the domain's; at real_time_factor 0 the
         # plant is the clock, and then cannot follow another
         follows = self.use_sim_time and not (self.rtf == 0 and p["clock.publish"])
         self.own_clock = p["clock.publish"] and not follows and (p["sync.mode"] == "lockstep" or self.rtf != 1.0)
-        self.out = Outputs(self, self.desc, self.own_clock)
-        self.inbox = Inbox(self)
-        self.sim = Simulation(self.plant, self.desc, p, self.out, self.inbox, self._ros_now, self.get_logger(),
+        self.out = Outputs(node, self.desc, self.own_clock)
+        self.inbox = Inbox(node)
+        self.sim = Simulation(self.plant, self.desc, p, self.out, self.inbox, self._ros_now, self.log,
                               lambda: self.computed.wait_for_system())
         # the input table: the rows whose plant input this model has
         for row in INPUTS:
             if self.desc.has_input(row.sets):
-                name = self.inbox.subscribe(row.type, row.role, INPUT_QOS, taker(self.sim, row))
-                self.sim.input_names[row.role] = name
-        self.computed = Computations(self, self.sim)
-        for name, cb in (("compute_poles", self.computed.srv_poles), ("compute_eigenmodes", self.computed.srv_eigen),
-                         ("reset", self._srv_reset), ("set_initial_deflection", self._srv_deflection)):
-            self.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS)
-        self.add_on_set_parameters_callback(self._validate_params)
-        self.add_post_set_parameters_callback(self._apply_params)
-        self.diagnostics = Diagnostics(self.sim, self.get_fully_qualified_name())
+                self.sim.input_names[row.role] = self.inbox.subscribe(row.type, row.role, INPUT_QOS,
+                                                                      taker(self.sim, row))
+        self.computed = Computations(node, self.sim)
+        self.services = [node.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS) for name, cb in (
+            ("compute_poles", self.computed.srv_poles), ("compute_eigenmodes", self.computed.srv_eigen),
+            ("reset", self._srv_reset), ("set_initial_deflection", self._srv_deflection))]
+        self.diagnostics = Diagnostics(self.sim, node.get_fully_qualified_name())
         # steady clock: with use_sim_time and no /clock a ROS-time timer never fires
-        self.create_timer(1.0, self.publish_diagnostics, clock=RclClock(clock_type=ClockType.STEADY_TIME))
+        self.timer = node.create_timer(1.0, self.publish_diagnostics, clock=RclClock(clock_type=ClockType.STEADY_TIME))
         self._recorder_wanted = bool(p["mcap.enabled"])
-        if self._recorder_wanted:
-            self._start_recorder()
         if p["seismic.start_on_launch"] and self.desc.has_initial_deflection:
             self.plant.seismic_start(float(p["seismic.end_displacement"]))
         self.computed.start()                     # poles, and the first modes before the clock starts
-        self._set_pacing(self.use_sim_time)
         self._thread = threading.Thread(target=self.sim.loop, name="sim", daemon=True)
-        self.get_logger().info(
-            f"fracdamp_ros {__version__}: model={self.desc.name} dt={self.sim.dt:g}s rtf={self.rtf:g} "
-            f"substeps={self.plant.integrator.substeps} history={p['history']} form={p['form']}")
+        self.log.info(f"fracdamp_ros {__version__}: model={self.desc.name} dt={self.sim.dt:g}s rtf={self.rtf:g} "
+                      f"substeps={self.plant.integrator.substeps} history={p['history']} form={p['form']}")
 
     @property
     def finished(self):
@@ -106,7 +113,7 @@ class ShaftNode(Node):
     # ------------------------------------------------------------ the clock
     def _ros_now(self) -> float:
         """The node's ROS clock (s): the system time, or /clock with use_sim_time."""
-        clock = self.get_clock()
+        clock = self.node.get_clock()
         if not clock.ros_time_is_active:
             return time.time()
         return clock.now().nanoseconds * 1e-9
@@ -122,13 +129,24 @@ class ShaftNode(Node):
             "own" if p["sync.mode"] == "lockstep" or self.rtf != 1.0 else "system")
         pacing = choose(self.sim, mode=p["sync.mode"], follow_clock=follow_clock, dt=self.sim.dt, rtf=self.rtf,
                         steps_per_pub=self.sim.steps_per_pub, steps_per_end=self.sim.steps_per_end,
-                        sync_timeout=float(p["sync.timeout"]), ros_now=self._ros_now,
-                        warn=self.get_logger().warning)
+                        sync_timeout=float(p["sync.timeout"]), ros_now=self._ros_now, warn=self.log.warning)
         self.sim.set_pacing(pacing, source)
 
-    def start(self):
-        self.diagnostics.restart()
-        self._thread.start()
+    def activate(self) -> None:
+        """Start (or resume) the clock, the stepping, the publishing and the
+        recording; a resumed run's clock counts from now."""
+        if self._recorder_wanted and self.out.recorder is None:
+            self._start_recorder()
+        self.sim.accepting = True
+        self._set_pacing(self.use_sim_time)
+        if not self._thread.is_alive():
+            self.diagnostics.restart()
+            self._thread.start()
+
+    def deactivate(self) -> None:
+        """Hold the clock: no steps, inputs refused (and counted)."""
+        self.sim.accepting = False
+        self.sim.set_pacing(Held(), self.sim.clock_source)
 
     def stop(self):
         self.sim.stop.set()
@@ -137,18 +155,13 @@ class ShaftNode(Node):
             self._thread.join(timeout=5.0)
 
     # ----------------------------------------------------------- parameters
-    def _validate_params(self, params):
-        changes = {prm.name: prm.value for prm in params if prm.name in PARAMS}
+    def validate(self, params):
         for prm in params:
             if prm.name == "use_sim_time" and prm.value != self.use_sim_time:
                 why = self._sim_time_refusal()
                 if why:
                     return SetParametersResult(successful=False, reason=why)
-        try:
-            validate_changes(self.params, changes)
-        except ValueError as e:
-            return SetParametersResult(successful=False, reason=str(e))
-        return SetParametersResult(successful=True)
+        return validate_result(self.params, params)
 
     def _sim_time_refusal(self) -> str:
         """Why use_sim_time cannot change now ('' if it can)."""
@@ -159,7 +172,7 @@ class ShaftNode(Node):
             return f"sync.mode {self.params['sync.mode']}: the plant is paced by its inputs' stamps"
         return ""
 
-    def _apply_params(self, params):
+    def apply(self, params):
         changed = {prm.name: prm.value for prm in params if prm.name in PARAMS}
         with self.sim.lock:
             self.params.update(changed)
@@ -169,9 +182,10 @@ class ShaftNode(Node):
         for prm in params:
             if prm.name == "use_sim_time" and bool(prm.value) != self.use_sim_time:
                 self.use_sim_time = bool(prm.value)
-                self._set_pacing(self.use_sim_time)
-                self.get_logger().info(f"use_sim_time {self.use_sim_time}: "
-                                       f"{'following /clock' if self.use_sim_time else 'on its own clock'}")
+                if self.sim.accepting:
+                    self._set_pacing(self.use_sim_time)
+                self.log.info(f"use_sim_time {self.use_sim_time}: "
+                              f"{'following /clock' if self.use_sim_time else 'on its own clock'}")
         if self.out.recorder is not None and changed:
             self.out.recorder.log_parameters(changed, int(round(self.sim.stamp_now() * 1e9)))
 
@@ -200,12 +214,13 @@ class ShaftNode(Node):
     # -------------------------------------------------- diagnostics, record
     def publish_diagnostics(self):
         problems = [self._recorder_problem(), self.computed.error]
+        problems += [] if self.sim.accepting else ["inactive: clock held, inputs refused"]
         t, status = self.diagnostics.status(problems)
         self.out.emit([(t, "/diagnostics", self.out.make("/diagnostics", t, status))])
 
     def _recorder_problem(self) -> str:
         """Why a recording that was asked for is not happening ('' if it is)."""
-        if not self._recorder_wanted:
+        if not self._recorder_wanted or not self._thread.is_alive():
             return ""
         if self.out.recorder is None:
             return "MCAP recording requested but not running"
@@ -215,25 +230,58 @@ class ShaftNode(Node):
         try:
             from ..mcap_log.recorder import Recorder
         except ImportError as e:
-            self.get_logger().error(f"MCAP logging unavailable: {e}")
+            self.log.error(f"MCAP logging unavailable: {e}")
             return
         # the run's metadata names each role's channel (remapping included)
         channels = {**self.out.names, **self.sim.input_names}
         p = self.params
-        rec = Recorder.for_node(self, p["mcap.directory"], {**p, "channels": channels}, __version__,
+        rec = Recorder.for_node(self.node, p["mcap.directory"], {**p, "channels": channels}, __version__,
                                 latched_topics=self.out.latched(), max_duration_s=p["mcap.max_duration"],
                                 max_size_bytes=int(p["mcap.max_size_mb"] * 1e6))
         self.out.recorder = rec
         if rec.path:
-            self.get_logger().info(f"recording to {rec.path}")
+            self.log.info(f"recording to {rec.path}")
+        self.computed.publish_latched()          # the modes and poles solved before, into the file
 
     def close(self):
+        """Stop the thread and finish the MCAP (idempotent)."""
         self.stop()
         self.sim.flush_applied()
         self.computed.close()
         if self.out.recorder is not None:
             self.out.recorder.close()
-            self.get_logger().info(f"MCAP closed: {self.out.recorder.status()}")
+            self.log.info(f"MCAP closed: {self.out.recorder.status()}")
+
+    def destroy(self):
+        """Take the plant's publishers, subscriptions, services and timer off the node."""
+        n = self.node
+        for pub in self.out.pubs.values():
+            n.destroy_publisher(pub)
+        self.inbox.destroy()
+        for srv in self.services:
+            n.destroy_service(srv)
+        n.destroy_timer(self.timer)
+        self.computed.destroy()
+
+
+def validate_result(current: dict, params) -> SetParametersResult:
+    """ROS's verdict on a parameter change (unknown names are rclpy's to refuse)."""
+    try:
+        validate_changes(current, {prm.name: prm.value for prm in params if prm.name in PARAMS})
+    except ValueError as e:
+        return SetParametersResult(successful=False, reason=str(e))
+    return SetParametersResult(successful=True)
+
+
+class ShaftNode(Node):
+    """`shaft_node`: the plant, running from the start."""
+
+    def __init__(self, **kwargs):
+        super().__init__("shaft", automatically_declare_parameters_from_overrides=False, **kwargs)
+        self.plant = Plant(self, declare(self))       # raises StartupError
+        self.add_on_set_parameters_callback(self.plant.validate)
+        self.add_post_set_parameters_callback(self.plant.apply)
+        self.finished = self.plant.finished
 
 
 def main(args=None):
@@ -253,12 +301,12 @@ def main(args=None):
         signal.signal(sig, on_signal)
     try:
         node = ShaftNode()
-        node.start()
+        node.plant.activate()
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and not node.finished.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-        node.publish_diagnostics()   # final figures into the log
+        node.plant.publish_diagnostics()   # final figures into the log
     except StartupError as e:
         print(f"shaft_node: {e}", file=sys.stderr)
         return 2
@@ -266,7 +314,7 @@ def main(args=None):
         pass
     finally:
         if node is not None:
-            node.close()
+            node.plant.close()
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

@@ -15,6 +15,8 @@ Locks and hand-overs (everything shared between threads):
   parameter change, service or diagnostics read; the system thread for a
   swap (~3 ms).
 * ``stop``, ``restart`` and ``finished`` are Events (any thread sets them).
+* ``accepting`` (a bool, written whole by the executor, read by the sim
+  thread) says whether inputs are taken.
 * ``now_input``, ``_respond``, ``_last_end`` and ``pacing`` are the sim
   thread's own (inputs are taken on it); another thread changes the
   pacing only through :meth:`set_pacing` (a hand-over under the lock).
@@ -76,6 +78,7 @@ class Simulation:
         self.joint_index = {name: j for j, name in enumerate(desc.joint_names)}
         self.stop, self.restart, self.finished = threading.Event(), threading.Event(), threading.Event()
         self.pacing = self._request = None
+        self.accepting = True          # False while inactive (lifecycle): inputs refused and counted
         self.now_input = False         # an unstamped input ("now") arrived: step at once
         self._respond = False          # real time: publish the first step after such an input
         self._applied = []             # records of inputs that acted, for the next applied_inputs message
@@ -123,6 +126,8 @@ class Simulation:
 
     def accept(self, topic, msg, info, key, value, stamp) -> None:
         """Queue an input for the step it acts from; a lockstep answer counts."""
+        if not self.accepting:
+            return self.reject(topic, "the plant is inactive (lifecycle): input refused")
         with self.lock:
             k = self.run_step()
             if stamp is None and self.pacing is not None:   # "now": the step the clock has reached

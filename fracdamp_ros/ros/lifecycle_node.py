@@ -1,0 +1,114 @@
+"""`ros2 run fracdamp_ros shaft_lifecycle_node`: the plant as a managed
+(lifecycle) node, named ``shaft`` like the plain one.
+
+* unconfigured at start, and silent: only its parameters and the lifecycle
+  services exist;
+* ``configure`` builds the model and its topics, services and threads from
+  the parameters (as ``shaft_node`` does at start); a configuration that
+  cannot be built fails the transition, with the reason in the log;
+* ``activate`` starts the clock, the stepping, the publishing and the
+  recording; ``deactivate`` holds the clock (no steps; inputs refused and
+  counted on /diagnostics, which then says so); ``activate`` again resumes,
+  its clock counting from then;
+* ``cleanup`` finishes the MCAP and takes the plant off the node (back to
+  unconfigured); ``shutdown`` finishes the MCAP, from any state.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+from .parameters import StartupError
+from .shaft_node import Plant, declare, validate_result
+
+
+class ShaftLifecycleNode(LifecycleNode):
+    def __init__(self, **kwargs):
+        super().__init__("shaft", automatically_declare_parameters_from_overrides=False, **kwargs)
+        self.params = declare(self)              # raises StartupError, as shaft_node does
+        self.plant = None
+        self.finished = threading.Event()
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+
+    def _validate(self, params):
+        return self.plant.validate(params) if self.plant else validate_result(self.params, params)
+
+    def _apply(self, params):
+        if self.plant:
+            self.plant.apply(params)
+        else:
+            self.params.update({p.name: p.value for p in params if p.name in self.params})
+
+    # ----------------------------------------------------------- transitions
+    def on_configure(self, state):
+        try:
+            self.plant = Plant(self, self.params)       # one dict: changes while configured outlive cleanup
+        except (ValueError, ArithmeticError, OSError) as e:
+            self.get_logger().error(f"configure failed: {e}")
+            return TransitionCallbackReturn.FAILURE
+        self.finished = self.plant.finished
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state):
+        self.plant.activate()
+        return super().on_activate(state)
+
+    def on_deactivate(self, state):
+        self.plant.deactivate()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state):
+        self._finish()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state):
+        self._finish()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state):
+        self._finish()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _finish(self):
+        """Finish the MCAP and take the plant off the node."""
+        if self.plant is not None:
+            self.plant.close()
+            self.plant.destroy()
+            self.plant = None
+
+
+def main(args=None):
+    sys.setswitchinterval(1e-4)       # as shaft_node: three threads share the interpreter
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, lambda signum, frame: stop.set())
+    node = None
+    try:
+        node = ShaftLifecycleNode()
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and not node.finished.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except StartupError as e:
+        print(f"shaft_lifecycle_node: {e}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node._finish()            # a signal in any state: the MCAP is finished
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
