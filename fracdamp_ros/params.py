@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+import re
 from typing import NamedTuple
 
 from .core.choices import FORMS, HISTORIES, MODELS, SYNC_MODES, SYNC_TOPICS
@@ -69,17 +70,50 @@ PARAMS = {
     "clock.publish": (True, "with real_time_factor 0: publish /clock (one clock source per domain); "
                       "false with use_sim_time: follow an external /clock", None, True),
 }
-# The node's bearings: name -> node (0-based; -1 = the last node).  A
-# bearing added here gets its bearing_<name>.{k,c,alpha} parameters, and the
-# node, plant_config, set_base and the markers follow.
-BEARING_NODES = {"left": 0, "right": -1}
-BEARING_SIDES = tuple(BEARING_NODES)
-for _side in BEARING_SIDES:
-    PARAMS[f"bearing_{_side}.k"] = (1e4, f"{_side} bearing stiffness k (N/m)", (0.0, 1e12), False)
-    PARAMS[f"bearing_{_side}.c"] = (50.0, f"{_side} bearing damper c (N s^alpha/m)", (0.0, 1e9), False)
-    PARAMS[f"bearing_{_side}.alpha"] = (1.0, f"{_side} bearing fractional order alpha", (0.0, 1.0), False)
+# The node's bearings, by name: ``bearings`` lists them left to right, and
+# each has bearing_<name>.{position,k,c,alpha}.  The default is the paper's
+# two end bearings, left and right.
+DEFAULT_BEARINGS = ("left", "right")
+RIGHT_END = -1.0                          # a position meaning "the right end", whatever the length
+_NAME = re.compile(r"[a-z][a-z0-9_]{0,30}")
+PARAMS["bearings"] = (list(DEFAULT_BEARINGS), "the bearings' names, left to right; each has "
+                      "bearing_<name>.{position,k,c,alpha}", None, True)
+
+
+def bearing_params(name: str) -> dict:
+    """The four parameters of bearing ``name`` (position default: 0 for
+    ``left``, the right end for any other)."""
+    pos = 0.0 if name == "left" else RIGHT_END
+    return {f"bearing_{name}.position": (pos, f"{name} bearing position from the left end (m), snapped to the "
+                                         f"nearest node; {RIGHT_END:g} = the right end", (RIGHT_END, 100.0), True),
+            f"bearing_{name}.k": (1e4, f"{name} bearing stiffness k (N/m)", (0.0, 1e12), False),
+            f"bearing_{name}.c": (50.0, f"{name} bearing damper c (N s^alpha/m)", (0.0, 1e9), False),
+            f"bearing_{name}.alpha": (1.0, f"{name} bearing fractional order alpha", (0.0, 1.0), False)}
+
+
+for _side in DEFAULT_BEARINGS:
+    PARAMS.update(bearing_params(_side))
 PARAMS = {name: Param(*spec) for name, spec in PARAMS.items()}
 CHOICES = {"model": MODELS, "history": HISTORIES, "form": FORMS, "sync.mode": SYNC_MODES}
+
+
+def check_bearing_names(names) -> tuple:
+    """``bearings``: distinct lower-case names (letters, digits, _), at least one."""
+    if not isinstance(names, (list, tuple)) or not names or not all(isinstance(n, str) for n in names):
+        raise ValueError(f"parameter bearings must list at least one name, got {names!r}")
+    bad = [n for n in names if not _NAME.fullmatch(n)]
+    if bad or len(set(names)) != len(names):
+        raise ValueError(f"parameter bearings: names must be distinct, lower case, letters, digits and _ "
+                         f"(got {list(names)})")
+    return tuple(names)
+
+
+def table(bearings=DEFAULT_BEARINGS) -> dict:
+    """Every parameter of a plant with these bearings (name -> Param)."""
+    out = {k: v for k, v in PARAMS.items() if not k.startswith("bearing_")}
+    for name in check_bearing_names(bearings):
+        out.update({k: Param(*v) for k, v in bearing_params(name).items()})
+    return out
 
 
 def _kind(v):
@@ -95,10 +129,11 @@ def _kind(v):
 def validate_changes(current: dict, changes: dict, *, running: bool = True) -> None:
     """Raise ValueError (naming the parameter) unless every change can be
     applied together.  ``current`` holds every parameter's value."""
+    params = table(current.get("bearings", DEFAULT_BEARINGS))
     for name, value in changes.items():
-        if name not in PARAMS:
+        if name not in params:
             raise ValueError(f"unknown parameter {name!r}")
-        default, _desc, rng, read_only = PARAMS[name]
+        default, _desc, rng, read_only = params[name]
         if running and read_only:
             raise ValueError(f"parameter {name} is read-only while running")
         want = _kind(default)
@@ -112,7 +147,7 @@ def validate_changes(current: dict, changes: dict, *, running: bool = True) -> N
             raise ValueError(f"parameter {name} = {value!r} outside [{rng[0]:g}, {rng[1]:g}]")
         if name in CHOICES and value not in CHOICES[name]:
             raise ValueError(f"parameter {name} must be one of {CHOICES[name]}, got {value!r}")
-        if want is list and not (all(isinstance(v, str) for v in value) and set(value) <= set(SYNC_TOPICS)
+        if name == "sync.inputs" and not (all(isinstance(v, str) for v in value) and set(value) <= set(SYNC_TOPICS)
                                  and len(set(value)) == len(value)):
             raise ValueError(f"parameter {name} must list distinct topics of {SYNC_TOPICS}, got {value!r}")
     values = {**current, **changes}
@@ -143,6 +178,15 @@ class PlantConfig:
     form: str
     n_modal: int
     max_energy: float
+    bearing_names: tuple = DEFAULT_BEARINGS
+    bearing_snaps: tuple = ()   # (name, position asked (m), node, node's x (m)) per bearing
+
+    def snap_notes(self) -> list:
+        """Where a bearing's position was moved to its nearest node (the shaft's), as log lines."""
+        if self.model != "shaft":
+            return []
+        return [f"bearing {name}: position {pos:g} m snapped to node {node} ({x:g} m)"
+                for name, pos, node, x in self.bearing_snaps if pos != RIGHT_END and abs(pos - x) > 1e-12]
 
     @property
     def stepped_substeps(self) -> int:
@@ -153,24 +197,36 @@ class PlantConfig:
 
 
 def plant_config(values: dict) -> PlantConfig:
-    """Parameters (every key of PARAMS) → PlantConfig; ValueError if they
-    do not make a plant."""
+    """Parameters (every key of the table) → PlantConfig; ValueError if they
+    do not make a plant.  Files recorded before ``bearings`` have the two
+    end bearings and no positions: the defaults."""
     geom = ShaftGeometry(values["shaft.length"], values["shaft.diameter"], values["shaft.youngs_modulus"],
                          values["shaft.density"], values["shaft.elements"])
-    bearings = tuple(sorted(((bearing_node(side, geom.elements),
-                              Bearing(values[f"bearing_{side}.k"], values[f"bearing_{side}.c"],
-                                      values[f"bearing_{side}.alpha"])) for side in BEARING_SIDES),
-                            key=lambda nb: nb[0]))
+    names = check_bearing_names(values.get("bearings", DEFAULT_BEARINGS))
+    bearings, snaps = [], []
+    for name in names:
+        pos = values.get(f"bearing_{name}.position", 0.0 if name == "left" else RIGHT_END)
+        node = bearing_node(pos, geom)
+        bearings.append((node, Bearing(values[f"bearing_{name}.k"], values[f"bearing_{name}.c"],
+                                       values[f"bearing_{name}.alpha"])))
+        snaps.append((name, float(pos), node, float(geom.nodes_x[node])))
+    nodes = [n for n, _ in bearings]
+    if any(b <= a for a, b in zip(nodes, nodes[1:])):
+        at = ", ".join(f"{n} at node {k}" for n, k in zip(names, nodes))
+        raise ValueError(f"bearings must be listed left to right, each at a node of its own ({at})")
     osc = OscillatorParams(*(values[f"oscillator.{q}"] for q in ("m", "c", "k", "alpha")))
-    return PlantConfig(values["model"], geom, bearings, osc, float(values["time_step"]),
+    return PlantConfig(values["model"], geom, tuple(bearings), osc, float(values["time_step"]),
                        int(values["substeps"]), values["history"], values["form"],
-                       int(values["modal.modes"]), float(values["limits.max_energy"]))
+                       int(values["modal.modes"]), float(values["limits.max_energy"]), names, tuple(snaps))
 
 
-def bearing_node(side: str, elements: int) -> int:
-    """The node of the node's bearing ``side``."""
-    n = BEARING_NODES[side]
-    return n if n >= 0 else elements + 1 + n
+def bearing_node(position: float, geom: ShaftGeometry) -> int:
+    """The node nearest to ``position`` (m from the left end; RIGHT_END: the last node)."""
+    if position == RIGHT_END:
+        return geom.elements
+    if not 0.0 <= position <= geom.length:
+        raise ValueError(f"bearing position {position:g} m is not on the shaft (0 .. {geom.length:g} m)")
+    return int(round(position / geom.length * geom.elements))
 
 
 def build_plant(cfg: PlantConfig):
@@ -186,5 +242,5 @@ def build_plant(cfg: PlantConfig):
                       max_energy=cfg.max_energy, substeps=cfg.substeps, bearings=list(cfg.bearings))
 
 
-def defaults() -> dict:
-    return {k: v[0] for k, v in PARAMS.items()}
+def defaults(bearings=DEFAULT_BEARINGS) -> dict:
+    return {k: v[0] for k, v in table(bearings).items()}

@@ -36,10 +36,13 @@ def _env(install):
     return env
 
 
-def start_node(install, tmp_path, *params, ns="/rig", params_files=(), remaps=(), exe="shaft_node"):
+def start_node(install, tmp_path, *params, ns="/rig", params_files=(), remaps=(), exe="shaft_node",
+               shipped=True):
+    """The installed plant as a process: the shipped config/shaft.yaml
+    (unless ``shipped`` is False), then ``params_files``, then ``params``."""
     exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / exe
     cfg = install / "fracdamp_ros" / "share" / "fracdamp_ros" / "config" / "shaft.yaml"
-    args = [str(exe), "--ros-args", "--params-file", str(cfg)]
+    args = [str(exe), "--ros-args"] + (["--params-file", str(cfg)] if shipped else [])
     for f in params_files:
         args += ["--params-file", str(f)]
     args += ["-r", f"__ns:={ns}", "-p", f"mcap.directory:={tmp_path}"]
@@ -132,10 +135,10 @@ def step_response(ros, ns, frame_id, force, n):
 
 @contextlib.contextmanager
 def running_node(install, tmp_path, ros, *params, ns="/rig", stop_signal=signal.SIGTERM,
-                 expect_rc=0, params_files=(), exe="shaft_node"):
+                 expect_rc=0, params_files=(), exe="shaft_node", shipped=True):
     """The installed plant in ``ns``, up on the graph; stopped on exit (its
     exit code checked against ``expect_rc``)."""
-    proc = start_node(install, tmp_path, *params, ns=ns, params_files=params_files, exe=exe)
+    proc = start_node(install, tmp_path, *params, ns=ns, params_files=params_files, exe=exe, shipped=shipped)
     try:
         _wait_up(ros, ns, proc)
         yield proc

@@ -77,12 +77,12 @@ class RunData:
 
 def load_run(path: str) -> RunData:
     """The inputs that acted and the recorded end displacement of a run."""
-    from ..params import BEARING_SIDES, bearing_node, defaults, plant_config
+    from ..params import DEFAULT_BEARINGS, defaults, plant_config
     from .reader import open_run
     run = open_run(path)
     if run.gap_text():
         raise ValueError(f"{path}: {run.gap_text()}: the fit needs every input and output from the start")
-    params = {**defaults(), **run.params}
+    params = {**defaults(run.params.get("bearings", DEFAULT_BEARINGS)), **run.params}
     cfg = plant_config(params)
     if cfg.model != "shaft":
         raise ValueError(f"{path}: identification needs a shaft run (model = {cfg.model})")
@@ -91,7 +91,7 @@ def load_run(path: str) -> RunData:
     dt = cfg.dt
     substeps = cfg.stepped_substeps
     shaft = Shaft(cfg.geometry, bearings=list(cfg.bearings))
-    sides = sorted(BEARING_SIDES, key=lambda s: bearing_node(s, cfg.geometry.elements))
+    sides = list(cfg.bearing_names)          # left to right: the plant's bearing order
     records, ts, ys, t0 = [], [], [], None
     changed = []
     for name, t_log, msg in run.messages(["applied_inputs", "end_displacement", "/parameter_events"]):
@@ -129,6 +129,11 @@ def load_run(path: str) -> RunData:
             node = int(key[1])
             parts = [(("dof", shaft.node_dof(node)), f"force at node {node}", rec["value"][0]),
                      (("dof", shaft.node_dof(node, True)), f"moment at node {node}", rec["value"][1])]
+        elif key[0] == "joints":                  # joint_commands: efforts on the state's coordinates
+            parts = [(("dof", int(j)), f"effort on dof {int(j)}", v) for j, v in zip(key[1], rec["value"])]
+        elif key[0] == "base_at":                 # base_excitation_joints: some bearings
+            parts = [(("base", int(j)), f"base under the {sides[int(j)]} bearing", v)
+                     for j, v in zip(key[1], rec["value"])]
         else:
             parts = [(("base", j), f"base under the {side} bearing", rec["value"][j])
                      for j, side in enumerate(sides)]
@@ -398,17 +403,18 @@ def _covariance(res):
 
 def _conditioning(problem: Problem, per: "Parametrisation", vals: dict) -> dict:
     """How well a per-bearing fit is posed at ``vals``: the correlation of
-    each left/right pair and the condition number of the column-scaled
+    each pair of bearings and the condition number of the column-scaled
     Jacobian."""
     per.start = vals
     J = problem.jacobian(per, per.theta(vals))
     _sd, corr = _correlation(np.linalg.pinv(J.T @ J))
     names, sides = per.names(), per.sides
     pairs = {}
-    for q in QUANTITIES:
-        idx = [names.index(f"{q}_{s}") for s in sides if f"{q}_{s}" in names]
-        if len(idx) == 2:
-            pairs[f"{q}_{sides[0]},{q}_{sides[1]}"] = float(corr[idx[0], idx[1]])
+    for q in QUANTITIES:                      # every pair of bearings, per quantity
+        free = [s for s in sides if f"{q}_{s}" in names]
+        for i, a in enumerate(free):
+            for b in free[i + 1:]:
+                pairs[f"{q}_{a},{q}_{b}"] = float(corr[names.index(f"{q}_{a}"), names.index(f"{q}_{b}")])
     return {"pair_correlation": pairs, "condition_number": float(np.linalg.cond(J / np.linalg.norm(J, axis=0)))}
 
 

@@ -17,7 +17,7 @@ EXCITATIONS = ("ic", "impulse", "step", "force")      # 1-DOF responses
 # the node: against its clock | in step with a controller | behind an open-loop source's stamps
 SYNC_MODES = ("free", "lockstep", "follow")
 # the inputs lockstep and follow can wait for
-SYNC_TOPICS = ("force", "base_excitation", "base_excitation_stamped", "joint_commands")
+SYNC_TOPICS = ("force", "base_excitation", "base_excitation_stamped", "base_excitation_joints", "joint_commands")
 
 
 def check_choice(name: str, value, choices: tuple) -> str:

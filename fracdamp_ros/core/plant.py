@@ -75,6 +75,7 @@ class Description(NamedTuple):
 
 def _io(n_nodes, bearing_names, n_state, n_modal=0):
     inputs = (("base", "base displacement under each bearing (m)", len(bearing_names)),
+              ("base_at", "base displacement under some bearings, by name (m)", len(bearing_names)),
               ("force", "force (N) and moment (N m) at a node", n_nodes),
               ("joints", "efforts on the state's coordinates (N, N m), by joint name", n_state))
     outputs = [("end_displacement", "m", ()), ("bearing_forces", "N", (len(bearing_names),)),
@@ -114,6 +115,12 @@ class _Plant:
     @max_energy.setter
     def max_energy(self, value: float) -> None:
         self._max_energy = self.integrator.max_energy = float(value)
+
+    def set_base_at(self, bearings, values) -> None:
+        """The base under some bearings (indices in bearing order, m), the others kept."""
+        b = self.base.copy()
+        b[list(bearings)] = values
+        self.base = b
 
     def set_joint_efforts(self, joints, efforts) -> None:
         """Loads on the state's coordinates (indices into the description's

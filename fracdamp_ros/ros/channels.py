@@ -70,9 +70,14 @@ def _check_base(ctx, data):
 
 
 def _check_base_stamped(ctx, fields):
-    """x = the first bearing's base, y = the second's (m), acting from its stamp."""
+    """x = the first bearing's base, y = the second's (m), acting from its
+    stamp (two bearings, or one: the oscillator; more: base_excitation_joints)."""
     stamp, _frame, (x, y, z) = fields
-    value = parse_base_vector(x, y, z, len(ctx.desc.bearing_names), ctx.params["limits.max_base"])
+    n = len(ctx.desc.bearing_names)
+    if n > 2:
+        raise InputRejected(f"base_excitation_stamped carries two bearings (x, y); this plant has {n}: "
+                            f"use base_excitation_joints")
+    value = parse_base_vector(x, y, z, n, ctx.params["limits.max_base"])
     return ("base",), value, ctx.stamp_run(stamp)
 
 
@@ -109,6 +114,28 @@ def _check_joints(ctx, fields):
     return ("joints", tuple(idx)), tuple(vals), ctx.stamp_run(stamp)
 
 
+def _check_base_joints(ctx, fields):
+    """position[i] = the base displacement (m) under bearing name[i]; the
+    bearings not named keep theirs; acts from its stamp."""
+    stamp, _frame, names, position, _vel, _eff = fields
+    bearings = ctx.desc.bearing_names
+    if not names or len(position) != len(names):
+        raise InputRejected(f"base_excitation_joints needs one position per name ({len(names)} names, "
+                            f"{len(position)} positions)")
+    if len(set(names)) != len(names):
+        raise InputRejected("base_excitation_joints names a bearing twice")
+    unknown = [n for n in names if n not in bearings]
+    if unknown:
+        raise InputRejected(f"unknown bearing(s) {unknown} (bearings: {list(bearings)})")
+    idx = tuple(bearings.index(n) for n in names)
+    vals = tuple(check_effort(f"base under {n}", y, ctx.params["limits.max_base"]) for n, y in zip(names, position))
+    return ("base_at", idx), vals, ctx.stamp_run(stamp)
+
+
+def _set_base_at(plant, key, value):
+    plant.set_base_at(key[1], value)
+
+
 def _set_joints(plant, key, value):
     plant.set_joint_efforts(key[1], value)
 
@@ -137,6 +164,8 @@ INPUTS = (
     InputTopic("base_excitation_stamped", Vector3Stamped, messages.read_vector3_stamped, _check_base_stamped,
                "base", _set_base, True),
     InputTopic("force", WrenchStamped, messages.read_wrench_stamped, _check_force, "force", _set_force, True),
+    InputTopic("base_excitation_joints", JointState, messages.read_joint_state, _check_base_joints, "base_at",
+               _set_base_at, True),
     InputTopic("joint_commands", JointState, messages.read_joint_state, _check_joints, "joints", _set_joints, True),
 )
 SETTERS = {row.sets: row.setter for row in INPUTS}   # the plant setter of each input key
@@ -157,7 +186,7 @@ class Builders:
         return messages.point_stamped(_ns(t), self.desc.frame, self.desc.end_x, float(w))
 
     def bearing_forces(self, t, forces):
-        return messages.table([("bearing", len(forces))], forces)
+        return messages.table([("bearing:" + ",".join(self.desc.bearing_names), len(forces))], forces)
 
     def shaft_state(self, t, u, v):
         return self._joints.build(_ns(t), u, v)

@@ -4,8 +4,9 @@
         -p amplitude:=20.0 -p f0:=1.0 -p f1:=200.0 -p duration:=20.0 [-r __ns:=/rig1]
 
 Publishes a signal (``fracdamp_ros.signals``) at ``rate`` on the relative
-``force`` (frame ``node_<node>``) or ``base_excitation_stamped`` (two-column
-files: y_left, y_right), each message stamped with the ROS time it must act
+``force`` (frame ``node_<node>``), ``base_excitation_stamped`` (two-column
+files: y_left, y_right) or, with ``bearings``, ``base_excitation_joints``
+(a column per bearing, or one for all), each message stamped with the ROS time it must act
 at and sent ``lead`` seconds ahead; the plant holds each value until the
 next (its stamped-input semantics).  After the signal it sends zeros for
 ``settle`` seconds, the last one stamped at duration + settle: the input
@@ -33,6 +34,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
 from ..signals import SIGNALS, samples
 from .messages import stamp_msg
@@ -56,6 +58,9 @@ PARAMS = {
     "seed": (0, "random seed", (0, 2**31 - 1)),
     "file": ("", "CSV of t, value [, value] for signal file", None),
     "scale": (1.0, "factor on the file's values", (-1e9, 1e9)),
+    "bearings": ("", "target base: the plant's bearings, comma-separated (a,mid,b): base_excitation_joints, "
+                 "each bearing moved alike (or by its column of a file); empty: base_excitation_stamped "
+                 "(two bearings)", None),
 }
 
 
@@ -101,8 +106,11 @@ class Excite(Node):
         self.tau = np.arange(self.tau.size + n_zero) / float(p["rate"])
         self.values = np.concatenate([values, np.zeros((n_zero,) + values.shape[1:])])
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
+        self.bearings = [b.strip() for b in p["bearings"].split(",") if b.strip()]
         if p["target"] == "force":
             self.pub = self.create_publisher(WrenchStamped, "force", qos)
+        elif self.bearings:
+            self.pub = self.create_publisher(JointState, "base_excitation_joints", qos)
         else:
             self.pub = self.create_publisher(Vector3Stamped, "base_excitation_stamped", qos)
         self.lead_ns = int(float(p["lead"]) * 1e9)   # sent this far ahead of the time it acts
@@ -128,6 +136,10 @@ class Excite(Node):
             m = WrenchStamped()
             m.header.frame_id = f"node_{int(self.params['node'])}"
             m.wrench.force.y = float(v)
+        elif self.bearings:
+            m = JointState()
+            m.name = list(self.bearings)
+            m.position = [float(x) for x in v] if getattr(v, "ndim", 0) else [float(v)] * len(self.bearings)
         else:
             m = Vector3Stamped()
             m.vector.x, m.vector.y = (float(v[0]), float(v[1])) if getattr(v, "ndim", 0) else (float(v), float(v))

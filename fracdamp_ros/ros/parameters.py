@@ -10,7 +10,7 @@ from __future__ import annotations
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
-from ..params import PARAMS
+from ..params import DEFAULT_BEARINGS, PARAMS, table
 from . import rclpy_private
 
 # set by rclpy itself, not in the table
@@ -21,10 +21,10 @@ class StartupError(RuntimeError):
     """The node cannot start as configured; the message says why."""
 
 
-def as_double(prm: Parameter) -> Parameter:
+def as_double(prm: Parameter, params=PARAMS) -> Parameter:
     """An integer given for a double parameter (YAML ``k: 20000``,
     ``-p k:=5000``, ``ros2 param set ... k 5000``) becomes that double."""
-    spec = PARAMS.get(prm.name)
+    spec = params.get(prm.name)
     if spec is not None and isinstance(spec.default, float) and prm.type_ == Parameter.Type.INTEGER:
         return Parameter(prm.name, Parameter.Type.DOUBLE, float(prm.value))
     return prm
@@ -49,18 +49,25 @@ def declare(node) -> dict:
     doubles accepted from then on too) and return their values.  Raises
     StartupError for an override that is unknown, empty or invalid."""
     overrides = rclpy_private.parameter_overrides(node)     # rclpy's, before declaration
+    names = overrides["bearings"].value if "bearings" in overrides else DEFAULT_BEARINGS
+    try:
+        params = table(names)              # the bearings named decide which bearing_<name>.* exist
+    except ValueError as e:
+        raise StartupError(str(e)) from None
     for name, value in list(overrides.items()):
-        overrides[name] = as_double(value)
+        overrides[name] = as_double(value, params)
         if value.type_ == Parameter.Type.NOT_SET:
             raise StartupError(f"parameter {name} has no value in the parameter file")
-    for name, (default, desc, rng, ro) in PARAMS.items():
+    for name, (default, desc, rng, ro) in params.items():
         try:
             node.declare_parameter(name, default, descriptor(default, desc, rng, ro))
         except Exception as e:  # InvalidParameterValue/Type from an override
             raise StartupError(f"parameter {name}: {e}") from None
-    unknown = sorted(k for k in overrides if k not in PARAMS and k not in ROS_OWN)
+    unknown = sorted(k for k in overrides if k not in params and k not in ROS_OWN)
     if unknown:
-        raise StartupError(f"unknown parameter(s) {unknown}: refusing to start "
+        hint = " (a bearing's parameters need its name in `bearings`)" if any(
+            k.startswith("bearing_") for k in unknown) else ""
+        raise StartupError(f"unknown parameter(s) {unknown}: refusing to start{hint} "
                            f"(known: see `ros2 param describe` or the README)")
-    node.add_pre_set_parameters_callback(lambda params: [as_double(p) for p in params])
-    return {name: node.get_parameter(name).value for name in PARAMS}
+    node.add_pre_set_parameters_callback(lambda changed: [as_double(p, params) for p in changed])
+    return {name: node.get_parameter(name).value for name in params}

@@ -36,7 +36,7 @@ from std_srvs.srv import Trigger
 
 from .. import __version__
 from ..pacing import Held, choose
-from ..params import BEARING_SIDES, PARAMS, build_plant, plant_config, validate_changes
+from ..params import build_plant, plant_config, validate_changes
 from . import parameters
 from .channels import INPUT_QOS, INPUTS
 from .diagnostics import Diagnostics
@@ -74,8 +74,11 @@ class Plant:
         self.node, self.params, self.log = node, params, node.get_logger()
         p = params
         self.rtf = float(p["real_time_factor"])
-        self.plant = build_plant(plant_config(p))
-        self.desc = self.plant.describe(BEARING_SIDES)
+        cfg = plant_config(p)
+        self.plant = build_plant(cfg)
+        self.desc = self.plant.describe(cfg.bearing_names)
+        for note in cfg.snap_notes():
+            self.log.info(note)
         self.use_sim_time = bool(node.get_parameter("use_sim_time").value)
         # /clock of its own (lockstep, or a real_time_factor other than 1) unless
         # told not to, or following the domain's; at real_time_factor 0 the
@@ -173,7 +176,7 @@ class Plant:
         return ""
 
     def apply(self, params):
-        changed = {prm.name: prm.value for prm in params if prm.name in PARAMS}
+        changed = {prm.name: prm.value for prm in params if prm.name in self.params}
         with self.sim.lock:
             self.params.update(changed)
             if "limits.max_energy" in changed:
@@ -267,7 +270,7 @@ class Plant:
 def validate_result(current: dict, params) -> SetParametersResult:
     """ROS's verdict on a parameter change (unknown names are rclpy's to refuse)."""
     try:
-        validate_changes(current, {prm.name: prm.value for prm in params if prm.name in PARAMS})
+        validate_changes(current, {prm.name: prm.value for prm in params if prm.name in current})
     except ValueError as e:
         return SetParametersResult(successful=False, reason=str(e))
     return SetParametersResult(successful=True)
