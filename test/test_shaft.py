@@ -448,3 +448,26 @@ def test_bearing_swap_with_a_prepared_propagator_equals_the_change_in_place():
             p.set_bearing(0, k=new.k, c=new.c, alpha=new.alpha)
         runs.append(np.concatenate((a, p.advance(150).end_displacement)))
     assert np.array_equal(runs[0], runs[1])
+
+
+def test_reading_the_state_never_changes_the_run():
+    """Stepped one step at a time (deferred blocks), a plant whose state is
+    read after every step (u, v, a, the damper forces, the bearing forces,
+    the energy) runs bit for bit as one never read; an explicit settle()
+    forms the block and changes the rounding (~1e-11 of the peak here)."""
+    from fracdamp_ros.core.plant import ShaftPlant
+    a, b, c = (ShaftPlant(ShaftGeometry(), Bearing(1e4, 50.0, 0.6), dt=1e-3) for _ in range(3))
+    ya, yb, yc = [], [], []
+    for k in range(300):
+        for p in (a, b, c):
+            p.set_force(30, 10.0 * np.sin(0.05 * k))
+        ya.append(a.advance(1).end_displacement[0])
+        yb.append(b.advance(1).end_displacement[0])
+        yc.append(c.advance(1).end_displacement[0])
+        ig = b.integrator
+        _ = (ig.u.sum(), ig.v.sum(), ig.a.sum(), ig.fd.sum(), b.bearing_forces(), ig.energy(), b.end_displacement)
+        if k % 7 == 0:
+            c.integrator.settle()
+    assert ya == yb
+    np.testing.assert_allclose(yc, ya, rtol=0, atol=1e-10 * np.max(np.abs(ya)))
+    assert b.integrator._deferred is not None          # still deferred: nothing formed it

@@ -266,6 +266,20 @@ class SOEHistory:
         S1 = self.decay[ex] * S + self.entry[ex] * W[:, -1:]
         return np.concatenate((z[:, None], W[:, :-1]), axis=1), S1
 
+    def pack(self) -> np.ndarray:
+        """The window and the tail as one vector (W row by row, then S): the
+        history's part of an affine state."""
+        return np.concatenate((self.W.ravel(), self.S.ravel()))
+
+    def unpack(self, X, n_pushed: int, zmax) -> None:
+        """The history from a vector of :meth:`pack`'s layout, ``n_pushed``
+        samples later, ``zmax`` the largest |z| among them (the error bound's)."""
+        B, K = self.W.shape
+        self.W = np.array(X[:B * K]).reshape(B, K)
+        self.S = np.array(X[B * K:]).reshape(B, -1)
+        self._n += int(n_pushed)
+        self.max_abs = np.maximum(self.max_abs, zmax)
+
     def snapshot(self):
         # W, S and max_abs are replaced by every push, never changed in place
         return (self.W, self.S, self._n, self.max_abs)

@@ -39,10 +39,12 @@ held and increments δ_j from steps j,
     X_k = T^k X_0 + G_k w_0 + Σ_j G_{k-j} δ_j,
 
 so a step of a block costs the rows of its outputs, and the full state is
-formed once, when the block ends (40 steps), when it is asked for (the
-node's publish ticks, any read of ``u``, ``v``, ...) or when the system
-changes.  An input that changes one node is a sparse δ: its G columns are
-computed once per propagator.  Same arithmetic, other rounding (~1e-15).
+formed into the integrator when the block ends (40 steps), when the state
+is set, when the system changes, or on an explicit :meth:`NewmarkGL.settle`.
+Reading ``u``, ``v``, ... computes the state from the block without forming
+it, so a run is the same whether or not (and how often) it is read.  An
+input that changes one node is a sparse δ: its G columns are computed once
+per propagator.  Same arithmetic, other rounding (~1e-15).
 The energy check runs whenever the state is formed (at least every block);
 every step's outputs are checked to be finite.
 
@@ -92,18 +94,20 @@ def _check_positive(name, x, allow_zero=False):
 
 
 def _state(name: str):
-    """An attribute of the integrator's state: reading or setting it first
-    forms a deferred block's state (see the module docstring)."""
+    """An attribute of the integrator's state.  Reading it never changes
+    the run: during a deferred block it is computed from the block (and
+    kept for the next reads at the same step), the block left as it is;
+    setting it first forms the block (see the module docstring)."""
     attr = "_" + name
 
     def get(self):
-        if self._deferred is not None:
-            self._settle()
-        return getattr(self, attr)
+        d = self._deferred
+        if d is None:
+            return getattr(self, attr)
+        return self._prop.peek(d)[name]
 
     def set(self, value):
-        if self._deferred is not None:
-            self._settle()
+        self.settle()
         setattr(self, attr, value)
     return property(get, set, doc=f"the integrator's {name} (state)")
 
@@ -133,7 +137,7 @@ class NewmarkGL:
         Internal steps per output step ``dt`` (inputs held over ``dt``).
     """
 
-    u, v, a, fd, yprev, hist, p = (_state(n) for n in ("u", "v", "a", "fd", "yprev", "hist", "p"))
+    u, v, a, fd, yprev, p = (_state(n) for n in ("u", "v", "a", "fd", "yprev", "p"))
 
     def __init__(self, M, K_struct, dofs, k, c, alpha, dt, *, u0=None, v0=None,
                  F0=None, y0=None, history="soe", form="caputo",
@@ -218,9 +222,9 @@ class NewmarkGL:
                             - self.E @ fd0)
         self.n = 0
         if self.history_kind == "full":
-            self.hist = FullGLHistory(self.alpha, hist_z0)
+            self._hist = FullGLHistory(self.alpha, hist_z0)
         else:
-            self.hist = SOEHistory(self.alpha, hist_z0, **self._history_opts)
+            self._hist = SOEHistory(self.alpha, hist_z0, **self._history_opts)
         self.u, self.v, self.a = u, v, a
         self.yprev = y.copy()
         self.fd = fd0
@@ -244,7 +248,7 @@ class NewmarkGL:
         self.k[j], self.c[j] = newk, newc
         if newa != self.alpha[j]:
             self.alpha[j] = newa
-            self.hist.set_alpha(j, newa)
+            self._hist.set_alpha(j, newa)
         self._rebuild_matrices()
 
     def set_viscous(self, C, dphi: float | None = None, cache=None, key=None) -> None:
@@ -318,10 +322,10 @@ class NewmarkGL:
     def _step(self, F, y):
         """One output step: ``substeps`` internal steps with F and y held."""
         for _ in range(self.substeps):
-            H = self._newest(self.u, self.yprev) + self.hist.lagged()
+            H = self._newest(self.u, self.yprev) + self._hist.lagged()
             p1 = self.R @ self.p
             u1, v1, acc1, fd1 = self._newmark(self.u, self.v, self.a, self.yprev, F, y, H, p1)
-            self.hist.push(u1[self.dofs] - y - self.offset)
+            self._hist.push(u1[self.dofs] - y - self.offset)
             self.u, self.v, self.a, self.fd, self.yprev, self.p = u1, v1, acc1, fd1, y.copy(), p1
         self.n += 1
 
@@ -361,11 +365,21 @@ class NewmarkGL:
             raise
         return out
 
-    def _settle(self) -> None:
-        """Form the state of a deferred block (a no-op without one)."""
+    def settle(self) -> None:
+        """Form the state of a deferred block into the integrator (a no-op
+        without one).  This changes the rounding of what follows (~1e-15);
+        reading the state does not."""
         d, self._deferred = self._deferred, None
         if d is not None:
             d.prop.form(d)
+
+    _settle = settle
+
+    @property
+    def hist(self):
+        """The fractional history object as last formed (during a deferred
+        block: at the block's start; :meth:`settle` first for the newest)."""
+        return self._hist
 
     def _loop(self, n, F, y, rec, at=()):
         t0 = self.n
@@ -475,18 +489,17 @@ def _repeat(step, m: int):
 
 
 class _Powers(dict):
-    """(T^m, G_m) of the block sizes, each composed from two smaller ones
-    the first time it is asked for (a map used for single steps only, as
-    in a run-up's speed bands, never pays for the others)."""
-
-    RECIPE = {2: (1, 1), 4: (2, 2), 5: (4, 1), 8: (4, 4), 10: (8, 2), 20: (10, 10), 40: (20, 20)}
+    """(T^m, G_m) for any m, each composed from its halves the first time it
+    is asked for (so the block sizes are one list, SOEPropagator.BLOCKS, and
+    a map used for single steps only, as in a run-up's speed bands, never
+    pays for the others)."""
 
     def __init__(self, T, Bw):
         super().__init__({1: (T, Bw)})
 
     def __missing__(self, m):
-        a, b = self.RECIPE[m]
-        self[m] = _compose(self[a], self[b])
+        half = m // 2
+        self[m] = _compose(self[m - half], self[half])
         return self[m]
 
 
@@ -501,7 +514,7 @@ class SOEPropagator:
     of m output steps.
     """
 
-    BLOCKS = (40, 10, 8, 5, 4, 2, 1)   # 40: a deferred block; 10: the 100 Hz tick; 8..1: the rest
+    BLOCKS = (40, 10, 8, 5, 4, 2, 1)   # block sizes, largest first: the first is a deferred block's length
     # the state X, part by part: displacement, velocity, acceleration (N each),
     # base displacement at the last step and damper force (B each), the
     # exact GL window (B × K) and the exponential tail (B × L)
@@ -509,7 +522,7 @@ class SOEPropagator:
 
     def __init__(self, integrator: NewmarkGL):
         self.ig = ig = integrator   # the integrator whose step this map is
-        h = ig.hist
+        h = ig._hist
         N, B, K, L = ig.N, ig.B, h.W.shape[1], h.S.shape[1]
         edges = np.cumsum([0, N, N, N, B, B, B * K, B * L, ig.U.shape[1]])
         self.part = {name: slice(int(edges[i]), int(edges[i + 1])) for i, name in enumerate(self.PARTS)}
@@ -538,7 +551,7 @@ class SOEPropagator:
         W = W.reshape(B, self.K, ncol)
         S = S.reshape(B, self.L, ncol)
         F, y, off = w[:ig.N], w[ig.N:ig.N + B], w[ig.N + B:]
-        h = ig.hist
+        h = ig._hist
         H = u[ig.dofs] - yprev - off + h.lagged_of(W, S)
         p1 = ig.R @ p
         u1, v1, acc1, fd1 = ig._newmark(u, v, a, yprev, F, y, H, p1)
@@ -546,9 +559,9 @@ class SOEPropagator:
         return np.vstack((u1, v1, acc1, y, fd1, W1.reshape(-1, ncol), S1.reshape(-1, ncol), p1))
 
     def pack(self):
+        """The integrator's formed state as X (the history packs its own part)."""
         ig = self.ig
-        h = ig.hist
-        return np.concatenate((ig.u, ig.v, ig.a, ig.yprev, ig.fd, h.W.ravel(), h.S.ravel(), ig.p))
+        return np.concatenate((ig._u, ig._v, ig._a, ig._yprev, ig._fd, ig._hist.pack(), ig._p))
 
     def unpack(self, X, n_steps, zmax):
         """X into the integrator's state, ``n_steps`` output steps after the
@@ -556,11 +569,7 @@ class SOEPropagator:
         ig = self.ig
         u, v, a, yprev, fd, W, S, p = self._split(X)
         ig._u, ig._v, ig._a, ig._yprev, ig._fd, ig._p = u.copy(), v.copy(), a.copy(), yprev.copy(), fd.copy(), p.copy()
-        h = ig._hist
-        h.W = W.reshape(ig.B, self.K).copy()
-        h.S = S.reshape(ig.B, self.L).copy()
-        h._n += n_steps * ig.substeps
-        h.max_abs = np.maximum(h.max_abs, zmax)
+        ig._hist.unpack(np.concatenate((W, S)), n_steps * ig.substeps, zmax)
 
     def _outputs(self, rec):
         """Rows giving, at each step k = 1..40 of a block, u[rec], u_d - y_prev
@@ -711,13 +720,26 @@ class SOEPropagator:
             self._gcols[c] = g
         return g
 
+    def _formed(self, d: "_Deferred") -> np.ndarray:
+        """X, the state d.k steps into the deferred block d (computed once per step of it)."""
+        if d.X_at is None or d.X_at[0] != d.k:
+            X, _z = self._blocks(d.X0, d.w0, d.k)       # T^k X_0 + G_k w_0 (its windows are not the run's)
+            for j, cols, vals in d.deltas:              # + Σ_j G_{k-j} δ_j, column by column
+                for c, v in zip(cols, vals):
+                    X = X + v * self._g_columns(c)[d.k - j]
+            d.X_at = (d.k, X)
+        return d.X_at[1]
+
+    def peek(self, d: "_Deferred") -> dict:
+        """The parts of the state d.k steps into d, without forming it into the integrator."""
+        X = self._formed(d)
+        return {"u": X[self.part["u"]], "v": X[self.part["v"]], "a": X[self.part["a"]],
+                "yprev": X[self.part["y_prev"]], "fd": X[self.part["f_damper"]], "p": X[self.part["phasor"]]}
+
     def form(self, d: "_Deferred") -> None:
         """The state d.k steps into the deferred block d, into the integrator."""
         ig = self.ig
-        X, _z = self._blocks(d.X0, d.w0, d.k)       # T^k X_0 + G_k w_0 (its windows are not the run's)
-        for j, cols, vals in d.deltas:              # + Σ_j G_{k-j} δ_j, column by column
-            for c, v in zip(cols, vals):
-                X = X + v * self._g_columns(c)[d.k - j]
+        X = self._formed(d)
         win = X[self.part["window"]].reshape(ig.B, self.K)[:, :min(self.K, d.k * ig.substeps)]
         self.unpack(X, d.k, np.abs(win).max(axis=1) if d.k else np.zeros(ig.B))
 
@@ -726,11 +748,11 @@ class _Deferred:
     """Steps of a block taken but not yet formed into the state: the block's
     start state X0 and input w0, the input increments (step, columns,
     values), and Y, the outputs of the block's steps (rows of nr), formed
-    CHUNK steps at a time as the block goes on (a node's block ends at its
-    publish tick, 10 steps in)."""
+    CHUNK steps ahead as the block goes on (one product for a caller that
+    takes a step at a time); X_at: the state peeked at, (step, X)."""
 
-    CHUNK = 10
-    __slots__ = ("prop", "key", "X0", "w0", "w", "O", "P", "nr", "Pw0", "Y", "ny", "k", "deltas")
+    CHUNK = 8
+    __slots__ = ("prop", "key", "X0", "w0", "w", "O", "P", "nr", "Pw0", "Y", "ny", "k", "deltas", "X_at")
 
     def __init__(self, prop, key, X0, w0, rows, Pw0):
         self.prop, self.key, self.X0, self.w0, self.w = prop, key, X0, w0, w0
@@ -739,6 +761,7 @@ class _Deferred:
         self.Y = np.empty(prop.block * self.nr)
         self.ny = 0               # steps of Y formed
         self.k, self.deltas = 0, []
+        self.X_at = None
 
     def step_input(self, w) -> None:
         """Input w from step k on: y_i += P_{i-k} (w - w_prev) for the steps i > k."""
