@@ -176,10 +176,72 @@ def _diag_float(diag: dict, *keys):
     return None
 
 
-def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
-                progress: bool | None = None) -> dict:
-    """Analyse one run; returns a JSON-ready dict (plus arrays for plots)."""
-    run = open_run(path)
+class _Pass1:
+    """The first pass over a run: envelopes, crossings, peaks, the samples of
+    the spectral windows, the latest modes and diagnostics, the inputs."""
+
+    def __init__(self, t0, t1, windows, max_window_samples):
+        self.t0, self.t1, self.windows, self.cap = t0, t1, windows, max_window_samples
+        self.env_w = _Envelope(t0, t1)
+        self.env_f = []                       # one envelope per bearing, as many as the run has
+        self.win_t = [[] for _ in windows]
+        self.win_x = [[] for _ in windows]
+        self.n, self.w_first, self.crossings, self.last_sign, self.peak_abs = 0, None, 0, 0, 0.0
+        self.peak_force, self.inputs, self.diag = [], 0, {}
+        self.modes, self.mode_fields, self.modes_updates = None, [], 0
+
+    def take(self, name, t, msg):
+        if t > self.t1 and name != "eigenmodes":
+            return                                    # beyond a gap
+        {"end_displacement": self.end, "bearing_forces": self.forces, "eigenmodes": self.eigenmodes,
+         "/diagnostics": self.diagnostics}.get(name, self.input)(t, msg)
+
+    def end(self, t, msg):
+        w = msg.point.y
+        self.n += 1
+        if self.w_first is None:
+            self.w_first = w
+        self.env_w.add(t, w)
+        self.peak_abs = max(self.peak_abs, abs(w))
+        # a crossing counts only between samples above the rounding level
+        # (1e-6 of the running peak), not the noise around a settled zero
+        s = 0 if abs(w) <= 1e-6 * self.peak_abs else (1 if w > 0 else -1)
+        if s and self.last_sign and s != self.last_sign:
+            self.crossings += 1
+        if s:
+            self.last_sign = s
+        for k, (a, b) in enumerate(self.windows):
+            if a <= t <= b and len(self.win_t[k]) < self.cap:
+                self.win_t[k].append(t)
+                self.win_x[k].append(w)
+
+    def forces(self, t, msg):
+        for j, fj in enumerate(msg.data):
+            if j == len(self.env_f):
+                self.env_f.append(_Envelope(self.t0, self.t1))
+                self.peak_force.append(0.0)
+            self.env_f[j].add(t, fj)
+            self.peak_force[j] = max(self.peak_force[j], abs(fj))
+
+    def eigenmodes(self, t, msg):
+        nf = msg.layout.dim[1].size if len(msg.layout.dim) > 1 else 6
+        label = msg.layout.dim[1].label if len(msg.layout.dim) > 1 else ""
+        self.mode_fields = label.split(":", 1)[1].split(",") if ":" in label else []
+        self.modes = np.asarray(msg.data, float).reshape(-1, nf)
+        self.modes_updates += 1
+
+    def diagnostics(self, t, msg):
+        for st in msg.status:
+            # "fracdamp_ros/shaft" (format 1), "fracdamp_ros/<ns>/shaft" since
+            if st.name.startswith("fracdamp_ros/"):
+                self.diag = {kv.key: kv.value for kv in st.values}
+
+    def input(self, t, msg):
+        self.inputs += 1
+
+
+def _run_windows(run, windows):
+    """(t0, t1, duration, the spectral windows in absolute time, the gap's text)."""
     t0, t1 = run.start_ns * 1e-9, run.end_ns * 1e-9
     gap = run.gap_text()
     if gap:               # a missing piece: only what comes before it, nothing across the gap
@@ -189,65 +251,14 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
         windows = [(t0, t0 + 0.2 * D), (t1 - 0.2 * D, t1)]
     else:  # given relative to the start of the run
         windows = [(t0 + a, t0 + b) for a, b in windows]
-    env_w = _Envelope(t0, t1)
-    env_f = []                       # one envelope per bearing, as many as the run has
-    win_t = [[] for _ in windows]
-    win_x = [[] for _ in windows]
-    state = dict(n=0, w_first=None, crossings=0, last_sign=0, peak_abs=0.0,
-                 peak_force=[], inputs=0, diag={}, modes=None, modes_updates=0)
-    total = sum(run.counts.get(run.topic(s) or "", 0) for s in ("end_displacement", "bearing_forces"))
-    bar = Progress(total, f"analyze {os.path.basename(path)} pass 1", progress)
-    for name, t, msg in run.messages(["end_displacement", "bearing_forces", "eigenmodes",
-                                      "/diagnostics", "force", "base_excitation"], bar):
-        if t > t1 and name != "eigenmodes":
-            continue                                  # beyond a gap
-        if name == "end_displacement":
-            w = msg.point.y
-            state["n"] += 1
-            if state["w_first"] is None:
-                state["w_first"] = w
-            env_w.add(t, w)
-            state["peak_abs"] = max(state["peak_abs"], abs(w))
-            # a crossing counts only between samples above the rounding level
-            # (1e-6 of the running peak), not the noise around a settled zero
-            s = 0 if abs(w) <= 1e-6 * state["peak_abs"] else (1 if w > 0 else -1)
-            if s and state["last_sign"] and s != state["last_sign"]:
-                state["crossings"] += 1
-            if s:
-                state["last_sign"] = s
-            for k, (a, b) in enumerate(windows):
-                if a <= t <= b and len(win_t[k]) < max_window_samples:
-                    win_t[k].append(t)
-                    win_x[k].append(w)
-        elif name == "bearing_forces":
-            for j, fj in enumerate(msg.data):
-                if j == len(env_f):
-                    env_f.append(_Envelope(t0, t1))
-                    state["peak_force"].append(0.0)
-                env_f[j].add(t, fj)
-                state["peak_force"][j] = max(state["peak_force"][j], abs(fj))
-        elif name == "eigenmodes":
-            nf = msg.layout.dim[1].size if len(msg.layout.dim) > 1 else 6
-            label = msg.layout.dim[1].label if len(msg.layout.dim) > 1 else ""
-            state["mode_fields"] = label.split(":", 1)[1].split(",") if ":" in label else []
-            state["modes"] = np.asarray(msg.data, float).reshape(-1, nf)
-            state["modes_updates"] += 1
-        elif name == "/diagnostics":
-            for st in msg.status:
-                # "fracdamp_ros/shaft" (format 1), "fracdamp_ros/<ns>/shaft" since
-                if st.name.startswith("fracdamp_ros/"):
-                    state["diag"] = {kv.key: kv.value for kv in st.values}
-        else:
-            state["inputs"] += 1
-    bar.close()
-    if state["n"] == 0:
-        raise ValueError(f"{path}: the run has no end_displacement messages")
-    late = np.asarray(win_x[-1]) if win_x[-1] else np.asarray([state["w_first"]])
-    w_final = float(np.mean(late[-max(1, late.size // 10):]))
-    w0 = float(state["w_first"])
+    return t0, t1, D, windows, gap
+
+
+def _settling(run, t0, t1, w0, w_final, peak_abs):
+    """Pass 2: the overshoot (m, towards the final value) and the last time
+    outside the 2 % band about the final value."""
     span = abs(w_final - w0)
-    # pass 2: overshoot and settling time against the final value
-    band = 0.02 * max(span, state["peak_abs"], 1e-300)
+    band = 0.02 * max(span, peak_abs, 1e-300)
     direction = np.sign(w_final - w0) if span > 0 else 1.0
     over, settle = 0.0, t0
     for _n, t, msg in run.messages(["end_displacement"]):
@@ -257,10 +268,33 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
         over = max(over, e * direction)
         if abs(e) > band:
             settle = t
+    return over, settle
+
+
+def _name_peak(p, modes, fields):
+    """The logged mode nearest a spectral peak, and whether the peak follows
+    the mode's true pole or the paper's ω_r (when the file logs the pole)."""
+    fid = p.fitted_frequency_hz or p.frequency_hz
+    fm = modes[:, 0] / (2 * math.pi)
+    r = int(np.argmin(np.abs(fm - fid)))
+    p.nearest_mode, p.mode_frequency_hz = r + 1, float(fm[r])
+    p.relative_difference = float((fid - fm[r]) / fm[r])
+    pole = _logged_pole(modes, fields, r)
+    if pole is not None:
+        p.pole_frequency_hz, p.pole_decay_rate = pole.imag / (2 * math.pi), -pole.real
+        # nearer in frequency and decay together (relative distances)
+        dec = p.fitted_decay_rate if p.fitted_decay_rate is not None else p.decay_rate
+        paper_decay = float(np.sqrt(complex(modes[r, 2], modes[r, 3])).imag)
+        p.follows = ("true pole" if _distance(fid, dec, p.pole_frequency_hz, p.pole_decay_rate)
+                     <= _distance(fid, dec, fm[r], paper_decay) else "omega_r")
+
+
+def _window_spectra(first: _Pass1):
+    """Each window's spectrum, its strongest peak fitted as a damped mode,
+    every peak named after the nearest logged mode."""
     spectra = []
-    modes = state["modes"]
-    floor = 1e-6 * max(state["peak_abs"], 1e-300)   # ~ the integrator's rounding level
-    for (a, b), tt, xx in zip(windows, win_t, win_x):
+    floor = 1e-6 * max(first.peak_abs, 1e-300)   # ~ the integrator's rounding level
+    for (a, b), tt, xx in zip(first.windows, first.win_t, first.win_x):
         tt, xx = np.asarray(tt), np.asarray(xx)
         f, amp, peaks, dc = spectrum(tt, xx)
         if xx.size and np.max(np.abs(xx - xx.mean())) < floor:
@@ -270,53 +304,68 @@ def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
             fit = fit_damped_mode(tt, xx, top.frequency_hz, top.decay_rate)
             if fit is not None:
                 top.fitted_frequency_hz, top.fitted_decay_rate = fit
-        for p in peaks:
-            if modes is not None and modes.size:
-                fid = p.fitted_frequency_hz or p.frequency_hz
-                fm = modes[:, 0] / (2 * math.pi)
-                r = int(np.argmin(np.abs(fm - fid)))
-                p.nearest_mode, p.mode_frequency_hz = r + 1, float(fm[r])
-                p.relative_difference = float((fid - fm[r]) / fm[r])
-                pole = _logged_pole(modes, state.get("mode_fields", []), r)
-                if pole is not None:
-                    p.pole_frequency_hz, p.pole_decay_rate = pole.imag / (2 * math.pi), -pole.real
-                    # nearer in frequency and decay together (relative distances)
-                    dec = p.fitted_decay_rate if p.fitted_decay_rate is not None else p.decay_rate
-                    paper_decay = float(np.sqrt(complex(modes[r, 2], modes[r, 3])).imag)
-
-                    p.follows = ("true pole" if _distance(fid, dec, p.pole_frequency_hz, p.pole_decay_rate)
-                                 <= _distance(fid, dec, fm[r], paper_decay) else "omega_r")
+        if first.modes is not None and first.modes.size:
+            for p in peaks:
+                _name_peak(p, first.modes, first.mode_fields)
         spectra.append(WindowSpectrum(float(a), float(b), int(tt.size), dc, peaks, f, amp))
-    diag = state["diag"]
-    logged = None
-    if modes is not None:
-        lam = modes[:, 2] + 1j * modes[:, 3]
-        logged = [{"mode": i + 1, "omega": float(m[0]), "frequency_hz": float(m[0] / 2 / math.pi),
-                   "loss_factor": float(m[1]), "decay_rate": float(np.sqrt(lam[i]).imag)}
-                  for i, m in enumerate(modes)]
+    return spectra
+
+
+def _logged_modes(modes):
+    if modes is None:
+        return None
+    lam = modes[:, 2] + 1j * modes[:, 3]
+    return [{"mode": i + 1, "omega": float(m[0]), "frequency_hz": float(m[0] / 2 / math.pi),
+             "loss_factor": float(m[1]), "decay_rate": float(np.sqrt(lam[i]).imag)} for i, m in enumerate(modes)]
+
+
+def analyze_run(path: str, windows=None, max_window_samples: int = 2 ** 20,
+                progress: bool | None = None) -> dict:
+    """Analyse one run; returns a JSON-ready dict (plus arrays for plots):
+    its windows, a first pass (envelopes, crossings, window samples, modes,
+    diagnostics), the settling pass, the window spectra, the summary."""
+    run = open_run(path)
+    t0, t1, D, windows, gap = _run_windows(run, windows)
+    first = _Pass1(t0, t1, windows, max_window_samples)
+    total = sum(run.counts.get(run.topic(s) or "", 0) for s in ("end_displacement", "bearing_forces"))
+    bar = Progress(total, f"analyze {os.path.basename(path)} pass 1", progress)
+    for name, t, msg in run.messages(["end_displacement", "bearing_forces", "eigenmodes",
+                                      "/diagnostics", "force", "base_excitation"], bar):
+        first.take(name, t, msg)
+    bar.close()
+    if first.n == 0:
+        raise ValueError(f"{path}: the run has no end_displacement messages")
+    late = np.asarray(first.win_x[-1]) if first.win_x[-1] else np.asarray([first.w_first])
+    w_final = float(np.mean(late[-max(1, late.size // 10):]))
+    w0 = float(first.w_first)
+    span = abs(w_final - w0)
+    over, settle = _settling(run, t0, t1, w0, w_final, first.peak_abs)
+    spectra = _window_spectra(first)
+    diag = first.diag
     summary = {
-        "file": path, "duration_s": D, "samples": state["n"],
+        "file": path, "duration_s": D, "samples": first.n,
         "gap": gap or None, "missing_pieces": list(run.missing),
         "parameters": {k: run.params[k] for k in sorted(run.params)
                        if k.startswith(("bearing_", "model", "shaft.", "oscillator.", "time_step", "form",
                                         "history"))},
-        "w_initial_m": w0, "w_final_m": w_final, "peak_abs_w_m": state["peak_abs"],
+        "w_initial_m": w0, "w_final_m": w_final, "peak_abs_w_m": first.peak_abs,
         "overshoot": over / span if span > 1e-15 else None,
         "overshoot_m": over,
         "settling_time_s": settle - t0, "settling_band": "2% of max(|final - initial|, peak)",
-        "zero_crossings": state["crossings"],
-        "peak_bearing_force_N": state["peak_force"],
-        "inputs_recorded": state["inputs"],
+        "zero_crossings": first.crossings,
+        "peak_bearing_force_N": first.peak_force,
+        "inputs_recorded": first.inputs,
         "inputs_rejected": int(diag.get("inputs_rejected", 0)) if diag else None,
         "late_ticks": int(diag.get("late_ticks", 0)) if diag else None,
         "real_time_factor_measured": _diag_float(diag, "real_time_factor_run", "real_time_factor_measured"),
         "step_cost_us": _diag_float(diag, "step_cost_us"),
-        "logged_modes": logged, "modes_updates": state["modes_updates"],
+        "logged_modes": _logged_modes(first.modes), "modes_updates": first.modes_updates,
         "windows": [{"t_start": s.t_start - t0, "t_end": s.t_end - t0, "samples": s.samples,
                      "dc_fraction": s.dc_fraction,
                      "peaks": [p.__dict__ for p in s.peaks]} for s in spectra],
     }
-    arrays = {"env_w": env_w.arrays(), "env_f": [e.arrays() for e in env_f], "spectra": spectra, "t0": t0}
+    arrays = {"env_w": first.env_w.arrays(), "env_f": [e.arrays() for e in first.env_f], "spectra": spectra,
+              "t0": t0}
     return {"summary": summary, "arrays": arrays}
 
 
