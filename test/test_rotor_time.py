@@ -15,9 +15,10 @@ from fracdamp_ros.core.rotor import Disk, Rotor, RotorBearing, campbell, unbalan
 from fracdamp_ros.core.rotor_time import RotorPlant, SpeedProfile
 from fracdamp_ros.core.shaft import ShaftGeometry
 
-GEOM = ShaftGeometry(length=1.0, diameter=0.04, elements=12)
-DISK = (6, Disk(5.0, 0.02, 0.04))
-UNB = [(6, 1e-4, 0.3)]
+GEOM = ShaftGeometry(length=1.0, diameter=0.04, elements=8)
+DISK = (4, Disk(5.0, 0.02, 0.04))
+UNB = [(4, 1e-4, 0.3)]
+MID = 4                                  # the disk's node: the probe
 
 
 def rotor(alpha=1.0, c=None, gyroscopic=True):
@@ -39,9 +40,9 @@ def test_orbit_at_constant_speed_equals_the_steady_unbalance_response(alpha, t_e
     fractional bearings (α = 0.7) leave a t^(-1-α) tail: 8 s of run for it,
     4 s with viscous ones."""
     r = rotor(alpha)
-    run = RotorPlant(r, UNB, 200.0, dt=1e-3).run(t_end, probes=[6])        # 128 substeps (ROTOR_SUBSTEPS)
-    x, y = run.probes[6]
-    xs, ys, amp = steady(r, 200.0, 6, run.t)
+    run = RotorPlant(r, UNB, 200.0, dt=1e-3).run(t_end, probes=[MID])        # 128 substeps (ROTOR_SUBSTEPS)
+    x, y = run.probes[MID]
+    xs, ys, amp = steady(r, 200.0, MID, run.t)
     last = run.t > t_end - 1.0
     assert np.max(np.abs(x[last] - xs[last])) < 1e-3 * amp
     assert np.max(np.abs(y[last] - ys[last])) < 1e-3 * amp
@@ -61,12 +62,12 @@ def test_the_unbalance_is_evaluated_inside_every_substep():
     for k in range(4000):
         held.ig.p = np.array([W ** 2 * math.cos(W * (k + 1) * dt), W ** 2 * math.sin(W * (k + 1) * dt)])
         held.ig.advance(1)
-        x_held.append(held.ig.u[24])
-    run = plant.run(4.0, probes=[6])
-    xs, _ys, amp = steady(r, W, 6, run.t)
+        x_held.append(held.ig.u[4 * MID])
+    run = plant.run(4.0, probes=[MID])
+    xs, _ys, amp = steady(r, W, MID, run.t)
     last = run.t[1:] > 3.0
     err_held = np.max(np.abs(np.array(x_held)[last] - xs[1:][last])) / amp
-    err_ours = np.max(np.abs(run.probes[6][0][1:][last] - xs[1:][last])) / amp
+    err_ours = np.max(np.abs(run.probes[MID][0][1:][last] - xs[1:][last])) / amp
     assert err_ours < 1e-3 < 0.02 < err_held
 
 
@@ -102,7 +103,7 @@ def test_speed_bands_converge():
     (32 substeps: the bands' error does not depend on them.)"""
     r = rotor()
     prof = SpeedProfile([(0.0, 100.0), (0.5, 175.0)])
-    runs = {band: RotorPlant(r, UNB, prof, dt=1e-3, band=band, substeps=32).run(0.5, probes=[6]).probes[6][0]
+    runs = {band: RotorPlant(r, UNB, prof, dt=1e-3, band=band, substeps=32).run(0.5, probes=[MID]).probes[MID][0]
             for band in (20.0, 10.0, 5.0)}
     amp = np.abs(runs[5.0]).max()
     d20, d10 = (np.abs(runs[b] - runs[5.0]).max() / amp for b in (20.0, 10.0))
@@ -121,15 +122,15 @@ def test_a_slow_run_up_follows_the_steady_response_and_peaks_at_the_critical_spe
     crit = [w for w in campbell(r, np.linspace(1.0, 300.0, 16), 4).critical_speeds if 100 < w < 300]
     assert crit, "no critical speed in the range"
     prof = SpeedProfile([(0.0, 0.0), (6.0, 300.0)])
-    run = RotorPlant(r, UNB, prof, dt=1e-3, band=10.0).run(6.0, probes=[6])
-    x, y = run.probes[6]
+    run = RotorPlant(r, UNB, prof, dt=1e-3).run(6.0, probes=[MID])       # 20 rad/s bands
+    x, y = run.probes[MID]
     win = 200                                               # 0.2 s windows: several revolutions
     ends = np.arange(win, run.t.size, win)
     rms = np.array([np.sqrt(np.mean(x[e - win:e] ** 2 + y[e - win:e] ** 2)) for e in ends])
     env = np.array([np.hypot(x[e - win:e], y[e - win:e]).max() for e in ends])
     speeds = run.speed[ends - win // 2]
     q = unbalance_response(r, UNB, speeds).response
-    steady_rms = np.sqrt((np.abs(q[:, 24]) ** 2 + np.abs(q[:, 25]) ** 2) / 2)
+    steady_rms = np.sqrt((np.abs(q[:, 4 * MID]) ** 2 + np.abs(q[:, 4 * MID + 1]) ** 2) / 2)
     away = ((speeds > 40.0) & (speeds < 120.0)) | (speeds > 215.0)      # (below 40: the start's transient)
     assert away.sum() >= 12
     assert np.max(np.abs(rms[away] / steady_rms[away] - 1)) < 0.03
@@ -137,14 +138,14 @@ def test_a_slow_run_up_follows_the_steady_response_and_peaks_at_the_critical_spe
     peak_speed = speeds[np.argmax(env)]
     assert crit[0] * 0.99 < peak_speed < crit[0] * 1.06
     fine = np.linspace(0.9 * crit[0], 1.1 * crit[0], 201)
-    assert env.max() < unbalance_response(r, UNB, fine).probe(6)["major_axis"].max()
+    assert env.max() < unbalance_response(r, UNB, fine).probe(MID)["major_axis"].max()
 
 
 def test_a_coast_down_reuses_the_maps_of_the_run_up():
     r = rotor()
     prof = SpeedProfile([(0.0, 100.0), (0.5, 150.0), (1.0, 100.0)])
     plant = RotorPlant(r, UNB, prof, dt=1e-3, band=5.0)
-    plant.run(1.0, probes=[6])
+    plant.run(1.0, probes=[MID])
     assert plant.maps_built <= 12 and plant.switches >= 19
 
 
@@ -161,16 +162,16 @@ def test_newmark_with_a_viscous_matrix_equals_supports_of_order_one():
 
 
 def test_cli_simulate_rotor_json():
-    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "simulate", "--model", "rotor", "--elements", "12",
-                        "--bearing", "0:2e5:300:1:3e5:300:1", "--bearing", "12:2e5:300:1:3e5:300:1",
-                        "--disk", "6:5:0.02:0.04", "--unbalance", "6:1e-4:0.3", "--speed", "200", "--probe", "6",
-                        "--probe", "3", "--t-end", "4", "--steps", "4000", "--json"],
+    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "simulate", "--model", "rotor", "--elements", "8",
+                        "--bearing", "0:2e5:300:1:3e5:300:1", "--bearing", "8:2e5:300:1:3e5:300:1",
+                        "--disk", "4:5:0.02:0.04", "--unbalance", "4:1e-4:0.3", "--speed", "200", "--probe", "4",
+                        "--probe", "2", "--t-end", "4", "--steps", "4000", "--json"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
-    assert [p["node"] for p in doc["probes"]] == [6, 3] and len(doc["t"]) == 4001 and doc["speed"][-1] == 200.0
+    assert [p["node"] for p in doc["probes"]] == [4, 2] and len(doc["t"]) == 4001 and doc["speed"][-1] == 200.0
     t = np.array(doc["t"])
-    xs, _ys, amp = steady(rotor(), 200.0, 6, t)
+    xs, _ys, amp = steady(rotor(), 200.0, MID, t)
     last = t > 3.0
     assert np.max(np.abs(np.array(doc["probes"][0]["x"])[last] - xs[last])) < 1e-3 * amp
     bad = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "simulate", "--model", "rotor"],
