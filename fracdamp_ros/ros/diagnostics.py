@@ -59,7 +59,7 @@ class Diagnostics:
                 "late_ticks": s["late_ticks"], "late_wakes": s["late_wakes"], "stall_s": s["stall_s"],
                 "ticks": s["ticks"], "steps": s["steps"], "step_cost_us": s["step_cost_us"],
                 "bearing_swap_ms": s["swap_ms"], "inputs_rejected": s["rejected"], "divergences": s["divergences"],
-                "inputs_applied": ic["applied"], "inputs_superseded": ic["superseded"],
+                "inputs_applied": ic["applied"], "inputs_superseded": ic["superseded"], "inputs_lost": s["lost"],
                 "late_inputs": ic["late"], "inputs_received": ic["received"],
                 "sync_mode": self.sim.params["sync.mode"], "sync_timeouts": s["sync_timeouts"],
                 "history_kind": hist["kind"], "history_size_per_bearing": hist["size_per_bearing"],

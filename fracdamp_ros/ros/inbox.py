@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from rclpy.callback_groups import CallbackGroup
+from rclpy.event_handler import SubscriptionEventCallbacks
 
 from . import rclpy_private
 
@@ -61,14 +62,20 @@ class Inbox:
         self._node = node
         self.group = OwnThread()
         self._subs: list = []          # (subscription, handler)
+        self._events: list = []        # the subscriptions' event handlers (message lost, incompatible QoS)
         self._guard = node.create_guard_condition(lambda: None, callback_group=self.group)
         self._ws = None
 
-    def subscribe(self, msg_type, topic: str, qos, handler: Callable[[bytes, dict], None]) -> str:
-        """Subscribe; returns the resolved topic name (remapping included)."""
-        sub = self._node.create_subscription(msg_type, topic, _never, qos,
-                                             callback_group=self.group, raw=True)
+    def subscribe(self, msg_type, topic: str, qos, handler: Callable[[bytes, dict], None],
+                  lost: Callable[[int], None] | None = None) -> str:
+        """Subscribe; returns the resolved topic name (remapping included).
+        ``lost(n)`` is told when the middleware reports n samples of the
+        topic lost (a sender's queue that dropped them before they arrived)."""
+        events = SubscriptionEventCallbacks(message_lost=(lambda info: lost(info.total_count_change)) if lost else None)
+        sub = self._node.create_subscription(msg_type, topic, _never, qos, callback_group=self.group, raw=True,
+                                             event_callbacks=events)
         self._subs.append((sub, handler))
+        self._events += list(sub.event_handlers)      # served here too: no executor runs this group
         self._ws = None
         return sub.topic_name
 
@@ -76,6 +83,7 @@ class Inbox:
         """Take the subscriptions and the guard condition off the node."""
         for sub, _h in self._subs:
             self._node.destroy_subscription(sub)
+        self._events = []
         self._node.destroy_guard_condition(self._guard)
         self._subs, self._ws = [], None
 
@@ -87,13 +95,20 @@ class Inbox:
         """Wait up to ``timeout_s`` (≤ 0: just look) for an input or a wake,
         then hand every input waiting to its handler; returns how many."""
         if self._ws is None:
-            self._ws = rclpy_private.wait_set(len(self._subs), 1, self._node.context)
+            self._ws = rclpy_private.wait_set(len(self._subs), 1, self._node.context, len(self._events))
         ws = self._ws
         ws.clear_entities()
         for sub, _h in self._subs:
             ws.add_subscription(sub.handle)
         ws.add_guard_condition(self._guard.handle)
+        for ev in self._events:
+            ev.add_to_wait_set(ws)
         ws.wait(max(0, int(timeout_s * 1e9)))        # releases the interpreter while it waits
+        for ev in self._events:                      # (the Waitable interface, as an executor serves it)
+            if ev.is_ready(ws):
+                data = ev.take_data()
+                if data is not None:
+                    ev.callback(data)
         ready = ws.get_ready_entities("subscription")
         taken = 0
         if ready:

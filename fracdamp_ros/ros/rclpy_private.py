@@ -19,9 +19,9 @@ from __future__ import annotations
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 
-def wait_set(n_subscriptions: int, n_guards: int, context):
-    """A wait set for subscriptions and guard conditions of ``context``."""
-    return _rclpy.WaitSet(n_subscriptions, n_guards, 0, 0, 0, 0, context.handle)
+def wait_set(n_subscriptions: int, n_guards: int, context, n_events: int = 0):
+    """A wait set for subscriptions, guard conditions and events of ``context``."""
+    return _rclpy.WaitSet(n_subscriptions, n_guards, 0, 0, 0, n_events, context.handle)
 
 
 def take_raw(subscription):

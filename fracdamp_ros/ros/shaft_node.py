@@ -93,7 +93,7 @@ class Plant:
         for row in INPUTS:
             if self.desc.has_input(row.sets):
                 self.sim.input_names[row.role] = self.inbox.subscribe(row.type, row.role, INPUT_QOS,
-                                                                      taker(self.sim, row))
+                                                                      taker(self.sim, row), self.sim.lost(row.role))
         self.computed = Computations(node, self.sim)
         self.services = [node.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS) for name, cb in (
             ("compute_poles", self.computed.srv_poles), ("compute_eigenmodes", self.computed.srv_eigen),

@@ -71,7 +71,7 @@ class Simulation:
         self.answers = Answers(topics, self.dt, self.steps_per_end * self.dt)
         self.follow = Follow(topics)
         self.stats = dict(rejected=0, ticks=0, steps=0, divergences=0, step_cost_us=0.0, sync_timeouts=0,
-                          swap_ms=0.0)
+                          swap_ms=0.0, lost=0)
         self.paused_reason = ""
         self.modes = None
         self.input_names = {}          # role -> resolved topic name (recording)
@@ -145,6 +145,14 @@ class Simulation:
             src = (info or {}).get("source_timestamp") or 0
             log_ns = int(round(log_s * 1e9))
             self.out.recorder.write(self.input_names.get(topic, topic), msg, log_ns, publish_time_ns=src or log_ns)
+
+    def lost(self, topic):
+        """The inbox's handler of samples the middleware reports lost on ``topic``."""
+        def count(n):
+            with self.lock:
+                self.stats["lost"] += int(n)
+            self.log.warning(f"{topic}: {n} input(s) lost before they arrived (the sender's queue dropped them)")
+        return count
 
     def input_due_now(self) -> bool:
         with self.lock:
