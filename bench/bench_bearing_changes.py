@@ -19,7 +19,7 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 import rclpy  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -46,6 +46,37 @@ def burst(node, cli, vals, changes, gap):
             "answered_in_s": answered, "bearing_swap_ms": float(vals.get("bearing_swap_ms", "nan"))}
 
 
+def storm(node, cli, n=200, seconds=2.0, invalid_every=10):
+    """n sets in ``seconds`` from one deep client, each changing k, c and α
+    of both bearings (every ``invalid_every``-th with α = 1.5, refused):
+    when the last answer came after the last request, how many were
+    answered, and the bearings' α against the last valid set's."""
+    def value(x):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(x))
+    futures, last_valid = [], None
+    t0 = time.monotonic()
+    for i in range(n):
+        alpha = 1.5 if i % invalid_every == invalid_every - 1 else 0.5 + 0.002 * i
+        if alpha <= 1.0:
+            last_valid = alpha
+        req = SetParameters.Request(parameters=[Parameter(name=f"bearing_{side}.{q}", value=value(v))
+                                                for side in ("left", "right")
+                                                for q, v in (("k", 1e4 + 10 * i), ("c", 50.0 + i), ("alpha", alpha))])
+        futures.append(cli.call_async(req))
+        end = t0 + (i + 1) * seconds / n
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=max(0.0, min(0.005, end - time.monotonic())))
+    t_last_request = time.monotonic()
+    deadline = t_last_request + 120
+    while time.monotonic() < deadline and not all(f.done() for f in futures):
+        rclpy.spin_once(node, timeout_sec=0.01)
+    t_answers = time.monotonic() - t_last_request
+    answered = sum(f.done() for f in futures)
+    verdicts = [all(r.successful for r in f.result().results) for f in futures if f.done()]
+    return {"sets": n, "over_s": seconds, "answered": answered, "last_answer_after_last_request_s": t_answers,
+            "refused": verdicts.count(False), "expected_refused": n // invalid_every, "last_valid_alpha": last_valid}
+
+
 def main():
     exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
     cfg = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
@@ -60,15 +91,32 @@ def main():
             if s.hardware_id == "/bc/shaft":
                 vals.update({kv.key: kv.value for kv in s.values})
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
-    cli = node.create_client(SetParameters, "/bc/shaft/set_parameters")
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    cli = node.create_client(SetParameters, "/bc/shaft/set_parameters",
+                             qos_profile=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     assert cli.wait_for_service(timeout_sec=30)
     end = time.monotonic() + 5
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
     res = {"date": time.strftime("%Y-%m-%d"), "runs": [burst(node, cli, vals, 10, 0.5),
+                                                       burst(node, cli, vals, 10, 0.3),
                                                        burst(node, cli, vals, 50, 0.1)]}
     for r in res["runs"]:
         print(json.dumps(r), flush=True)
+    st = storm(node, cli)
+    get = node.create_client(GetParameters, "/bc/shaft/get_parameters")
+    assert get.wait_for_service(timeout_sec=30)
+    f = get.call_async(GetParameters.Request(names=["bearing_left.alpha", "bearing_right.alpha"]))
+    while not f.done():
+        rclpy.spin_once(node, timeout_sec=0.01)
+    st["final_alpha"] = [v.double_value for v in f.result().values]
+    late0 = int(vals["late_ticks"])
+    end = time.monotonic() + 2.5
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    st["late_ticks_after"] = int(vals["late_ticks"]) - late0
+    res["storm"] = st
+    print(json.dumps(st), flush=True)
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=60)
     with open(os.path.join(ROOT, "bench", "results_bearing_changes.json"), "w") as f:

@@ -162,8 +162,15 @@ def render() -> str:
         L += [f"Live bearing changes (`bench/bench_bearing_changes.py`, {bc['date']}, default config): " + "; ".join(
             f"{r['changes']} changes {r['gap_s']:g} s apart: {r['late_ticks']} late ticks, answered in "
             f"{r['answered_in_s']:.1f} s" for r in bc["runs"]) +
-            f" (the new system is built off the simulation thread; the swap holds the lock "
-            f"{bc['runs'][-1]['bearing_swap_ms']:.1f} ms).", ""]
+            f" (the new system, its block powers and output rows are built off the simulation thread; the "
+            f"swap holds the lock {bc['runs'][-1]['bearing_swap_ms']:.1f} ms; target ≤ 1 late tick for ten "
+            f"changes 0.3 s apart: not met)." + (
+                f" A storm of {bc['storm']['sets']} sets in {bc['storm']['over_s']:g} s from one client, each "
+                f"changing k, c, α of both bearings, every tenth with α = 1.5: {bc['storm']['answered']} answered, "
+                f"{bc['storm']['refused']} refused (expected {bc['storm']['expected_refused']}), the last answer "
+                f"{bc['storm']['last_answer_after_last_request_s']:.1f} s after the last request (target ≤ 5 s: "
+                f"{'met' if bc['storm']['last_answer_after_last_request_s'] <= 5 else 'not met'}), the bearings "
+                f"on the last valid α ({bc['storm']['final_alpha'][0]:g})." if "storm" in bc else ""), ""]
     if cl:
         rt, ls = cl["real_time"], cl["lockstep"]
         runs = cl.get("real_time_runs", [rt])

@@ -457,11 +457,18 @@ class NewmarkGL:
             self._prop = other._prop
             self._prop.ig = self
 
-    def prepare(self) -> None:
-        """Build what ``advance`` needs now (the SOE propagator), so that the
-        first call after a start or a parameter change does not pay for it."""
+    def prepare(self, record_dofs=None) -> None:
+        """Build what ``advance`` needs now (the SOE propagator, the powers
+        of its block sizes and, for ``record_dofs``, the rows of those
+        outputs), so that the first call after a start or a parameter change
+        does not pay for it (a bearing change is prepared off the simulation
+        thread and swapped in ready)."""
         if self.history_kind == "soe":
-            self._propagator()
+            prop = self._propagator()
+            for m in prop.BLOCKS:
+                prop.powers[m]
+            if record_dofs is not None:
+                prop._outputs(tuple(int(i) for i in np.atleast_1d(record_dofs)))
 
     def _propagator(self):
         if self._prop is None:

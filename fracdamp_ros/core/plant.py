@@ -225,7 +225,7 @@ class ShaftPlant(_Plant):
         what :meth:`set_bearings` adopts, so that the expensive build (the
         composed propagator) can run on another thread."""
         ig = self._integrator(Shaft(self.shaft.geom, bearings=list(zip(self.shaft.bearing_nodes, bearings))))
-        ig.prepare()
+        ig.prepare(record_dofs=[self.end_dof])        # the rows advance() asks for, built here too
         return ig
 
     def set_bearings(self, bearings, prepared: NewmarkGL | None = None) -> None:
