@@ -60,7 +60,7 @@ class Computations:
         """The poles, and the first modes before the clock starts."""
         self.publish_poles()
         if self.sim.desc.has_modes:
-            self.modes.submit(self.sim.plant.modes_system())
+            self.modes.submit(None)                 # the plant's own system
             self.modes.wait(self.modes.generation, timeout=30.0)
 
     def change(self, params: dict, changed: dict) -> None:
@@ -70,7 +70,7 @@ class Computations:
             cfg = plant_config(params)
             self.system.submit(cfg)
             if desc.has_modes:
-                self.modes.submit(self.sim.plant.modes_system(cfg))
+                self.modes.submit(cfg)               # its system assembled on the modes thread, not here
         if any(k.startswith("oscillator.") for k in changed):
             self.publish_poles()
 
@@ -139,9 +139,12 @@ class Computations:
             sim.stats["swap_ms"] = (time.perf_counter() - t) * 1e3
 
     # ---------------------------------------------------------------- modes
-    def _solve_modes(self, system):      # on the modes thread
+    def _solve_modes(self, cfg):         # on the modes thread
         with self.sim.lock:
             start = self.sim.modes
+            system = self.sim.plant.modes_system(cfg) if cfg is None else None
+        if system is None:
+            system = self.sim.plant.modes_system(cfg)
         return complex_modes(system, self.sim.params["modal.modes"], start=start)
 
     def _modes_solved(self, gen, modes, err):   # on the modes thread
