@@ -101,7 +101,7 @@ def test_time_response_equals_ross_newmark(rs, name):
     from fracdamp_ros.core.rotor_time import RotorPlant
     ross_rotor, ours, _lat = _pair(rs, name)
     W, me, phase, node, dt = 300.0, 1e-4, 0.3, 8, 1e-4
-    t = np.arange(0.0, 0.2 + dt / 2, dt)
+    t = np.arange(0.0, 0.12 + dt / 2, dt)          # the ramp and 70 ms (≥ 3 revolutions) at full force
     ramp = np.where(t < 0.05, 0.5 * (1 - np.cos(np.pi * t / 0.05)), 1.0)
     F = np.zeros((t.size, ross_rotor.ndof))
     F[:, 6 * node] = ramp * me * W ** 2 * np.cos(W * t + phase)
