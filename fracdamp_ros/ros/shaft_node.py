@@ -44,7 +44,7 @@ from .inbox import Inbox
 from .modes import Computations
 from .outputs import Outputs
 from .parameters import StartupError
-from .simulation import Simulation, taker
+from .simulation import Simulation, lost_counter, taker
 
 # Services answer every request: a deep request queue (the default of 10
 # drops all but ten of a burst of 50 concurrent calls).
@@ -92,8 +92,8 @@ class Plant:
         # the input table: the rows whose plant input this model has
         for row in INPUTS:
             if self.desc.has_input(row.sets):
-                self.sim.input_names[row.role] = self.inbox.subscribe(row.type, row.role, INPUT_QOS,
-                                                                      taker(self.sim, row), self.sim.lost(row.role))
+                self.sim.input_names[row.role] = self.inbox.subscribe(
+                    row.type, row.role, INPUT_QOS, taker(self.sim, row), lost_counter(self.sim, row.role))
         self.computed = Computations(node, self.sim)
         self.services = [node.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS) for name, cb in (
             ("compute_poles", self.computed.srv_poles), ("compute_eigenmodes", self.computed.srv_eigen),

@@ -55,6 +55,15 @@ def taker(sim, row):
     return handler
 
 
+def lost_counter(sim, topic):
+    """The inbox's handler of samples the middleware reports lost on ``topic``."""
+    def count(n):
+        with sim.lock:
+            sim.stats["lost"] += int(n)
+        sim.log.warning(f"{topic}: {n} input(s) lost before they arrived (the sender's queue dropped them)")
+    return count
+
+
 class Simulation:
     def __init__(self, plant, desc, params, outputs, inbox, ros_now, logger, system_ready):
         self.plant, self.desc, self.params, self.out, self.inbox = plant, desc, params, outputs, inbox
@@ -145,14 +154,6 @@ class Simulation:
             src = (info or {}).get("source_timestamp") or 0
             log_ns = int(round(log_s * 1e9))
             self.out.recorder.write(self.input_names.get(topic, topic), msg, log_ns, publish_time_ns=src or log_ns)
-
-    def lost(self, topic):
-        """The inbox's handler of samples the middleware reports lost on ``topic``."""
-        def count(n):
-            with self.lock:
-                self.stats["lost"] += int(n)
-            self.log.warning(f"{topic}: {n} input(s) lost before they arrived (the sender's queue dropped them)")
-        return count
 
     def input_due_now(self) -> bool:
         with self.lock:
