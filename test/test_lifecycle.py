@@ -67,12 +67,14 @@ def test_lifecycle_transitions_over_dds(install, tmp_path, ros):
         run = open_run(str(next(tmp_path.glob("*.mcap"))))     # finished: summary and statistics
         assert run.counts[f"{NS}/end_displacement"] > 50
         assert spin_until(ros, lambda: _publishers(ros, "end_displacement") == 0, 30)
-        # configured and activated again: a second recording; SIGINT (the context's exit) finishes it
+        # configured and activated again: a second recording, finished by the shutdown transition
         assert _change(ros, Transition.TRANSITION_CONFIGURE) and _change(ros, Transition.TRANSITION_ACTIVATE)
         n = len(ends)
         assert spin_until(ros, lambda: len(ends) > n + 50, 30)
+        assert _change(ros, Transition.TRANSITION_ACTIVE_SHUTDOWN)
+        assert _state(ros) == State.PRIMARY_STATE_FINALIZED
+        files = sorted(tmp_path.glob("*.mcap"))
+        assert len(files) == 2
+        for f in files:
+            open_run(str(f))                                    # both finished, the process still running
         ros.destroy_subscription(d.sub)
-    files = sorted(tmp_path.glob("*.mcap"))
-    assert len(files) == 2
-    for f in files:
-        open_run(str(f))                                        # both finished
