@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from geometry_msgs.msg import PointStamped  # noqa: E402
+from geometry_msgs.msg import PointStamped, Vector3Stamped  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosutil import _env, recorded, running_node, spin_until, stamp  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -57,7 +57,10 @@ def test_three_bearings_by_position_driven_through_base_excitation_joints(instal
         ends = []
         ros.create_subscription(PointStamped, f"{ns}/end_displacement", lambda m: ends.append(m), RELIABLE)
         pub = ros.create_publisher(JointState, f"{ns}/base_excitation_joints", RELIABLE)
-        assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and ends, 30), "no match (hang?)"
+        two = ros.create_publisher(Vector3Stamped, f"{ns}/base_excitation_stamped", RELIABLE)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and two.get_subscription_count() > 0
+                          and ends, 30), "no match (hang?)"
+        two.publish(Vector3Stamped())        # two bearings' worth for three: refused, counted
         for k in range(n + 1):
             m = JointState()
             m.header.stamp = stamp(k * 1e-3)
@@ -78,6 +81,14 @@ def test_three_bearings_by_position_driven_through_base_excitation_joints(instal
     got = np.array([m.ros_msg.point.y for m in recorded(mcap, "end_displacement")])
     assert got.size == n + 1
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-8 * np.max(np.abs(ref)))
+    from mcap_ros2.reader import read_ros2_messages
+    last = {}                             # the final /diagnostics, published as the plant stops
+    for m in read_ros2_messages(str(mcap), topics=["/diagnostics"]):
+        for st in m.ros_msg.status:
+            if st.hardware_id == f"{ns}/shaft":
+                last = {kv.key: kv.value for kv in st.values}
+    assert last["inputs_rejected"] == "1"
+    assert "use base_excitation_joints" in log
 
 
 def test_three_bearings_identified_as_one_set_from_an_excite_base_run(install, tmp_path, ros):
