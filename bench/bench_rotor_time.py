@@ -24,19 +24,13 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "bench"))
+from bench_peers import _median_time as _median  # noqa: E402  (the benches' one median timer)
+
 from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.rotor import Disk, Rotor, RotorBearing  # noqa: E402
 from fracdamp_ros.core.rotor_time import ROTOR_SUBSTEPS, RotorPlant, SpeedProfile  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, ShaftGeometry  # noqa: E402
-
-
-def _median(fn, repeats):
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return statistics.median(out)
 
 
 def per_step(elements, substeps, repeats, n_bulk=10_000, n_single=1000):

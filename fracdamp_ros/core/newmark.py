@@ -241,7 +241,7 @@ class NewmarkGL:
 
     def set_support(self, j: int, *, k=None, c=None, alpha=None):
         """Change a support's parameters between steps; the history is kept."""
-        self._settle()                # a deferred block belongs to the old system
+        self.settle()                # a deferred block belongs to the old system
         newk = self.k[j] if k is None else _check_positive("k", k, True)
         newc = self.c[j] if c is None else _check_positive("c", c, True)
         newa = self.alpha[j] if alpha is None else check_alpha(alpha)
@@ -257,7 +257,7 @@ class NewmarkGL:
         speed changes: C = C_0 + Ω G).  With ``cache`` (a dict) and ``key``,
         the SOE propagator of that system is kept there and reused when the
         same key comes again (a run-up through speed bands)."""
-        self._settle()
+        self.settle()
         self.C = np.array(C, dtype=float).reshape(self.N, self.N)
         if dphi is not None and self.U.shape[1]:
             self.dphi = float(dphi)
@@ -373,7 +373,6 @@ class NewmarkGL:
         if d is not None:
             d.prop.form(d)
 
-    _settle = settle
 
     @property
     def hist(self):
@@ -453,7 +452,7 @@ class NewmarkGL:
         """Reuse the SOE propagator of another integrator of the same system
         (a reset: new state), instead of rebuilding it."""
         if other is not None and other._prop is not None and other._system_key() == self._system_key():
-            self._settle()
+            self.settle()
             self._prop = other._prop
             self._prop.ig = self
 
@@ -668,7 +667,7 @@ class SOEPropagator:
                         ig._check()
                     d = ig._deferred = self._begin(w, key)
                 elif d.key != key:
-                    ig._settle()
+                    ig.settle()
                     continue
                 elif w.tobytes() != d.w.tobytes():    # a new input from step d.k of the block
                     d.step_input(w)
@@ -676,14 +675,14 @@ class SOEPropagator:
                 out[done:done + m] = d.take(m)
                 done += m
                 if d.k == self.block:
-                    ig._settle()
+                    ig.settle()
                     ig._check()                    # the energy, whenever a deferred block is formed
             if j < len(at):
                 if hx is not None:
                     states[j] = hx[0][:2 * ig.N]
                     continue
                 if ig._deferred is not None:
-                    ig._settle()
+                    ig.settle()
                     ig._check()
                 states[j] = np.concatenate((ig._u, ig._v))
         if hx is not None:

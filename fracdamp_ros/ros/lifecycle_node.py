@@ -15,16 +15,12 @@
 """
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
-from .parameters import StartupError
-from .shaft_node import Plant, declare, validate_result
+from .shaft_node import Plant, declare, serve, validate_result
 
 
 class ShaftLifecycleNode(LifecycleNode):
@@ -84,30 +80,8 @@ class ShaftLifecycleNode(LifecycleNode):
 
 
 def main(args=None):
-    sys.setswitchinterval(1e-4)       # as shaft_node: three threads share the interpreter
-    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, lambda signum, frame: stop.set())
-    node = None
-    try:
-        node = ShaftLifecycleNode()
-        executor = rclpy.executors.SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set() and not node.finished.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except StartupError as e:
-        print(f"shaft_lifecycle_node: {e}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node._finish()            # a signal in any state: the MCAP is finished
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    # a signal in any state: the MCAP is finished
+    return serve("shaft_lifecycle_node", ShaftLifecycleNode, lambda node: None, lambda node: node._finish(), args)
 
 
 if __name__ == "__main__":

@@ -287,7 +287,11 @@ class ShaftNode(Node):
         self.finished = self.plant.finished
 
 
-def main(args=None):
+def serve(name: str, make, start, finish, args=None) -> int:
+    """The process of a plant node: ``make()`` the node (StartupError: exit
+    2 with the message), ``start(node)``, spin until a signal (SIGINT,
+    SIGTERM, SIGHUP: a closed terminal must still finish the MCAP) or the
+    run's end, then ``finish(node)`` in any case."""
     import sys
     # Three threads share the GIL (executor, simulation, MCAP writer); with
     # the default 5 ms switch interval the simulation thread, woken by its
@@ -296,32 +300,36 @@ def main(args=None):
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = None
     stop = threading.Event()
-
-    def on_signal(signum, frame):
-        stop.set()
-    # SIGHUP too: a closed terminal or ssh session must still finish the MCAP
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, on_signal)
+        signal.signal(sig, lambda signum, frame: stop.set())
     try:
-        node = ShaftNode()
-        node.plant.activate()
+        node = make()
+        start(node)
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and not node.finished.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-        node.plant.publish_diagnostics()   # final figures into the log
     except StartupError as e:
-        print(f"shaft_node: {e}", file=sys.stderr)
+        print(f"{name}: {e}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
-            node.plant.close()
+            finish(node)
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
     return 0
+
+
+def _finish(node):
+    node.plant.publish_diagnostics()   # final figures into the log
+    node.plant.close()
+
+
+def main(args=None):
+    return serve("shaft_node", ShaftNode, lambda node: node.plant.activate(), _finish, args)
 
 
 if __name__ == "__main__":
