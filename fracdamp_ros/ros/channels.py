@@ -263,6 +263,4 @@ def available(row: OutputTopic, desc, own_clock: bool) -> bool:
         return True
     if row.needs == "own_clock":
         return own_clock
-    if row.needs == "markers":
-        return desc.markers is not None
     return desc.has_output(row.needs)
