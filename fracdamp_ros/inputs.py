@@ -94,6 +94,11 @@ def check_effort(name: str, value, limit: float) -> float:
     return _finite(f"effort on {name}", value, limit)
 
 
+def check_command(what: str, value, limit: float) -> float:
+    """A commanded value (a speed): finite and within ``limit``."""
+    return _finite(what, value, limit)
+
+
 def check_stamp(stamp_s: float, clocks, tolerance_s: float = 3600.0) -> None:
     """Reject a stamp more than ``tolerance_s`` from every one of ``clocks``
     (e.g. the node's ROS clock and the plant's run time: users stamp with

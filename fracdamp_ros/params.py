@@ -23,7 +23,8 @@ class Param(NamedTuple):
 
 
 PARAMS = {
-    "model": ("shaft", f"plant: one of {MODELS} (FE shaft or the 1-DOF oscillator)", None, True),
+    "model": ("shaft", f"plant: one of {MODELS} (FE shaft, the 1-DOF oscillator, or the spinning rotor)",
+              None, True),
     "shaft.length": (1.0, "shaft length L (m)", (1e-3, 100.0), True),
     "shaft.diameter": (0.04, "shaft diameter d (m); the paper's frequencies need 0.04", (1e-4, 10.0), True),
     "shaft.youngs_modulus": (210e9, "Young's modulus E (Pa)", (1e6, 1e13), True),
@@ -97,22 +98,57 @@ PARAMS = {name: Param(*spec) for name, spec in PARAMS.items()}
 CHOICES = {"model": MODELS, "history": HISTORIES, "form": FORMS, "sync.mode": SYNC_MODES}
 
 
-def check_bearing_names(names) -> tuple:
-    """``bearings``: distinct lower-case names (letters, digits, _), at least one."""
-    if not isinstance(names, (list, tuple)) or not names or not all(isinstance(n, str) for n in names):
-        raise ValueError(f"parameter bearings must list at least one name, got {names!r}")
+def check_names(param: str, names, allow_empty: bool = False) -> tuple:
+    """A list of names (``bearings``, ``disks``, ...): distinct, lower case
+    (letters, digits, _); at least one unless ``allow_empty``."""
+    if (not isinstance(names, (list, tuple)) or not (names or allow_empty)
+            or not all(isinstance(n, str) for n in names)):
+        raise ValueError(f"parameter {param} must list {'' if allow_empty else 'at least one '}name(s), got {names!r}")
     bad = [n for n in names if not _NAME.fullmatch(n)]
     if bad or len(set(names)) != len(names):
-        raise ValueError(f"parameter bearings: names must be distinct, lower case, letters, digits and _ "
+        raise ValueError(f"parameter {param}: names must be distinct, lower case, letters, digits and _ "
                          f"(got {list(names)})")
     return tuple(names)
 
 
-def table(bearings=DEFAULT_BEARINGS) -> dict:
-    """Every parameter of a plant with these bearings (name -> Param)."""
+def check_bearing_names(names) -> tuple:
+    """``bearings``: distinct lower-case names (letters, digits, _), at least one."""
+    return check_names("bearings", names)
+
+
+# The rotor's own defaults (model: rotor): a 1 ms step of a rotor at its
+# running speed needs finer substeps (core.rotor_time), and 12 elements
+# describe its first modes (the planar shaft's 60 are the paper's).
+ROTOR_DEFAULTS = {"substeps": 128, "shaft.elements": 12}
+
+
+def layout(values: dict) -> dict:
+    """The parameters that decide which others exist (the model and the
+    named lists), from ``values`` (missing: the defaults)."""
+    out = {"model": values.get("model", "shaft"), "bearings": values.get("bearings", DEFAULT_BEARINGS)}
+    if out["model"] == "rotor":
+        out.update({k: values.get(k, []) for k in ("disks", "unbalances", "probes")})
+    return out
+
+
+def table(bearings=DEFAULT_BEARINGS, model="shaft", disks=(), unbalances=(), probes=()) -> dict:
+    """Every parameter of a plant of ``model`` with these bearings (and, for
+    the rotor, disks, unbalances and probes): name -> Param."""
     out = {k: v for k, v in PARAMS.items() if not k.startswith("bearing_")}
     for name in check_bearing_names(bearings):
         out.update({k: Param(*v) for k, v in bearing_params(name).items()})
+    if model != "rotor":
+        return out
+    from .rotor_params import LISTS, ROTOR_PARAMS, item_params, rotor_bearing_params
+    for k, v in ROTOR_DEFAULTS.items():
+        out[k] = out[k]._replace(default=v)
+    for name in bearings:       # a spinning rotor's bearings are fixed while it runs
+        out.update({k: v._replace(read_only=True) for k, v in out.items() if k.startswith(f"bearing_{name}.")})
+        out.update({k: Param(*v) for k, v in rotor_bearing_params(name).items()})
+    out.update({k: Param(*v) for k, v in ROTOR_PARAMS.items()})
+    for kind, names in zip(LISTS, (disks, unbalances, probes)):
+        for name in check_names(kind, names, allow_empty=True):
+            out.update({k: Param(*v) for k, v in item_params(kind, name).items()})
     return out
 
 
@@ -129,7 +165,7 @@ def _kind(v):
 def validate_changes(current: dict, changes: dict, *, running: bool = True) -> None:
     """Raise ValueError (naming the parameter) unless every change can be
     applied together.  ``current`` holds every parameter's value."""
-    params = table(current.get("bearings", DEFAULT_BEARINGS))
+    params = table(**layout(current))
     for name, value in changes.items():
         if name not in params:
             raise ValueError(f"unknown parameter {name!r}")
@@ -147,6 +183,8 @@ def validate_changes(current: dict, changes: dict, *, running: bool = True) -> N
             raise ValueError(f"parameter {name} = {value!r} outside [{rng[0]:g}, {rng[1]:g}]")
         if name in CHOICES and value not in CHOICES[name]:
             raise ValueError(f"parameter {name} must be one of {CHOICES[name]}, got {value!r}")
+        if _kind(value) is list and not all(isinstance(v, str) for v in value):
+            raise ValueError(f"parameter {name} must be a list of strings, got {value!r}")
         if name == "sync.inputs" and not (all(isinstance(v, str) for v in value) and set(value) <= set(SYNC_TOPICS)
                                  and len(set(value)) == len(value)):
             raise ValueError(f"parameter {name} must list distinct topics of {SYNC_TOPICS}, got {value!r}")
@@ -155,6 +193,8 @@ def validate_changes(current: dict, changes: dict, *, running: bool = True) -> N
         plant_config(values)     # the same objects the plant is built from
     except ValueError as e:
         raise ValueError(f"invalid combination: {e}") from None
+    if values["model"] == "rotor" and values["sync.mode"] != "free" and values["sync.inputs"] != ["joint_commands"]:
+        raise ValueError("a rotor takes its inputs on joint_commands: sync.inputs must be [joint_commands]")
     if values["model"] == "shaft" and values["force.node"] > values["shaft.elements"]:
         raise ValueError(f"force.node {values['force.node']} exceeds the last node {values['shaft.elements']}")
     n_per_pub = 1.0 / (values["publish_rate"] * values["time_step"])
@@ -180,12 +220,13 @@ class PlantConfig:
     max_energy: float
     bearing_names: tuple = DEFAULT_BEARINGS
     bearing_snaps: tuple = ()   # (name, position asked (m), node, node's x (m)) per bearing
+    rotor: object = None        # model rotor: a rotor_params.RotorConfig
 
     def snap_notes(self) -> list:
         """Where a bearing's position was moved to its nearest node (the shaft's), as log lines."""
-        if self.model != "shaft":
+        if self.model == "oscillator":
             return []
-        return [f"bearing {name}: position {pos:g} m snapped to node {node} ({x:g} m)"
+        return [f"{name}: position {pos:g} m snapped to node {node} ({x:g} m)"
                 for name, pos, node, x in self.bearing_snaps if pos != RIGHT_END and abs(pos - x) > 1e-12]
 
     @property
@@ -209,23 +250,32 @@ def plant_config(values: dict) -> PlantConfig:
         node = bearing_node(pos, geom)
         bearings.append((node, Bearing(values[f"bearing_{name}.k"], values[f"bearing_{name}.c"],
                                        values[f"bearing_{name}.alpha"])))
-        snaps.append((name, float(pos), node, float(geom.nodes_x[node])))
+        snaps.append((f"bearing {name}", float(pos), node, float(geom.nodes_x[node])))
     nodes = [n for n, _ in bearings]
     if any(b <= a for a, b in zip(nodes, nodes[1:])):
         at = ", ".join(f"{n} at node {k}" for n, k in zip(names, nodes))
         raise ValueError(f"bearings must be listed left to right, each at a node of its own ({at})")
     osc = OscillatorParams(*(values[f"oscillator.{q}"] for q in ("m", "c", "k", "alpha")))
+    rotor = None
+    if values["model"] == "rotor":
+        from .rotor_params import rotor_config
+
+        def node_of(pos, what):
+            node = bearing_node(pos, geom, what)
+            snaps.append((what, float(pos), node, float(geom.nodes_x[node])))
+            return node
+        rotor = rotor_config(values, geom, list(zip(names, nodes)), node_of)
     return PlantConfig(values["model"], geom, tuple(bearings), osc, float(values["time_step"]),
                        int(values["substeps"]), values["history"], values["form"],
-                       int(values["modal.modes"]), float(values["limits.max_energy"]), names, tuple(snaps))
+                       int(values["modal.modes"]), float(values["limits.max_energy"]), names, tuple(snaps), rotor)
 
 
-def bearing_node(position: float, geom: ShaftGeometry) -> int:
+def bearing_node(position: float, geom: ShaftGeometry, what: str = "bearing") -> int:
     """The node nearest to ``position`` (m from the left end; RIGHT_END: the last node)."""
     if position == RIGHT_END:
         return geom.elements
     if not 0.0 <= position <= geom.length:
-        raise ValueError(f"bearing position {position:g} m is not on the shaft (0 .. {geom.length:g} m)")
+        raise ValueError(f"{what} position {position:g} m is not on the shaft (0 .. {geom.length:g} m)")
     return int(round(position / geom.length * geom.elements))
 
 
@@ -233,6 +283,9 @@ def build_plant(cfg: PlantConfig):
     """The plant of a configuration (the oscillator has no literal form:
     it runs Caputo for ``paper_literal``)."""
     from .core.plant import OscillatorPlant, ShaftPlant
+    if cfg.model == "rotor":
+        from .rotor_params import build_rotor_plant
+        return build_rotor_plant(cfg)
     if cfg.model == "oscillator":
         o = cfg.oscillator
         return OscillatorPlant(o.m, o.c, o.k, o.alpha, dt=cfg.dt, history=cfg.history,
@@ -242,5 +295,5 @@ def build_plant(cfg: PlantConfig):
                       max_energy=cfg.max_energy, substeps=cfg.substeps, bearings=list(cfg.bearings))
 
 
-def defaults(bearings=DEFAULT_BEARINGS) -> dict:
-    return {k: v[0] for k, v in table(bearings).items()}
+def defaults(bearings=DEFAULT_BEARINGS, **layout_) -> dict:
+    return {k: v[0] for k, v in table(bearings, **layout_).items()}

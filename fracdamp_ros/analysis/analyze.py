@@ -483,11 +483,18 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf
     with ``frf``, also the frequency response from the recorded force.  A
     file it refuses leaves nothing behind (the folder is made only once the
     first run has been read)."""
+    from .rotor_run import analyze_rotor_run, plot_rotor_run
     results, files = [], []
     for p in paths:
+        stem = os.path.splitext(os.path.basename(p))[0]
+        if open_run(p).params.get("model") == "rotor":       # orbits, 1x order, critical speeds
+            res = analyze_rotor_run(p)
+            os.makedirs(out_dir, exist_ok=True)
+            files += plot_rotor_run(res, out_dir, stem)
+            results.append(res)
+            continue
         res = analyze_run(p, windows, progress=progress)
         os.makedirs(out_dir, exist_ok=True)
-        stem = os.path.splitext(os.path.basename(p))[0]
         files += _plot_run(res, out_dir, stem)
         if frf:
             from .frf import frf_summary, plot_frf, run_frf
@@ -495,12 +502,14 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf
             res["summary"]["frf"] = frf_summary(fr)
             files.append(plot_frf(fr, os.path.join(out_dir, f"{stem}_frf.png")))
         results.append(res)
-    if len(results) > 1:
-        files.append(_plot_comparison(results, out_dir))
+    shafts = [r for r in results if r["summary"].get("model") != "rotor"]
+    if len(shafts) > 1:
+        files.append(_plot_comparison(shafts, out_dir))
     summaries = [r["summary"] for r in results]
     with open(os.path.join(out_dir, "summary.json"), "w") as f:
         json.dump({"runs": summaries, "figures": files}, f, indent=1, default=float)
-    text = "\n\n".join(summary_table(s) for s in summaries)
+    from .rotor_run import summary_text
+    text = "\n\n".join(summary_text(s) if s.get("model") == "rotor" else summary_table(s) for s in summaries)
     with open(os.path.join(out_dir, "summary.txt"), "w") as f:
         f.write(text + "\n")
     return {"runs": summaries, "figures": files, "text": text}

@@ -11,7 +11,7 @@ import math
 GL_FORMS = ("caputo", "riemann_liouville")            # the GL derivative of a sampled signal
 FORMS = GL_FORMS + ("paper_literal",)                 # the integrator's history: + eq. (22) as printed
 HISTORIES = ("soe", "full")                           # bounded sum of exponentials | exact, growing
-MODELS = ("shaft", "oscillator")                      # the node's plant
+MODELS = ("shaft", "oscillator", "rotor")             # the node's plant
 SCHEMES = ("newmark", "euler")                        # 1-DOF responses: implicit | the paper's explicit
 EXCITATIONS = ("ic", "impulse", "step", "force")      # 1-DOF responses
 # the node: against its clock | in step with a controller | behind an open-loop source's stamps

@@ -68,6 +68,21 @@ class ModalResults:
     def lam(self) -> np.ndarray:
         return np.array([m.lam for m in self.modes])
 
+    # the eigenmodes topic's columns.  pole_re/pole_im: the true pole s_r when
+    # pole_oscillatory = 1; otherwise the first real pole found (rigid body:
+    # 0) and pole_im = 0.  Never NaN.
+    FIELDS = ("omega", "loss_factor", "lambda_re", "lambda_im", "iterations", "residual", "rigid_body",
+              "pole_re", "pole_im", "pole_oscillatory")
+
+    def columns(self) -> np.ndarray:
+        """One row per mode, the columns of ``FIELDS``."""
+        def pole(m):
+            if m.pole is not None:
+                return m.pole.real, m.pole.imag, 1.0
+            return (m.real_poles[0] if m.real_poles else 0.0), 0.0, 0.0
+        return np.array([[m.omega, m.loss_factor, m.lam.real, m.lam.imag, m.iterations, m.residual,
+                          float(m.rigid_body), *pole(m)] for m in self.modes], float).reshape(-1, len(self.FIELDS))
+
     def as_dict(self, shapes: bool = True) -> dict:
         out = []
         for i, m in enumerate(self.modes):

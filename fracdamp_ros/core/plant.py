@@ -34,6 +34,8 @@ class Advance(NamedTuple):
     bearing_forces: np.ndarray  # (n, B)
     u_at: np.ndarray | None = None   # (len(at), N) displacements after the steps asked for
     v_at: np.ndarray | None = None   # (len(at), N) velocities
+    probes: np.ndarray | None = None  # (n, P + 1) probe readings (m) and keyphasor (rad): a rotor
+    orbits: np.ndarray | None = None  # (n, 2P) x, y (m) of each probe's node
 
 
 class Description(NamedTuple):
@@ -50,7 +52,11 @@ class Description(NamedTuple):
     m) or None.  ``has_modes``: complex eigenmodes and modal quantities;
     ``has_initial_deflection``: the static-deflection start;
     ``live_params``: the parameters (by prefix) a running plant takes
-    through :meth:`prepare_change` / :meth:`apply_change`."""
+    through :meth:`prepare_change` / :meth:`apply_change`;
+    ``velocity_joints``: the joints a velocity command drives (a rotor's
+    spin); ``force_labels``: the columns of bearing_forces (default the
+    bearing names); ``probe_names``: the probes' readings; ``modes_follow``:
+    the modes change as it runs (the plant says when: ``modes_outdated``)."""
 
     name: str
     frame: str
@@ -65,6 +71,10 @@ class Description(NamedTuple):
     has_initial_deflection: bool
     live_params: tuple = ()         # prefixes of the parameters whose change rebuilds the plant
     joint_loads: tuple = ()         # per joint: "force" (N) or "moment" (N m), what an effort on it is
+    velocity_joints: tuple = ()
+    force_labels: tuple = ()
+    probe_names: tuple = ()
+    modes_follow: bool = False
 
     def has_input(self, name: str) -> bool:
         return any(i[0] == name for i in self.inputs)
@@ -129,6 +139,11 @@ class _Plant:
         f = self.force.copy()
         f[list(joints)] = efforts
         self.force = f
+
+    def command_joints(self, joints, kinds, values) -> None:
+        """Commands on the state's coordinates: efforts only (``kinds`` all "effort")."""
+        self.set_joint_efforts(joints, values)
+
 
     def advance(self, n: int, at=()) -> Advance:
         """n steps with the held inputs: every step's end displacement and
@@ -254,6 +269,12 @@ class ShaftPlant(_Plant):
     def modes_system(self, cfg=None) -> Shaft:
         """The system whose complex modes describe the plant (of ``cfg``'s bearings)."""
         return self.shaft if cfg is None else Shaft(cfg.geometry, bearings=list(cfg.bearings))
+
+    @staticmethod
+    def solve_modes(system: Shaft, n: int, start=None):
+        """The complex modes of ``system`` (``start``: a previous solution to continue from)."""
+        from .eigen import complex_modes
+        return complex_modes(system, n, start=start)
 
     # -- stepping ------------------------------------------------------------
     def reset(self, u0=None) -> None:

@@ -278,6 +278,26 @@ class RotorModes:
     def whirl(self) -> list:
         return [m.whirl for m in self.modes]
 
+    WHIRL = {"forward": 1.0, "backward": -1.0, "mixed": 0.0}
+    # the eigenmodes topic's columns (whirl: +1 forward, -1 backward, 0 mixed)
+    FIELDS = ("omega", "log_dec", "whirl", "pole_re", "pole_im", "residual", "speed")
+
+    def columns(self) -> np.ndarray:
+        """One row per mode, the columns of ``FIELDS``."""
+        return np.array([[m.omega, m.log_dec, self.WHIRL[m.whirl], m.pole.real, m.pole.imag, m.residual,
+                          self.speed] for m in self.modes], float).reshape(-1, len(self.FIELDS))
+
+    def as_dict(self, shapes: bool = True) -> dict:
+        """The modes at ``speed`` (rad/s) as JSON, with their shapes (x, y,
+        α, β per node, complex) when asked and solved."""
+        out = []
+        for i, m in enumerate(self.modes):
+            d = {"mode": i + 1, **m.as_dict(), "frequency_hz": m.omega / (2 * math.pi)}
+            if not shapes:
+                d.pop("shape", None)
+            out.append(d)
+        return {"speed": self.speed, "modes": out}
+
 
 def whirl_direction(v: np.ndarray) -> str:
     """As ROSS says it: a node whirls forward when its orbit turns with the

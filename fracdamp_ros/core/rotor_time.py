@@ -40,7 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .newmark import NewmarkGL
+from .newmark import NewmarkGL, StepRecord
 from .rotor import Rotor
 
 # Internal steps per output step of the rotor.  The GL damper term is first
@@ -109,6 +109,66 @@ class SpeedProfile:
         return self.speed(t1) == w0 and bool(np.all(inside == w0))
 
 
+class LiveSpeed:
+    """Ω(t) commanded while the rotor runs (a motor drive): a speed command
+    ramps to its target at ± ``max_accel`` (rad/s²), a torque T accelerates
+    at T / I_p,total until changed; the speed stays within [0, ``max_speed``].
+    One linear segment from the newest command on, so Ω(t) is continuous
+    and φ(t) = ∫ Ω dt exact; the same questions as :class:`SpeedProfile`.
+    A command acts from the time it is given (a step boundary)."""
+
+    def __init__(self, speed: float = 0.0, max_accel: float = 100.0, max_speed: float = 1e4):
+        self.max_accel, self.max_speed = float(max_accel), float(max_speed)
+        self._segment(0.0, self._clamp(speed), 0.0, 0.0, 0.0)
+
+    def _clamp(self, w: float) -> float:
+        return min(max(float(w), 0.0), self.max_speed)
+
+    def _segment(self, t0, w0, phi0, a, t1) -> None:
+        self.t0, self.w0, self.phi0, self.a, self.t1 = float(t0), float(w0), float(phi0), float(a), float(t1)
+
+    @property
+    def target(self) -> float:
+        """The speed the newest command leads to."""
+        return self.w0 + self.a * (self.t1 - self.t0)
+
+    def command_speed(self, t: float, target: float) -> None:
+        """Ramp from Ω(t) to ``target`` (clamped to [0, max_speed]) at max_accel."""
+        w, phi, target = self.speed(t), self.angle(t), self._clamp(target)
+        d = target - w
+        a = math.copysign(self.max_accel, d) if d else 0.0
+        self._segment(t, w, phi, a, t + abs(d) / self.max_accel if d else t)
+
+    def command_accel(self, t: float, accel: float) -> None:
+        """Accelerate at ``accel`` (rad/s²: a torque over I_p) from Ω(t) until
+        the next command, or until the speed reaches 0 or max_speed."""
+        w, phi = self.speed(t), self.angle(t)
+        end = self.max_speed if accel > 0 else 0.0
+        if accel == 0 or w == end:
+            return self._segment(t, w, phi, 0.0, t)
+        self._segment(t, w, phi, accel, t + (end - w) / accel)
+
+    def set_max_accel(self, t: float, max_accel: float) -> None:
+        """A new ramp limit; a ramp under way goes on at it."""
+        self.max_accel = float(max_accel)
+        if self.a and self.t1 > t and abs(self.a) > self.max_accel:
+            self.command_speed(t, self.target)
+
+    def speed(self, t: float) -> float:
+        return self.w0 + self.a * (min(max(t, self.t0), self.t1) - self.t0)
+
+    def accel(self, t: float) -> float:
+        return self.a if self.t0 <= t < self.t1 else 0.0
+
+    def angle(self, t: float) -> float:
+        tau = min(max(t, self.t0), self.t1) - self.t0
+        phi = self.phi0 + self.w0 * tau + 0.5 * self.a * tau * tau
+        return phi + self.speed(t) * max(t - self.t1, 0.0) + self.w0 * min(t - self.t0, 0.0)
+
+    def constant_over(self, t0: float, t1: float) -> bool:
+        return self.a == 0.0 or t0 >= self.t1
+
+
 class RotorRun(NamedTuple):
     t: np.ndarray            # (n + 1,) s, from 0
     speed: np.ndarray        # rad/s at each t
@@ -119,13 +179,13 @@ class RotorPlant:
     """The rotor stepped in time (Newmark–GL, bounded fractional memory,
     ``substeps`` internal steps per ``dt``), under unbalances [(node, m e
     (kg m), phase (rad)), ...], at the speed of ``profile`` (a SpeedProfile
-    or a constant speed in rad/s), from rest."""
+    a LiveSpeed, or a constant speed in rad/s), from rest."""
 
     def __init__(self, rotor: Rotor, unbalances=(), profile=0.0, *, dt: float = 1e-3,
                  substeps: int = ROTOR_SUBSTEPS, history: str = "soe", form: str = "caputo",
                  band: float = 20.0, max_energy: float = 1e12):
         self.rotor = rotor
-        self.profile = profile if isinstance(profile, SpeedProfile) else SpeedProfile.constant(profile)
+        self.profile = profile if isinstance(profile, (SpeedProfile, LiveSpeed)) else SpeedProfile.constant(profile)
         if not band > 0:
             raise ValueError(f"band must be positive (rad/s), got {band!r}")
         self.band = float(band)
@@ -192,6 +252,15 @@ class RotorPlant:
     def advance(self, n: int, dofs=()):
         """n steps; the displacements of ``dofs`` after each, (n, len(dofs))."""
         dofs = [int(d) for d in dofs]
+        return self.record(n, dofs or [0]).u[:, :len(dofs)]
+
+    def record(self, n: int, dofs, at=(), F=None) -> StepRecord:
+        """n steps under the unbalance and a held external force ``F`` (N, N m
+        per DOF; None: none): a StepRecord of the ``dofs``' displacements and
+        the supports' forces at every step, and [u, v] after each step of
+        ``at`` (1..n, increasing)."""
+        dofs = [int(d) for d in dofs]
+        F = np.zeros(self.rotor.N) if F is None else F
         t0, pr = self.ig.t, self.profile
         if pr.constant_over(t0, t0 + n * self.dt):
             w = pr.speed(t0)
@@ -199,14 +268,15 @@ class RotorPlant:
                 self._use(w)
                 self.ig.p = self._phasor(t0)
                 self._resync = False
-            rec = self.ig.advance(n, record_dofs=dofs or [0])         # the phasor turns by itself
-            return rec.u[:, :len(dofs)]
-        out = np.empty((n, len(dofs)))
-        for i in range(n):
-            out[i] = self._step()[dofs]
-        return out
+            return self.ig.advance(n, F, record_dofs=dofs, at=at)     # the phasor turns by itself
+        at = set(int(a) for a in at)
+        recs = [self._step(F, dofs, i + 1 in at) for i in range(n)]
+        states = [r.states[0] for r in recs if r.states is not None and r.states.size]
+        return StepRecord(np.concatenate([r.t for r in recs]), np.vstack([r.u for r in recs]),
+                          np.vstack([r.support_force for r in recs]),
+                          np.array(states).reshape(len(states), 2 * self.rotor.N))
 
-    def _step(self) -> np.ndarray:
+    def _step(self, F_ext, dofs, state: bool) -> StepRecord:
         """One step of a changing speed: the band's map, the phasor set to
         the profile's, the band's residual and Ω̇ as a force held over it."""
         ig, r, pr = self.ig, self.rotor, self.profile
@@ -224,9 +294,8 @@ class RotorPlant:
         ig.p = np.array([(pm[0] + 1j * pm[1]) * rot]).view(float)
         self._resync = True
         h = 0.5 * self.dt            # the state at the step's middle, extrapolated: a second-order hold
-        F = -(w - wb) * (r.G @ (ig.v + h * ig.a)) - wdot * (r.Ksdt @ (ig.u + h * ig.v))
-        ig.advance(1, F=F)
-        return ig.u
+        F = F_ext - (w - wb) * (r.G @ (ig.v + h * ig.a)) - wdot * (r.Ksdt @ (ig.u + h * ig.v))
+        return ig.advance(1, F=F, record_dofs=dofs, at=[1] if state else ())
 
     def run(self, t_end: float, probes=()) -> RotorRun:
         """From now to ``t_end`` (s): the speed and the x, y of each probe node at every step."""

@@ -31,7 +31,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
-from ..inputs import InputRejected, check_effort, parse_base_excitation, parse_base_vector, parse_force
+from ..inputs import InputRejected, check_command, check_effort, parse_base_excitation, parse_base_vector, parse_force
 from . import messages
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -43,10 +43,6 @@ INPUT_QOS = QoSProfile(depth=3000, reliability=ReliabilityPolicy.RELIABLE, histo
 QOS = {"sample": 10, "deep": 1000, "latched": LATCHED}
 
 MODAL_FIELDS = ("omega", "loss_factor", "q", "q_dot", "energy")
-# pole_re/pole_im: the true pole s_r when pole_oscillatory = 1; otherwise the
-# first real pole found (rigid body: 0) and pole_im = 0.  Never NaN.
-EIGEN_FIELDS = ("omega", "loss_factor", "lambda_re", "lambda_im", "iterations", "residual", "rigid_body",
-                "pole_re", "pole_im", "pole_oscillatory")
 POLE_FIELDS = "re1,im1,re2,im2,omega_d,decay_rate,residual"
 
 
@@ -92,26 +88,44 @@ def _check_force(ctx, fields):
 
 
 def _check_joints(ctx, fields):
-    """effort[i] on name[i]: a force (N) on a displacement joint (``w_<n>``),
-    a moment (N m) on a rotation (``theta_<n>``); the joints not named keep
-    their loads.  A message without efforts, with an unknown or repeated
-    name, or a non-finite or too large effort is rejected."""
-    stamp, _frame, names, _pos, _vel, effort = fields
+    """effort[i] on name[i]: a force (N) on a displacement joint (``w_<n>``,
+    ``x_<n>``), a moment (N m) on a rotation (``theta_<n>``, ``rx_<n>``), a
+    motor torque on a rotor's ``spin``; velocity[i] on a joint that takes
+    one (``spin``: the speed command, rad/s), NaN or no velocities for the
+    others.  The joints not named keep their loads.  A message without a
+    command per name, with an unknown or repeated name, or a non-finite or
+    too large value is rejected."""
+    stamp, _frame, names, _pos, velocity, effort = fields
     desc, p = ctx.desc, ctx.params
-    if not names or len(effort) != len(names):
-        raise InputRejected(f"joint_commands needs one effort per name ({len(names)} names, {len(effort)} efforts)")
-    if len(set(names)) != len(names):
-        raise InputRejected("joint_commands names a joint twice")
+    if not names or len(set(names)) != len(names):
+        raise InputRejected("joint_commands names no joint, or one twice")
+    if len(effort) not in (0, len(names)) or len(velocity) not in (0, len(names)) or not (effort or velocity):
+        raise InputRejected(f"joint_commands needs one effort or velocity per name ({len(names)} names, "
+                            f"{len(effort)} efforts, {len(velocity)} velocities)")
     index = ctx.joint_index
-    idx, vals = [], []
-    for name, e in zip(names, effort):
+    idx, kinds, vals = [], [], []
+    for i, name in enumerate(names):
         j = index.get(name)
         if j is None:
             raise InputRejected(f"unknown joint {name!r} (joints: {desc.joint_names[0]} .. {desc.joint_names[-1]})")
-        limit = p["limits.max_moment"] if desc.joint_loads[j] == "moment" else p["limits.max_force"]
+        speed = velocity[i] if velocity else float("nan")
+        if name in desc.velocity_joints and speed == speed:       # a speed command (not NaN)
+            idx.append(j)
+            kinds.append("velocity")
+            limit = p.get("rotor.max_speed", 0.0)
+            vals.append(check_command(f"{name} speed", speed, limit))
+            if vals[-1] < 0:
+                raise InputRejected(f"{name} speed {speed:g} is negative (the drive turns one way: 0 .. {limit:g})")
+            continue
+        if speed == speed:
+            raise InputRejected(f"joint {name} takes no velocity command (only {list(desc.velocity_joints)})")
+        if not effort:
+            raise InputRejected(f"joint {name} needs an effort")
+        limit = p["limits.max_force"] if desc.joint_loads[j] == "force" else p["limits.max_moment"]
         idx.append(j)
-        vals.append(check_effort(name, e, limit))
-    return ("joints", tuple(idx)), tuple(vals), ctx.stamp_run(stamp)
+        kinds.append("effort")
+        vals.append(check_effort(name, effort[i], limit))
+    return ("joints", tuple(idx), tuple(kinds)), tuple(vals), ctx.stamp_run(stamp)
 
 
 def _check_base_joints(ctx, fields):
@@ -137,7 +151,7 @@ def _set_base_at(plant, key, value):
 
 
 def _set_joints(plant, key, value):
-    plant.set_joint_efforts(key[1], value)
+    plant.command_joints(key[1], key[2], value)
 
 
 def _set_base(plant, key, value):
@@ -180,13 +194,25 @@ class Builders:
     def __init__(self, desc):
         self.desc = desc
         self._joints = messages.JointStates(desc.joint_names, desc.frame)
-        self._markers = messages.ShaftMarkers(*desc.markers, desc.frame) if desc.markers else None
+        self._probes = messages.JointStates(desc.probe_names, desc.frame) if desc.probe_names else None
+        self._markers = messages.markers_for(desc.markers, desc.frame) if desc.markers else None
+        self._force_label = "bearing:" + ",".join(desc.force_labels or desc.bearing_names)
 
     def end_displacement(self, t, w):
+        """The end's deflection: y = w (planar), or y, z = x, y (a rotor, drawn along the frame's x)."""
+        if np.ndim(w):
+            return messages.point_stamped(_ns(t), self.desc.frame, self.desc.end_x, float(w[0]), float(w[1]))
         return messages.point_stamped(_ns(t), self.desc.frame, self.desc.end_x, float(w))
 
     def bearing_forces(self, t, forces):
-        return messages.table([("bearing:" + ",".join(self.desc.bearing_names), len(forces))], forces)
+        return messages.table([(self._force_label, len(forces))], forces)
+
+    def probes(self, t, readings, orbits):
+        """The probes' readings (m) and the keyphasor φ (rad) by name;
+        ``orbits`` (x, y of each probe's node) feed the markers' orbit trails."""
+        if self._markers is not None:
+            self._markers.trail(orbits)
+        return self._probes.build(_ns(t), readings, ())
 
     def shaft_state(self, t, u, v):
         return self._joints.build(_ns(t), u, v)
@@ -197,16 +223,14 @@ class Builders:
         return messages.table([("mode", n), ("quantity:" + ",".join(MODAL_FIELDS), len(MODAL_FIELDS))], rows)
 
     def markers(self, t, u):
-        """The deflection w scaled to MARKER_SCALE_M at most (at most 100x), along the shaft."""
-        w = u[0::2]
-        peak = float(np.max(np.abs(w)))
-        scale = min(self.MARKER_SCALE_M / max(peak, 1e-6), 100.0) if peak > 0 else 1.0
-        return self._markers.build(_ns(t), w * scale)
+        """The deflected line (w, or a rotor's x and y) scaled to MARKER_SCALE_M at most (at most 100x)."""
+        mk = self._markers
+        return mk.build(_ns(t), mk.scaled(mk.deflection(u), self.MARKER_SCALE_M))
 
     def eigenmodes(self, t, modes):
-        rows = np.array([[m.omega, m.loss_factor, m.lam.real, m.lam.imag, m.iterations, m.residual,
-                          float(m.rigid_body), *_pole_columns(m)] for m in modes.modes], float)
-        return messages.table([("mode", len(rows)), ("quantity:" + ",".join(EIGEN_FIELDS), len(EIGEN_FIELDS))],
+        """One row per mode; the columns are the model's (its modes' ``FIELDS``)."""
+        rows = modes.columns()
+        return messages.table([("mode", len(rows)), ("quantity:" + ",".join(modes.FIELDS), len(modes.FIELDS))],
                               rows)
 
     def poles(self, t, doc):
@@ -226,13 +250,6 @@ class Builders:
         return da
 
 
-def _pole_columns(mode):
-    """(pole_re, pole_im, pole_oscillatory) of an eigenmodes row."""
-    if mode.pole is not None:
-        return mode.pole.real, mode.pole.imag, 1.0
-    return (mode.real_poles[0] if mode.real_poles else 0.0), 0.0, 0.0
-
-
 class OutputTopic(NamedTuple):
     role: str
     type: type
@@ -248,9 +265,10 @@ OUTPUTS = (
     OutputTopic("shaft_state", JointState, "sample", "tick", "state", Builders.shaft_state),
     OutputTopic("bearing_forces", Float64MultiArray, "sample", "tick", "bearing_forces", Builders.bearing_forces),
     OutputTopic("modal", Float64MultiArray, "sample", "tick", "modal", Builders.modal),
-    OutputTopic("eigenmodes", Float64MultiArray, "latched", "change", "modal", Builders.eigenmodes),
+    OutputTopic("eigenmodes", Float64MultiArray, "latched", "change", "modes", Builders.eigenmodes),
     OutputTopic("poles", Float64MultiArray, "latched", "change", None, Builders.poles),
     OutputTopic("markers", MarkerArray, "sample", "tick", "markers", Builders.markers),
+    OutputTopic("probes", JointState, "sample", "sample", "probes", Builders.probes),
     OutputTopic("/diagnostics", DiagnosticArray, "sample", "1 Hz", None, Builders.diagnostics),
     OutputTopic("applied_inputs", String, "deep", "tick", None, Builders.applied_inputs),
     OutputTopic("/clock", Clock, "sample", "tick", "own_clock", Builders.clock),
@@ -263,4 +281,6 @@ def available(row: OutputTopic, desc, own_clock: bool) -> bool:
         return True
     if row.needs == "own_clock":
         return own_clock
+    if row.needs == "modes":
+        return desc.has_modes
     return desc.has_output(row.needs)

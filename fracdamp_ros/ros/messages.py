@@ -21,6 +21,7 @@ and the elements.
 """
 from __future__ import annotations
 
+import math
 import struct
 
 from builtin_interfaces.msg import Time as TimeMsg
@@ -281,6 +282,19 @@ class ShaftMarkers:
         self._y = at + 8                  # byte offset of the first y; stride 24
         self._template = data
 
+    @staticmethod
+    def deflection(u) -> np.ndarray:
+        """The drawn line's y: the displacements w of the state [w, θ, ...]."""
+        return u[0::2]
+
+    def trail(self, orbits) -> None:
+        """A planar shaft has no orbits to trail."""
+
+    @staticmethod
+    def scaled(w, target: float):
+        """``w`` magnified so that it peaks at ``target`` (m), at most 100x."""
+        return w * magnification(float(np.max(np.abs(w))), target)
+
     def build(self, stamp_ns: int, y) -> Raw:
         """The markers at ``stamp_ns`` with the line's y (m, already scaled)."""
         buf = bytearray(self._template)
@@ -290,3 +304,92 @@ class ShaftMarkers:
         pts = np.frombuffer(buf, dtype="<f8", count=3 * self.n - 2, offset=self._y)
         pts[::3] = y
         return Raw(MarkerArray, bytes(buf))
+
+
+class RotorMarkers:
+    """The markers of a spinning rotor in 3-D, along the frame's x: the
+    deflected centre line (its x, y as the frame's y, z, magnified), the
+    disks (cylinders on it), the bearings (translucent cubes) and a fading
+    trail of the newest orbit points at each probe.  Built as a message
+    object at the markers' rate (10 Hz): ~1 ms."""
+
+    TRAIL = 100             # orbit points kept per probe (0.1 s at 1 kHz probes)
+
+    def __init__(self, x, diameter: float, bearing_x, disks, probes, frame_id: str = "rotor"):
+        self.x, self.d, self.frame = np.asarray(x, float), float(diameter), frame_id
+        self.bearing_x, self.disks = list(bearing_x), list(disks)
+        self.probe_x = [px for _name, px in probes]
+        self._trail = []            # newest orbit rows, (2P,) each
+        self.node_of = {float(xi): i for i, xi in enumerate(self.x)}
+
+    @staticmethod
+    def deflection(u) -> np.ndarray:
+        """The state's x and y of every node, (n_nodes, 2)."""
+        return np.column_stack((u[0:-1:4], u[1:-1:4]))
+
+    def trail(self, orbits) -> None:
+        self._trail.append(np.asarray(orbits, float))
+        del self._trail[:-self.TRAIL]
+
+    def _marker(self, ns, i, kind, stamp):
+        m = Marker()
+        m.header.stamp, m.header.frame_id = stamp, self.frame
+        m.ns, m.id, m.type, m.action = ns, i, kind, Marker.ADD
+        m.pose.orientation = Quaternion(w=1.0)
+        return m
+
+    def build(self, stamp_ns: int, xy) -> Raw:
+        """The markers at ``stamp_ns``; ``xy`` the nodes' x, y already scaled by
+        :meth:`scale` (the trails take the same scale)."""
+        st = stamp_msg(stamp_ns)
+        line = self._marker("rotor", 0, Marker.LINE_STRIP, st)
+        line.scale.x = self.d
+        line.color = ColorRGBA(r=0.7, g=0.7, b=0.75, a=1.0)
+        line.points = [Point(x=float(a), y=float(b), z=float(c)) for a, (b, c) in zip(self.x, xy)]
+        arr = MarkerArray(markers=[line])
+        for j, (xd, disk) in enumerate(self.disks):
+            m = self._marker("disks", j, Marker.CYLINDER, st)
+            r = math.sqrt(2 * disk.ip / disk.m) if disk.m > 0 and disk.ip > 0 else 3 * self.d
+            b, c = xy[self.node_of.get(xd, 0)]
+            m.pose = Pose(position=Point(x=xd, y=float(b), z=float(c)),
+                          orientation=Quaternion(y=math.sqrt(0.5), w=math.sqrt(0.5)))   # its axis along x
+            m.scale = Vector3(x=2 * r, y=2 * r, z=max(0.3 * r, self.d))
+            m.color = ColorRGBA(r=0.8, g=0.5, b=0.2, a=0.9)
+            arr.markers.append(m)
+        for j, xb in enumerate(self.bearing_x):
+            m = self._marker("bearings", j, Marker.CUBE, st)
+            m.pose.position = Point(x=float(xb), y=0.0, z=0.0)
+            m.scale = Vector3(x=2 * self.d, y=3 * self.d, z=3 * self.d)
+            m.color = ColorRGBA(r=0.2, g=0.4, b=0.8, a=0.4)
+            arr.markers.append(m)
+        if self._trail:
+            rows = np.array(self._trail) * self._scale
+            n = len(rows)
+            for j, xp in enumerate(self.probe_x):
+                m = self._marker("orbits", j, Marker.LINE_STRIP, st)
+                m.scale.x = 0.2 * self.d
+                m.points = [Point(x=xp, y=float(a), z=float(b)) for a, b in rows[:, 2 * j:2 * j + 2]]
+                m.colors = [ColorRGBA(r=0.9, g=0.1, b=0.1, a=float(k + 1) / n) for k in range(n)]   # fading
+                arr.markers.append(m)
+        return Raw(MarkerArray, bytes(serialize_message(arr)))
+
+    _scale = 1.0
+
+    def scaled(self, xy, target: float):
+        """``xy`` magnified so that the line or a trail peaks at ``target`` (m), at most 100x."""
+        peak = max(float(np.max(np.abs(xy))), float(np.max(np.abs(self._trail))) if self._trail else 0.0)
+        self._scale = magnification(peak, target)
+        return xy * self._scale
+
+
+def magnification(peak: float, target: float) -> float:
+    """The drawing's scale: ``peak`` (m) shown as ``target``, at most 100x."""
+    return min(target / max(peak, 1e-6), 100.0) if peak > 0 else 1.0
+
+
+def markers_for(spec, frame_id: str):
+    """The markers builder of a description's drawing: a planar shaft
+    (nodes' x, diameter, bearings' x), or a rotor (a dict adding disks and probes)."""
+    if isinstance(spec, dict):
+        return RotorMarkers(**spec, frame_id=frame_id)
+    return ShaftMarkers(*spec, frame_id)

@@ -20,7 +20,6 @@ from __future__ import annotations
 import time
 
 from ..background import LatestJob
-from ..core.eigen import complex_modes
 from ..core.oscillator import poles
 from ..params import plant_config
 from .channels import to_json
@@ -59,7 +58,11 @@ class Computations:
     def start(self) -> None:
         """The poles, and the first modes before the clock starts."""
         self.publish_poles()
-        if self.sim.desc.has_modes:
+        sim = self.sim
+        if sim.desc.has_modes:
+            if sim.desc.modes_follow:               # solved again as the state moves on (a rotor's speed)
+                sim.modes_due = lambda: self.modes.submit(None)
+                sim.modes_asked = sim.plant.modes_point()
             self.modes.submit(None)                 # the plant's own system
             self.modes.wait(self.modes.generation, timeout=30.0)
 
@@ -145,7 +148,7 @@ class Computations:
             system = self.sim.plant.modes_system(cfg) if cfg is None else None
         if system is None:
             system = self.sim.plant.modes_system(cfg)
-        return complex_modes(system, self.sim.params["modal.modes"], start=start)
+        return self.sim.plant.solve_modes(system, self.sim.params["modal.modes"], start)
 
     def _modes_solved(self, gen, modes, err):   # on the modes thread
         if err is not None:

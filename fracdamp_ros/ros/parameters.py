@@ -7,10 +7,10 @@ What a value may be, and what a change does, is decided in ``params``
 """
 from __future__ import annotations
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, ParameterValue
 from rclpy.parameter import Parameter
 
-from ..params import DEFAULT_BEARINGS, PARAMS, table
+from ..params import PARAMS, layout, table
 from . import rclpy_private
 
 # set by rclpy itself, not in the table
@@ -49,9 +49,8 @@ def declare(node) -> dict:
     doubles accepted from then on too) and return their values.  Raises
     StartupError for an override that is unknown, empty or invalid."""
     overrides = rclpy_private.parameter_overrides(node)     # rclpy's, before declaration
-    names = overrides["bearings"].value if "bearings" in overrides else DEFAULT_BEARINGS
-    try:
-        params = table(names)              # the bearings named decide which bearing_<name>.* exist
+    try:          # the model and the names listed decide which bearing_<name>.*, disk_<name>.*, ... exist
+        params = table(**layout({k: v.value for k, v in overrides.items()}))
     except ValueError as e:
         raise StartupError(str(e)) from None
     for name, value in list(overrides.items()):
@@ -59,6 +58,8 @@ def declare(node) -> dict:
         if value.type_ == Parameter.Type.NOT_SET:
             raise StartupError(f"parameter {name} has no value in the parameter file")
     for name, (default, desc, rng, ro) in params.items():
+        if default == []:              # an empty list: its type said, not inferred
+            default = ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=[])
         try:
             node.declare_parameter(name, default, descriptor(default, desc, rng, ro))
         except Exception as e:  # InvalidParameterValue/Type from an override

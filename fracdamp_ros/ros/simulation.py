@@ -83,6 +83,10 @@ class Simulation:
                           swap_ms=0.0, lost=0)
         self.paused_reason = ""
         self.modes = None
+        # modes that follow the running state (a rotor's speed): the point the
+        # newest request was made at (None: they do not follow), and the request
+        self.modes_asked = None
+        self.modes_due = None
         self.input_names = {}          # role -> resolved topic name (recording)
         self.joint_index = {name: j for j, name in enumerate(desc.joint_names)}
         self.stop, self.restart, self.finished = threading.Event(), threading.Event(), threading.Event()
@@ -274,6 +278,9 @@ class Simulation:
             s["steps"] += n
             s["ticks"] += 1
             self._publish_steps(out, self.clock.stamp(out.t), self.clock.run_step(before), ticks)
+            if self.modes_asked is not None and self.plant.modes_outdated(self.modes_asked):
+                self.modes_asked = self.plant.modes_point()
+                self.modes_due()          # solved off this thread (ros.modes), asked once per change
             if dur > 0 and self.clock.run_time(self.plant.t) >= dur - 0.5 * self.dt:
                 self.log.info(f"run.duration {dur:g} s reached: stopping")
                 self.stop.set()
@@ -291,6 +298,8 @@ class Simulation:
             self._last_end = self.out.make("end_displacement", t, p.end_displacement)
             items = [(t, "/clock", self.out.make("/clock", t))] if self.out.has("/clock") else []
             items.append((t, "end_displacement", self._last_end))
+            if self.out.has("probes"):
+                items.append((t, "probes", self.out.make("probes", t, *p.probe_readings())))
             self.out.emit(items + self._tick_items(t, p.bearing_forces(), p.u, p.v))
 
     def republish_pending(self) -> None:
@@ -315,9 +324,13 @@ class Simulation:
             if not ends or ends[0] != 0:
                 ends = [0, *ends]
         items = []
+        probes = self.out.has("probes")
         for i in ends:
             self._last_end = self.out.make("end_displacement", float(stamps[i]), out.end_displacement[i])
             items.append((float(stamps[i]), "end_displacement", self._last_end))
+            if probes:
+                items.append((float(stamps[i]), "probes", self.out.make("probes", float(stamps[i]), out.probes[i],
+                                                                         out.orbits[i])))
         if self.out.has("/clock"):
             # every tick and the end of the advance; follow: the ticks only (its
             # loop publishes the end unrecorded: advances there depend on when
