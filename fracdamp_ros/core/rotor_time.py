@@ -258,23 +258,33 @@ class RotorPlant:
         """n steps under the unbalance and a held external force ``F`` (N, N m
         per DOF; None: none): a StepRecord of the ``dofs``' displacements and
         the supports' forces at every step, and [u, v] after each step of
-        ``at`` (1..n, increasing)."""
+        ``at`` (1..n, increasing).  While the speed changes, step by step;
+        from the step where it holds to the end, in one block (so the steps
+        taken do not depend on how a run is cut into calls)."""
         dofs = [int(d) for d in dofs]
         F = np.zeros(self.rotor.N) if F is None else F
-        t0, pr = self.ig.t, self.profile
-        if pr.constant_over(t0, t0 + n * self.dt):
-            w = pr.speed(t0)
-            if w != self._wb or self._resync:         # the exact speed's map; the phasor from the profile
-                self._use(w)
-                self.ig.p = self._phasor(t0)
-                self._resync = False
-            return self.ig.advance(n, F, record_dofs=dofs, at=at)     # the phasor turns by itself
-        at = set(int(a) for a in at)
-        recs = [self._step(F, dofs, i + 1 in at) for i in range(n)]
-        states = [r.states[0] for r in recs if r.states is not None and r.states.size]
+        at, pr, recs = [int(a) for a in at], self.profile, []
+        done = 0
+        while done < n:
+            t0 = self.ig.t
+            if pr.constant_over(t0, t0 + (n - done) * self.dt):
+                recs.append(self._constant(n - done, F, dofs, [a - done for a in at if a > done]))
+                break
+            recs.append(self._step(F, dofs, done + 1 in at))
+            done += 1
+        states = [r.states for r in recs if r.states is not None and r.states.size]
         return StepRecord(np.concatenate([r.t for r in recs]), np.vstack([r.u for r in recs]),
                           np.vstack([r.support_force for r in recs]),
-                          np.array(states).reshape(len(states), 2 * self.rotor.N))
+                          np.vstack(states) if states else np.zeros((0, 2 * self.rotor.N)))
+
+    def _constant(self, n, F, dofs, at) -> StepRecord:
+        """n steps at a speed that holds: its own map, the phasor turning by itself."""
+        w = self.profile.speed(self.ig.t)
+        if w != self._wb or self._resync:         # the exact speed's map; the phasor from the profile
+            self._use(w)
+            self.ig.p = self._phasor(self.ig.t)
+            self._resync = False
+        return self.ig.advance(n, F, record_dofs=dofs, at=at)
 
     def _step(self, F_ext, dofs, state: bool) -> StepRecord:
         """One step of a changing speed: the band's map, the phasor set to
