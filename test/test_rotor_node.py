@@ -16,7 +16,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
-from rosutil import ROOT, _env, recorded, running_node, spin_until, start_node, stamp  # noqa: E402
+from rosutil import ROOT, _env, recorded, running_node, spin_until, stamp, start_node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from fracdamp_ros.core.rotor import RotorModes, rotor_modes, unbalance_response  # noqa: E402
@@ -230,7 +230,6 @@ def test_torque_speed_parameter_and_bad_commands(install, tmp_path, ros):
     rejected and counted, and change nothing."""
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
-
     from rosutil import call
     ns = "/rotor_cmd"
     with running_node(install, tmp_path, ros, "sync.mode:=follow", "real_time_factor:=0.0", "run.duration:=1.5",
