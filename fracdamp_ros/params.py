@@ -165,7 +165,10 @@ def _kind(v):
 def validate_changes(current: dict, changes: dict, *, running: bool = True) -> None:
     """Raise ValueError (naming the parameter) unless every change can be
     applied together.  ``current`` holds every parameter's value."""
-    params = table(**layout(current))
+    try:             # the lists a change names decide which parameters exist (at start: read-only after)
+        params = table(**layout({**current, **changes}))
+    except ValueError as e:
+        raise ValueError(f"invalid combination: {e}") from None
     for name, value in changes.items():
         if name not in params:
             raise ValueError(f"unknown parameter {name!r}")
@@ -188,7 +191,7 @@ def validate_changes(current: dict, changes: dict, *, running: bool = True) -> N
         if name == "sync.inputs" and not (all(isinstance(v, str) for v in value) and set(value) <= set(SYNC_TOPICS)
                                  and len(set(value)) == len(value)):
             raise ValueError(f"parameter {name} must list distinct topics of {SYNC_TOPICS}, got {value!r}")
-    values = {**current, **changes}
+    values = {**{k: p.default for k, p in params.items()}, **current, **changes}
     try:
         plant_config(values)     # the same objects the plant is built from
     except ValueError as e:

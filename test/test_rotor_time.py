@@ -177,3 +177,50 @@ def test_cli_simulate_rotor_json():
     bad = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "simulate", "--model", "rotor"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--speed" in bad.stderr
+
+
+def test_live_speed_ramps_torques_and_integrates_its_angle_exactly():
+    """LiveSpeed (the node's drive): a speed command ramps at max_accel to
+    its target, a torque's acceleration stops at max_speed, Ω is continuous
+    at every command, and φ(t) equals the integral of Ω (a fine trapezoid)."""
+    from fracdamp_ros.core.rotor_time import LiveSpeed
+    sp = LiveSpeed(100.0, max_accel=50.0, max_speed=300.0)
+    sp.command_speed(1.0, 200.0)                    # 1 → 3 s at +50
+    assert sp.speed(2.0) == 150.0 and sp.speed(3.5) == 200.0 and sp.accel(2.0) == 50.0 and sp.accel(3.5) == 0.0
+    assert not sp.constant_over(2.0, 2.001) and sp.constant_over(3.0, 9.0)
+    w_before = sp.speed(4.0)
+    sp.command_accel(4.0, 40.0)                     # a torque: +40 until 300 (6.5 s)
+    assert sp.speed(4.0) == w_before and abs(sp.speed(6.5) - 300.0) < 1e-12 and sp.speed(8.0) == 300.0
+    sp.command_speed(8.0, 5000.0)                   # beyond the top speed: clamped, already there
+    assert sp.a == 0.0 and sp.speed(9.0) == 300.0
+    t = np.linspace(0.0, 9.0, 900_001)
+    w = np.array([sp.speed(x) for x in t[::1000]])
+    assert np.all(np.abs(np.diff(w)) <= 50.0 * 9e-3 + 1e-9)       # continuous, never steeper than the limit
+    # φ from t = 0 at 100 rad/s, then the segments: against the integral of Ω
+    ws = np.interp(t, [0, 1, 3, 4, 6.5, 9], [100, 100, 200, 200, 300, 300])      # the same commands
+    phi = np.concatenate(([0.0], np.cumsum(0.5 * (ws[1:] + ws[:-1]) * np.diff(t))))
+    sp2 = LiveSpeed(100.0, max_accel=50.0, max_speed=300.0)
+    got = [sp2.angle(0.5)]                          # the drive answers from its newest command on
+    sp2.command_speed(1.0, 200.0)
+    got += [sp2.angle(2.0), sp2.angle(3.7)]
+    sp2.command_accel(4.0, 40.0)
+    got += [sp2.angle(5.0), sp2.angle(8.9)]
+    for x, g in zip((0.5, 2.0, 3.7, 5.0, 8.9), got):
+        assert abs(g - phi[int(round(x / 9.0 * 900_000))]) < 1e-6
+
+
+def test_a_run_cut_into_calls_steps_as_one_call():
+    """The node cuts a run into advances at its inputs and ticks: through a
+    ramp and the speed that holds after it, 3000 steps in calls of 7 give
+    the orbit of one call (to rounding)."""
+    from fracdamp_ros.core.rotor_time import LiveSpeed
+    out = []
+    for cut in (3000, 7):
+        spin = LiveSpeed(150.0, max_accel=100.0)
+        p = RotorPlant(rotor(alpha=0.7), UNB, spin)
+        p.advance(200)
+        spin.command_speed(p.t, 250.0)               # a 1 s ramp, then 250 rad/s
+        dofs = rotor(alpha=0.7).node_dofs(MID)[:2]
+        got = [p.advance(min(cut, 3000 - k), dofs) for k in range(0, 3000, cut)]
+        out.append(np.vstack(got))
+    assert np.abs(out[0] - out[1]).max() <= 1e-9 * np.abs(out[0]).max()

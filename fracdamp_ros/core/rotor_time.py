@@ -114,7 +114,8 @@ class LiveSpeed:
     ramps to its target at ± ``max_accel`` (rad/s²), a torque T accelerates
     at T / I_p,total until changed; the speed stays within [0, ``max_speed``].
     One linear segment from the newest command on, so Ω(t) is continuous
-    and φ(t) = ∫ Ω dt exact; the same questions as :class:`SpeedProfile`.
+    and φ(t) = ∫ Ω dt exact; the same questions as :class:`SpeedProfile`,
+    answered for times from the newest command on (a drive keeps no past).
     A command acts from the time it is given (a step boundary)."""
 
     def __init__(self, speed: float = 0.0, max_accel: float = 100.0, max_speed: float = 1e4):
