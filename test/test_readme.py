@@ -22,6 +22,10 @@ pytestmark = pytest.mark.xdist_group("readme")   # one worker: one scratch folde
 # (started, its first output seen, stopped with SIGINT), "ci" (it is what
 # .ci/run runs), or the test that does the same through rclpy
 EXEMPT = {
+    "ros2 run fracdamp_ros shaft_node --ros-args --params-file config/rotor.yaml":
+        "test_rotor_node.py::run_up (the installed shaft_node, these parameters)",
+    "python examples/run_up.py": "test_rotor_node.py::run_up (the example as written, against that plant)",
+    "fracdamp analyze runs_up/": "test_rotor_node.py::test_run_up_analysed (fracdamp on PATH)",
     "scripts/test.sh": "ci",
     "source /opt/ros/jazzy/setup.bash": "an apt ROS machine: test_node.py::test_installed_layout",
     "mkdir -p ~/ws/src": "an apt ROS machine: conftest.py::install (colcon build of a copy)",

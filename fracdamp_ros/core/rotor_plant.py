@@ -140,19 +140,20 @@ class RotorNodePlant:
         end (x, y), bearing forces, probe readings and keyphasor, and the
         state (with φ, Ω) after each step of ``at``."""
         rec = self.stepper.record(n, self._dofs, at=at, F=self.force)
-        t = rec.t
-        N = self.rotor.N
-        spin = np.array([[self.spin.angle(x) % TWO_PI, self.spin.speed(x)] for x in t[np.asarray(at, int) - 1]]
-                        ).reshape(len(at), 2)
-        u_at = np.column_stack((rec.states[:, :N], spin[:, 0]))
-        v_at = np.column_stack((rec.states[:, N:], spin[:, 1]))
-        return Advance(t, rec.u[:, :2], rec.support_force, u_at, v_at, self._probe_rows(t, rec.u[:, 2:]), rec.u[:, 2:])
+        t, N = rec.t, self.rotor.N
+        phi = self.spin.angles(t) % TWO_PI
+        u_at = v_at = rec.states
+        if len(at):
+            k = np.asarray(at, int) - 1
+            u_at = np.column_stack((rec.states[:, :N], phi[k]))
+            v_at = np.column_stack((rec.states[:, N:], self.spin.speeds(t[k])))
+        return Advance(t, rec.u[:, :2], rec.support_force, u_at, v_at, self._probe_rows(phi, rec.u[:, 2:]),
+                       rec.u[:, 2:])
 
-    def _probe_rows(self, t, xy) -> np.ndarray:
-        """(n, P + 1): each probe's reading (m) and the keyphasor φ (rad)."""
+    def _probe_rows(self, phi, xy) -> np.ndarray:
+        """(n, P + 1): each probe's reading (m) and the keyphasor φ (rad, wrapped)."""
         P = len(self.probes)
-        reading = np.einsum("npk,pk->np", xy.reshape(-1, P, 2), self._probe_dir) if P else np.zeros((t.size, 0))
-        phi = np.array([self.spin.angle(x) for x in t]) % TWO_PI
+        reading = np.einsum("npk,pk->np", xy.reshape(-1, P, 2), self._probe_dir) if P else np.zeros((phi.size, 0))
         return np.column_stack((reading, phi))
 
     @property
@@ -182,7 +183,7 @@ class RotorNodePlant:
     def probe_readings(self):
         """(readings and keyphasor, x and y of the probes' nodes) now."""
         xy = self.stepper.ig.u[self._dofs[2:]]
-        return self._probe_rows(np.array([self.t]), xy[None, :])[0], xy
+        return self._probe_rows(np.array([self.spin.angle(self.t) % TWO_PI]), xy[None, :])[0], xy
 
     def bearing_forces(self) -> np.ndarray:
         return self.stepper.ig.support_forces()

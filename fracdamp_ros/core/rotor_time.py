@@ -169,6 +169,16 @@ class LiveSpeed:
     def constant_over(self, t0: float, t1: float) -> bool:
         return self.a == 0.0 or t0 >= self.t1
 
+    def speeds(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`speed` at many times (from the newest command on)."""
+        return self.w0 + self.a * (np.clip(t, self.t0, self.t1) - self.t0)
+
+    def angles(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`angle` at many times (from the newest command on)."""
+        tau = np.clip(t, self.t0, self.t1) - self.t0
+        w1 = self.w0 + self.a * (self.t1 - self.t0)
+        return self.phi0 + self.w0 * tau + 0.5 * self.a * tau * tau + w1 * np.maximum(t - self.t1, 0.0)
+
 
 class RotorRun(NamedTuple):
     t: np.ndarray            # (n + 1,) s, from 0
@@ -273,6 +283,8 @@ class RotorPlant:
                 break
             recs.append(self._step(F, dofs, done + 1 in at))
             done += 1
+        if len(recs) == 1 and recs[0].states is not None:
+            return recs[0]
         states = [r.states for r in recs if r.states is not None and r.states.size]
         return StepRecord(np.concatenate([r.t for r in recs]), np.vstack([r.u for r in recs]),
                           np.vstack([r.support_force for r in recs]),

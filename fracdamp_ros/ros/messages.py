@@ -313,7 +313,7 @@ class RotorMarkers:
     trail of the newest orbit points at each probe.  Built as a message
     object at the markers' rate (10 Hz): ~1 ms."""
 
-    TRAIL = 100             # orbit points kept per probe (0.1 s at 1 kHz probes)
+    TRAIL = 60              # orbit points kept per probe (60 ms at 1 kHz probes: 1.4 turns at 150 rad/s)
 
     def __init__(self, x, diameter: float, bearing_x, disks, probes, frame_id: str = "rotor"):
         self.x, self.d, self.frame = np.asarray(x, float), float(diameter), frame_id
