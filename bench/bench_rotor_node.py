@@ -129,7 +129,7 @@ def main():
             fast[m].append(sim_time(m))
         runup.append(run_up_wall())
     lib = library_step_costs()
-    res = {"repeats": a.repeats,
+    res = {"date": time.strftime("%Y-%m-%d"), "repeats": a.repeats, "late_runs": late, "sim_time_runs": fast,
            "late_ticks_10s_1kHz": {m: med(v) for m, v in late.items()},
            "sim_time_rtf": {m: med(v) for m, v in fast.items()},
            "sim_time_ratio_rotor_to_shaft": med(fast["rotor"]) / med(fast["shaft"]),

@@ -104,7 +104,7 @@ def render() -> str:
     ident = _load("identify")
     rot = _load("rotor")
     cov = _load("identify_coverage")
-    ad, rt = _load("adapter"), _load("rotor_time")
+    ad, rt, rn = _load("adapter"), _load("rotor_time"), _load("rotor_node")
     L = []
     if ad:
         m = ad["median"]
@@ -141,6 +141,20 @@ def render() -> str:
                       f"at 0.1 ms, one internal step: the same scheme): ROSS {vr['ross_per_step_us']:.0f} µs per "
                       f"step, ours {vr['ours_per_step_us']:.1f} µs (**{vr['ross_over_ours']:.0f}×**).")
         L.append("")
+    if rn:
+        lt, st, lib = rn["late_ticks_10s_1kHz"], rn["sim_time_rtf"], rn["library"]
+        L += [f"The rotor as a ROS plant (`bench/bench_rotor_node.py`, {rn['date']}, medians of {rn['repeats']}, "
+              f"rotor and shaft interleaved, each with its shipped file): real time with 1 kHz samples (probes; "
+              f"the shaft's end_displacement), 10 s at constant speed: **{lt['rotor']:g}** late ticks against the "
+              f"shaft's **{lt['shaft']:g}** (target: no more than the shaft: "
+              f"{'met' if lt['rotor'] <= lt['shaft'] else 'not met'}); sim-time speed {st['rotor']:.1f}× real time "
+              f"against {st['shaft']:.1f}× (**{rn['sim_time_ratio_rotor_to_shaft']:.2f}** of the shaft's; target "
+              f"≥ 0.5: {'met' if rn['sim_time_ratio_rotor_to_shaft'] >= 0.5 else 'not met'}). While the speed "
+              f"changes (a run-up) a step costs {lib['ramp_us_cached_bands']:.0f} µs with its band's map cached, "
+              f"**{rn['ramp_to_constant_step_cost']:.0f}×** a step at constant speed ({lib['constant_us']:.1f} µs in "
+              f"bulk), and each new 20 rad/s band's map {lib['map_s'] * 1e3:.0f} ms; the README's run-up (8 s, "
+              f"follow mode) takes **{rn['run_up_wall_s_per_sim_s']:.2f} s of wall time per simulated second**.",
+              ""]
     if cov:
         L += [f"Interval coverage (`bench/bench_identify_coverage.py`, {cov['date']}, {cov['case']}, per bearing, "
               f"{cov['draws']} noise draws per level): " + "; ".join(
@@ -270,7 +284,7 @@ def main():
     text = render()
     merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep", "closed_loop",
                                     "bearing_changes", "identify", "rotor", "identify_coverage", "adapter",
-                                    "rotor_time")}
+                                    "rotor_time", "rotor_node")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

@@ -227,7 +227,8 @@ def test_torque_speed_parameter_and_bad_commands(install, tmp_path, ros):
     polar inertia) from its stamp; a change of the rotor.speed parameter is
     a speed command, ramped at rotor.max_acceleration; a negative speed, a
     speed above rotor.max_speed, a velocity on x_6 and an unknown joint are
-    rejected and counted, and change nothing."""
+    rejected and counted, and change nothing; compute_eigenmodes answers
+    with the modes of the speed reached."""
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
     from rosutil import call
@@ -244,6 +245,9 @@ def test_torque_speed_parameter_and_bad_commands(install, tmp_path, ros):
         pub.publish(_cmd(0.2, ["spin"], effort=[2.0]))                 # 2 N m from 0.2 s
         pub.publish(_cmd(0.6, ["spin"], effort=[0.0]))                 # held from 0.6 s
         assert spin_until(ros, lambda: clock and clock[-1] >= 0.6 - 1e-6, 60), "the plant did not run to 0.6 s"
+        from std_srvs.srv import Trigger
+        eig = json.loads(call(ros, Trigger, f"{ns}/compute_eigenmodes").message)
+        em_speed = eig["speed"]           # the modes of the present speed (within rotor.modes_speed_step)
         res = call(ros, SetParameters, f"{ns}/shaft/set_parameters",
                    SetParameters.Request(parameters=[Parameter("rotor.speed", value=100.0).to_parameter_msg()]))
         assert res.results[0].successful, res.results[0].reason
@@ -263,6 +267,10 @@ def test_torque_speed_parameter_and_bad_commands(install, tmp_path, ros):
     assert np.all(np.diff(w[later]) <= 1e-9) and abs(w[-1] - 100.0) < 1e-9
     assert np.all(np.abs(np.diff(w[later])) <= 100.0 * 0.01 + 1e-9)
     assert w[later][0] <= w06 + 1e-9
+    assert abs(em_speed - w06) <= 0.01 * w06 + 1e-9
+    ref = rotor_modes(plant.rotor, em_speed, cfg.n_modal)
+    assert [m["whirl"] for m in eig["modes"]] == ref.whirl
+    assert np.allclose([m["omega"] for m in eig["modes"]], ref.omega, rtol=1e-8)
     diag = recorded(path, "diagnostics")[-1].ros_msg.status[0]
     values = {kv.key: kv.value for kv in diag.values}
     assert int(values["inputs_rejected"]) == 4

@@ -59,6 +59,7 @@ class RotorNodePlant:
         """Back to rest at the launch speed, history cleared, loads zeroed."""
         self.spin = LiveSpeed(self._speed0, *self._limits)
         self.stepper = RotorPlant(self.rotor, self.unbalances, self.spin, max_energy=self._max_energy, **self._make)
+        self.stepper.ig.prepare(record_dofs=self._dofs)     # the first steps do not build the block powers
         self.force = np.zeros(self.rotor.N)
         self.base = np.zeros(0)
 
