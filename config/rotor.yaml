@@ -1,7 +1,7 @@
 # A spinning rotor on two fractional bearings: a 1 m, 50 mm steel shaft in
 # 12 elements, a 10 kg disk at mid-span with its unbalance, an x-y probe pair
-# at the disk.  Its first critical speeds (Campbell): backward ~216 rad/s,
-# forward ~222 rad/s.  Drive it with joint_commands on the joint `spin`:
+# at the disk.  Its first forward critical speed (Campbell) is 238 rad/s
+# (its first modes, 38 Hz, move little with speed).  Drive it with joint_commands on the joint `spin`:
 # a velocity is a speed command (ramped at rotor.max_acceleration), an
 # effort a motor torque (N m).
 # ros2 run fracdamp_ros shaft_node --ros-args --params-file config/rotor.yaml
