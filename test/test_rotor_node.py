@@ -274,3 +274,54 @@ def test_torque_speed_parameter_and_bad_commands(install, tmp_path, ros):
     diag = recorded(path, "diagnostics")[-1].ros_msg.status[0]
     values = {kv.key: kv.value for kv in diag.values}
     assert int(values["inputs_rejected"]) == 4
+
+
+def test_lockstep_rotor_with_a_controller_equals_the_offline_loop(install, tmp_path, ros):
+    """Lockstep: a controller answers every end_displacement sample (the
+    end's x) with a force on x_12 against it, and from sample 100 on with a
+    speed command of 250 rad/s too; 300 samples equal the library's loop of
+    the same law (each answer acting over the sample's step), to 1e-9."""
+    from geometry_msgs.msg import PointStamped
+    ns = "/rotor_lock"
+    gain, n = 2e5, 300
+
+    def law(k, x):
+        names, effort, velocity = ["x_12"], [-gain * x], []
+        if k >= 100:
+            names, effort, velocity = ["x_12", "spin"], [-gain * x, float("nan")], [float("nan"), 250.0]
+        return names, effort, velocity
+
+    with running_node(install, tmp_path, ros, "sync.mode:=lockstep", "real_time_factor:=0.0",
+                      f"run.duration:={n * 1e-3}", ns=ns, params_files=[_config(install)], shipped=False) as proc:
+        pub = ros.create_publisher(JointState, f"{ns}/joint_commands", RELIABLE)
+        answered = set()
+
+        def on_sample(m):
+            k = int(round((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec) / 1e-3))
+            if k in answered:
+                return                        # a republished pending sample
+            answered.add(k)
+            names, effort, velocity = law(k, m.point.y)
+            cmd = JointState(name=names, effort=effort, velocity=velocity)
+            cmd.header.stamp = m.header.stamp
+            pub.publish(cmd)
+
+        ros.create_subscription(PointStamped, f"{ns}/end_displacement", on_sample, RELIABLE)
+        assert spin_until(ros, lambda: proc.poll() is not None, 120), "the lockstep run did not end (hang?)"
+        ros.destroy_publisher(pub)
+    path = next(tmp_path.glob("*.mcap"))
+    ends = np.array([m.ros_msg.point.y for m in recorded(path, "end_displacement")])
+    plant, _cfg = _library_plant(path)
+    joints = plant.describe().joint_names
+    ref = [plant.end_displacement[0]]
+    for k in range(n):
+        names, effort, velocity = law(k, ref[-1])
+        idx = [joints.index(x) for x in names]
+        kinds = ["velocity" if v == v else "effort" for v in (velocity or [float("nan")] * len(names))]
+        vals = [v if kd == "velocity" else e for kd, e, v in zip(kinds, effort, velocity or effort)]
+        plant.command_joints(idx, kinds, vals)
+        ref.append(plant.advance(1).end_displacement[0, 0])
+    assert ends.size == n + 1
+    np.testing.assert_allclose(ends, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+    free, _ = _library_plant(path)
+    assert np.abs(free.advance(n).end_displacement[:, 0] - ref[1:]).max() > 1e-2 * np.abs(ref).max()   # it acted
