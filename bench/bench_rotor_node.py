@@ -79,6 +79,35 @@ def run_up_wall():
         return time.perf_counter() - t0
 
 
+def real_time_run_up(modes_step):
+    """A real-time run-up 150 → 350 rad/s (an unstamped speed command 1 s
+    into a 6 s run): late ticks and the longest stall, with the modes
+    following the speed at ``modes_step``."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    with tempfile.TemporaryDirectory() as tmp:
+        args = [EXE, "--ros-args", "--params-file", CFG["rotor"], "-r", "__ns:=/rtru", "-p", f"mcap.directory:={tmp}",
+                "-p", "run.duration:=6.0", "-p", f"rotor.modes_speed_step:={modes_step}"]
+        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        n = rclpy.create_node("rtru_cmd")
+        pub = n.create_publisher(JointState, "/rtru/joint_commands",
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        end = time.monotonic() + 30
+        while pub.get_subscription_count() == 0 and time.monotonic() < end:
+            rclpy.spin_once(n, timeout_sec=0.1)
+        time.sleep(1.0)
+        pub.publish(JointState(name=["spin"], velocity=[350.0]))
+        proc.wait(timeout=120)
+        n.destroy_node()
+        from mcap_ros2.reader import read_ros2_messages
+        f = max(glob.glob(os.path.join(tmp, "*.mcap")), key=os.path.getmtime)
+        last = {}
+        for m in read_ros2_messages(f, topics=["/diagnostics"]):
+            last = {kv.key: kv.value for kv in m.ros_msg.status[0].values}
+    return int(last["late_ticks"]), float(last["stall_s"])
+
+
 def library_step_costs():
     """µs per step of the shipped rotor in the library: at constant speed
     (bulk), while the speed changes (step by step, maps cached), and a new
@@ -122,18 +151,25 @@ def main():
     med = statistics.median
     late = {m: [] for m in CFG}
     fast = {m: [] for m in CFG}
-    runup = []
+    runup, rt_runup = [], {"0.01": [], "1.0": []}
+    import rclpy
+    rclpy.init()
     for _ in range(a.repeats):            # interleaved: the machine's speed drifts
         for m in CFG:
             late[m].append(real_time(m))
             fast[m].append(sim_time(m))
         runup.append(run_up_wall())
+        for step in rt_runup:
+            rt_runup[step].append(real_time_run_up(float(step)))
+    rclpy.shutdown()
     lib = library_step_costs()
     res = {"date": time.strftime("%Y-%m-%d"), "repeats": a.repeats, "late_runs": late, "sim_time_runs": fast,
            "late_ticks_10s_1kHz": {m: med(v) for m, v in late.items()},
            "sim_time_rtf": {m: med(v) for m, v in fast.items()},
            "sim_time_ratio_rotor_to_shaft": med(fast["rotor"]) / med(fast["shaft"]),
            "run_up_wall_s_per_sim_s": med(runup) / 8.0,
+           "real_time_run_up": {step: {"late_ticks": med(r[0] for r in v), "stall_s": med(r[1] for r in v)}
+                                for step, v in rt_runup.items()},
            "library": lib,
            "ramp_to_constant_step_cost": lib["ramp_us_cached_bands"] / lib["constant_us"]}
     print(json.dumps(res, indent=1))

@@ -153,8 +153,14 @@ def render() -> str:
               f"changes (a run-up) a step costs {lib['ramp_us_cached_bands']:.0f} µs with its band's map cached, "
               f"**{rn['ramp_to_constant_step_cost']:.0f}×** a step at constant speed ({lib['constant_us']:.1f} µs in "
               f"bulk), and each new 20 rad/s band's map {lib['map_s'] * 1e3:.0f} ms; the README's run-up (8 s, "
-              f"follow mode) takes **{rn['run_up_wall_s_per_sim_s']:.2f} s of wall time per simulated second**.",
-              ""]
+              f"follow mode) takes **{rn['run_up_wall_s_per_sim_s']:.2f} s of wall time per simulated second**."]
+        if "real_time_run_up" in rn:
+            rr = rn["real_time_run_up"]
+            L[-1] += (f" In real time, a run-up 150 → 350 rad/s (2 s at 100 rad/s², 11 new bands) costs "
+                      f"**{rr['0.01']['late_ticks']:g} late ticks** (longest stall {rr['0.01']['stall_s']:.2f} s) with "
+                      f"the modes following the speed, {rr['1.0']['late_ticks']:g} ({rr['1.0']['stall_s']:.2f} s) "
+                      f"without: the plant falls behind while the bands' maps are built, and catches up after.")
+        L.append("")
     if cov:
         L += [f"Interval coverage (`bench/bench_identify_coverage.py`, {cov['date']}, {cov['case']}, per bearing, "
               f"{cov['draws']} noise draws per level): " + "; ".join(
