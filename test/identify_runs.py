@@ -11,7 +11,7 @@ from fracdamp_ros.core.shaft import ShaftGeometry
 
 GEOM = ShaftGeometry()
 MID = GEOM.elements // 2
-CHIRP_S, SETTLE_S = 20.0, 2.0
+CHIRP_S, SETTLE_S = 15.0, 2.0
 
 CASES = {   # name: (left (k, c, alpha), right, force node)
     "soft": ((2e4, 300.0, 0.5), (2e4, 300.0, 0.5), MID),
@@ -22,7 +22,7 @@ CASES = {   # name: (left (k, c, alpha), right, force node)
 
 def record_runs(install, tmp_path_factory, ros, names):
     """The issue runs ``names`` (of CASES) recorded by the installed node,
-    side by side in their own namespaces: a 20 s chirp 1-200 Hz, 20 N, by `excite` on the
+    side by side in their own namespaces: a 15 s chirp 1-200 Hz, 20 N, by `excite` on the
     plant's clock, then 2 s of rest; the plants follow its stamps (sim
     time) and stop themselves at the end."""
     exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "excite"

@@ -83,7 +83,9 @@ def test_unwritable_directory_and_full_disk_keep_the_plant_running(install, tmp_
     # a directory that cannot be created (its parent is a file)
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with running_node(install, tmp_path, ros, f"mcap.directory:={blocker}/runs", ns="/nodir"):
+    # as fast as it can (real_time_factor 0): what is asserted holds at any pace
+    with running_node(install, tmp_path, ros, f"mcap.directory:={blocker}/runs", "real_time_factor:=0.0",
+                      ns="/nodir"):
         d = Diag(ros, "/nodir/shaft")
         assert spin_until(ros, lambda: d.values and int(d.values["steps"]) > 1500, 10)
         assert d.values["mcap_status"].startswith("failed")
@@ -98,7 +100,8 @@ def test_unwritable_directory_and_full_disk_keep_the_plant_running(install, tmp_
     def limit():
         resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
     proc = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(cfg), "-r", "__ns:=/full",
-                             "-p", f"mcap.directory:={full}", "-p", "end_displacement_rate:=1000.0"],
+                             "-p", f"mcap.directory:={full}", "-p", "end_displacement_rate:=1000.0",
+                             "-p", "real_time_factor:=0.0"],
                             env=_env(install), preexec_fn=limit, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
