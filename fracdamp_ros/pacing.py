@@ -220,8 +220,9 @@ class FollowPacing(_Pacing):
     """Follow (an open-loop source: excite, a replay): the plant runs up to
     the newest stamp every sync.inputs topic has sent (``follow_limit()``,
     scheduler.Follow), never past it, and not faster than real_time_factor
-    allows, so every input acts at its stamp's step however late it arrives.
-    /clock is published at the end of every advance; while waiting, the
+    allows, so every input acts at its stamp's step however late it arrives;
+    a parameter change made while it waits acts from the step it waits at
+    (``wait_for_system``).  /clock is published at the end of every advance; while waiting, the
     pending sample and /clock are republished every REPUBLISH_S."""
 
     def __init__(self, sim, dt, chunk, rtf, idle_wait):
@@ -242,6 +243,7 @@ class FollowPacing(_Pacing):
         if allowed > 0 and self.rtf > 0:
             allowed = min(allowed, int((now - self.wall0) * self.rtf / self.dt + 1e-9) - (k - self.run0))
         if allowed > 0:
+            sim.wait_for_system()        # a change made while it waited acts from where it waited
             return min(allowed, self.chunk)
         if now - self.last >= REPUBLISH_S:
             self.last = now

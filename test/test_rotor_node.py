@@ -224,8 +224,9 @@ def _cmd(t, names, velocity=(), effort=()):
 
 def test_torque_speed_parameter_and_bad_commands(install, tmp_path, ros):
     """In follow mode: a torque T on spin accelerates at T / I_p (the rotor's
-    polar inertia) from its stamp; a change of the rotor.speed parameter is
-    a speed command, ramped at rotor.max_acceleration; a negative speed, a
+    polar inertia) from its stamp to the next command's; a change of the
+    rotor.speed parameter, made while the plant waits at 0.6 s, is a speed
+    command from there, ramped at rotor.max_acceleration; a negative speed, a
     speed above rotor.max_speed, a velocity on x_6 and an unknown joint are
     rejected and counted, and change nothing; compute_eigenmodes answers
     with the modes of the speed reached."""
@@ -243,7 +244,8 @@ def test_torque_speed_parameter_and_bad_commands(install, tmp_path, ros):
                     _cmd(0.1, ["x_6"], velocity=[1.0]), _cmd(0.1, ["nope"], effort=[1.0])):
             pub.publish(bad)
         pub.publish(_cmd(0.2, ["spin"], effort=[2.0]))                 # 2 N m from 0.2 s
-        pub.publish(_cmd(0.6, ["spin"], effort=[0.0]))                 # held from 0.6 s
+        pub.publish(_cmd(0.55, ["spin"], effort=[0.0]))                # no torque from 0.55 s
+        pub.publish(_cmd(0.6, ["x_6"], effort=[0.0]))                  # covers the run to 0.6 s
         assert spin_until(ros, lambda: clock and clock[-1] >= 0.6 - 1e-6, 60), "the plant did not run to 0.6 s"
         from std_srvs.srv import Trigger
         eig = json.loads(call(ros, Trigger, f"{ns}/compute_eigenmodes").message)
@@ -259,11 +261,12 @@ def test_torque_speed_parameter_and_bad_commands(install, tmp_path, ros):
     sts = recorded(path, "shaft_state")
     t = np.array([m.ros_msg.header.stamp.sec + 1e-9 * m.ros_msg.header.stamp.nanosec for m in sts])
     w = np.array([m.ros_msg.velocity[-1] for m in sts])
-    w06 = 150.0 + accel * 0.4
+    w06 = 150.0 + accel * 0.35
     torque = (t <= 0.6 + 1e-9)
-    assert np.allclose(w[torque], 150.0 + accel * np.clip(t[torque] - 0.2, 0, None), atol=1e-9)
-    # the parameter acted from a step after 0.6 s: from there down at 100 rad/s² to 100
+    assert np.allclose(w[torque], 150.0 + accel * np.clip(t[torque] - 0.2, 0, 0.35), atol=1e-9)
+    # the parameter, set while the plant waited at 0.6 s, acts from there: down at 100 rad/s² to 100
     later = t > 0.6 + 1e-9
+    assert abs(w[later][0] - (w06 - 100.0 * (t[later][0] - 0.6))) < 1e-9
     assert np.all(np.diff(w[later]) <= 1e-9) and abs(w[-1] - 100.0) < 1e-9
     assert np.all(np.abs(np.diff(w[later])) <= 100.0 * 0.01 + 1e-9)
     assert w[later][0] <= w06 + 1e-9

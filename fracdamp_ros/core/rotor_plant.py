@@ -61,7 +61,6 @@ class RotorNodePlant:
         self.stepper = RotorPlant(self.rotor, self.unbalances, self.spin, max_energy=self._max_energy, **self._make)
         self.stepper.ig.prepare(record_dofs=self._dofs)     # the first steps do not build the block powers
         self.force = np.zeros(self.rotor.N)
-        self.base = np.zeros(0)
 
     @property
     def integrator(self):
@@ -99,9 +98,6 @@ class RotorNodePlant:
                 f = self.force.copy()
                 f[j] = value
                 self.force = f
-
-    def command_speed(self, speed: float) -> None:
-        self.spin.command_speed(self.t, speed)
 
     # -- a change of parameters, as the node makes it ----------------------------
     def prepare_change(self, cfg):
