@@ -70,10 +70,11 @@ class Computations:
         """Parameters changed (validated): rebuild what they change."""
         desc = self.sim.desc
         if any(k.startswith(desc.live_params) for k in changed):
-            cfg = plant_config(params)
-            self.system.submit(cfg)
+            gen = self.system.submit(plant_config(params))
             if desc.has_modes:
-                self.modes.submit(cfg)               # its system assembled on the modes thread, not here
+                # solved once that system is in: one build at a time beside the
+                # loop (a build and a solve at once took both cores from it)
+                self.modes.submit(gen)
         if any(k.startswith("oscillator.") for k in changed):
             self.publish_poles()
 
@@ -142,12 +143,14 @@ class Computations:
             sim.stats["swap_ms"] = (time.perf_counter() - t) * 1e3
 
     # ---------------------------------------------------------------- modes
-    def _solve_modes(self, cfg):         # on the modes thread
+    def _solve_modes(self, after):       # on the modes thread
+        """The modes of the plant's present system; ``after``: a system
+        generation to wait for first (None: the system as it is)."""
+        if after is not None:
+            self.system.wait(after, timeout=30.0)
         with self.sim.lock:
             start = self.sim.modes
-            system = self.sim.plant.modes_system(cfg) if cfg is None else None
-        if system is None:
-            system = self.sim.plant.modes_system(cfg)
+            system = self.sim.plant.modes_system(None)
         return self.sim.plant.solve_modes(system, self.sim.params["modal.modes"], start)
 
     def _modes_solved(self, gen, modes, err):   # on the modes thread
