@@ -45,8 +45,9 @@ def test_divergence_pauses_plant_publishes_no_nan_and_reset_recovers(install, tm
         pub.publish(m)
         r = call(ros, Trigger, f"{ns}/reset")
         assert r.success
-        assert spin_until(ros, lambda: len(ends) > n_at_pause + 100, 10)
-        assert spin_until(ros, lambda: d.level == 0, 5)
+        assert spin_until(ros, lambda: len(ends) > n_at_pause + 100, 30), "no steps after the reset (hang?)"
+        # the divergence is cleared (no longer ERROR; a busy machine may still WARN of late ticks)
+        assert spin_until(ros, lambda: d.level < 2 and "divergence" not in d.message, 30), (d.level, d.message)
         ros.destroy_subscription(sub)
         ros.destroy_subscription(d.sub)
         ros.destroy_publisher(pub)

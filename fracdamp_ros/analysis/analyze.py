@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import json
 import math
 import os
+import sys
 
 import numpy as np
 
@@ -488,6 +489,8 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf
     for p in paths:
         stem = os.path.splitext(os.path.basename(p))[0]
         if open_run(p).params.get("model") == "rotor":       # orbits, 1x order, critical speeds
+            if frf or windows:
+                print(f"{p}: a rotor run: --frf and --windows apply to shaft runs, not used", file=sys.stderr)
             res = analyze_rotor_run(p)
             os.makedirs(out_dir, exist_ok=True)
             files += plot_rotor_run(res, out_dir, stem)
