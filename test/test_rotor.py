@@ -176,3 +176,21 @@ def test_the_readme_rotor_example_says_what_it_computes():
     exec(block, scope)                                   # every line, as the README shows it
     got = eval(line.split("#")[0], scope)
     assert got == pytest.approx(shown, abs=0.05)
+
+
+def test_modes_continued_from_a_nearby_speed_equal_the_modes_solved_afresh():
+    """rotor_modes(start=...) (the node's modes following a run-up, 1 %
+    speed steps): the same poles, to 1e-10, and the same whirl as the modes
+    solved from the viscous starts, over a sweep through the gyroscopic
+    splitting of the first pairs."""
+    from fracdamp_ros.core.rotor import rotor_modes
+    r = _rotor()
+    prev = rotor_modes(r, 100.0, 6, shapes=True)
+    w = 100.0
+    for _ in range(25):
+        w *= 1.01
+        fresh = rotor_modes(r, w, 6, shapes=True)
+        cont = rotor_modes(r, w, 6, shapes=True, start=prev)
+        assert np.allclose([m.pole for m in cont.modes], [m.pole for m in fresh.modes], rtol=1e-10, atol=0)
+        assert cont.whirl == fresh.whirl
+        prev = cont

@@ -405,18 +405,23 @@ def _qep(rotor: Rotor, speed: float, omega_ref: float):
     return lam[keep][order], V[:N, keep][:, order]
 
 
-def rotor_modes(rotor: Rotor, speed: float, n: int = 8, *, shapes: bool = False) -> RotorModes:
+def rotor_modes(rotor: Rotor, speed: float, n: int = 8, *, shapes: bool = False,
+                start: RotorModes | None = None) -> RotorModes:
     """The ``n`` lowest-frequency poles of D(s) with Im s > 0 at spin
     speed ``speed`` (rad/s), each converged by Newton on the fractional
     D(s) itself from the viscous system linearised at its frequency, with
     its residual σ_min/σ_max, log decrement and whirl (a repeated pole, as
     the two planes give at Ω = 0, counts as many times as it is repeated).
-    Use :func:`count_poles` to check that none in the band was missed."""
+    Use :func:`count_poles` to check that none in the band was missed.
+    ``start``: the modes (with shapes) at a nearby speed, continued by
+    Newton from their poles and shapes (a speed that changes as a rotor
+    runs); the viscous starts below are used only when that does not give
+    ``n`` distinct poles."""
     with _serial():
-        return _rotor_modes(rotor, speed, n, shapes)
+        return _rotor_modes(rotor, speed, n, shapes, start)
 
 
-def _rotor_modes(rotor: Rotor, speed: float, n: int, shapes: bool) -> RotorModes:
+def _rotor_modes(rotor: Rotor, speed: float, n: int, shapes: bool, start: RotorModes | None = None) -> RotorModes:
     found = []      # (s, v)
 
     def absorb(s0, v0) -> bool:
@@ -431,17 +436,23 @@ def _rotor_modes(rotor: Rotor, speed: float, n: int, shapes: bool) -> RotorModes
         found.append((s, v))
         return True
 
-    # starts: the viscous system with the bearings linearised near ω = 0
-    # (exact for viscous bearings); a start that does not bring a new pole is
-    # linearised again at its own frequency and tried once more
-    lam, V = _qep(rotor, speed, 1.0)
-    missed = [s0 for s0, v0 in zip(lam[: n + 2], V.T[: n + 2]) if not absorb(s0, v0)]
-    for s0 in missed:
-        if len(found) >= n and s0.imag > max(s.imag for s, _v in found):
-            break
-        lam1, V1 = _qep(rotor, speed, s0.imag)
-        j = int(np.argmin(np.abs(lam1 - s0)))
-        absorb(lam1[j], V1[:, j])
+    if start is not None and len(start.modes) >= n and all(m.shape is not None for m in start.modes[:n]):
+        for m in start.modes[:n]:              # continued from a nearby speed
+            absorb(m.pole, m.shape)
+        if len(found) < n:
+            found.clear()                      # not all of them: from the viscous starts instead
+    if len(found) < n:
+        # starts: the viscous system with the bearings linearised near ω = 0
+        # (exact for viscous bearings); a start that does not bring a new pole is
+        # linearised again at its own frequency and tried once more
+        lam, V = _qep(rotor, speed, 1.0)
+        missed = [s0 for s0, v0 in zip(lam[: n + 2], V.T[: n + 2]) if not absorb(s0, v0)]
+        for s0 in missed:
+            if len(found) >= n and s0.imag > max(s.imag for s, _v in found):
+                break
+            lam1, V1 = _qep(rotor, speed, s0.imag)
+            j = int(np.argmin(np.abs(lam1 - s0)))
+            absorb(lam1[j], V1[:, j])
     found.sort(key=lambda sv: sv[0].imag)
     out = []
     for s, v in found[:n]:

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .plant import Advance, Description
-from .rotor import Rotor, rotor_modes
+from .rotor import Rotor, RotorModes, rotor_modes
 from .rotor_time import ROTOR_SUBSTEPS, LiveSpeed, RotorPlant
 
 TWO_PI = 2 * math.pi
@@ -119,8 +119,10 @@ class RotorNodePlant:
         return self.rotor, self.speed
 
     def solve_modes(self, system, n, start=None):
+        """The modes at the system's speed, continued from ``start`` (the
+        previous ones, at a nearby speed) when given."""
         rotor, speed = system
-        return rotor_modes(rotor, speed, n, shapes=True)
+        return rotor_modes(rotor, speed, n, shapes=True, start=start if isinstance(start, RotorModes) else None)
 
     def modes_point(self) -> float:
         """What the modes depend on as it runs: the speed (rad/s)."""
