@@ -328,3 +328,26 @@ def test_lockstep_rotor_with_a_controller_equals_the_offline_loop(install, tmp_p
     np.testing.assert_allclose(ends, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
     free, _ = _library_plant(path)
     assert np.abs(free.advance(n).end_displacement[:, 0] - ref[1:]).max() > 1e-2 * np.abs(ref).max()   # it acted
+
+
+def test_a_bare_rotor_without_disks_unbalances_or_probes(install, tmp_path):
+    """model rotor with none of the lists (their defaults, empty): it runs
+    to its run.duration and records (its markers without orbit trails, its
+    probes message the keyphasor alone), with the rotor.speed of the file
+    at every sample; `fracdamp analyze` refuses it with the reason and
+    leaves no output folder."""
+    cfg = tmp_path / "bare.yaml"
+    cfg.write_text("/**/shaft:\n  ros__parameters:\n    model: rotor\n    rotor: {speed: 80.0}\n"
+                   "    end_displacement_rate: 1000.0\n")
+    proc = start_node(install, tmp_path, "real_time_factor:=0.0", "run.duration:=0.3", ns="/bare",
+                      params_files=[cfg], shipped=False)
+    assert proc.wait(timeout=120) == 0, f"log in {tmp_path}"
+    path = next(tmp_path.glob("*.mcap"))
+    pr = recorded(path, "probes")
+    assert len(pr) == 301 and all(list(m.ros_msg.name) == ["keyphasor"] for m in pr)
+    assert all(m.ros_msg.velocity[-1] == 80.0 for m in recorded(path, "shaft_state"))
+    assert {m.ns for msg in recorded(path, "markers") for m in msg.ros_msg.markers} == {"rotor", "bearings"}
+    out = tmp_path / "an"
+    r = subprocess.run(["fracdamp", "analyze", str(path), "--out", str(out)], env=_env(install),
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "no probes" in r.stderr and not out.exists(), r.stderr

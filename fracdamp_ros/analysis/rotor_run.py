@@ -43,6 +43,9 @@ def load(run) -> RotorRecord:
             sw.append(msg.velocity[-1])           # spin: the last joint
     if not t or names is None or names[-1] != "keyphasor" or not st:
         raise ValueError(f"{run.path}: not a rotor run with probes (no probes or shaft_state messages)")
+    if len(names) == 1:
+        raise ValueError(f"{run.path}: the rotor had no probes (parameter probes): no orbit or 1x order to "
+                         f"analyse; record it with probes, e.g. those of config/rotor.yaml")
     t, rows = np.array(t), np.array(rows, float)
     order = np.argsort(t, kind="stable")
     t, rows = t[order], rows[order]

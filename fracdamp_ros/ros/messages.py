@@ -362,7 +362,7 @@ class RotorMarkers:
             m.scale = Vector3(x=2 * self.d, y=3 * self.d, z=3 * self.d)
             m.color = ColorRGBA(r=0.2, g=0.4, b=0.8, a=0.4)
             arr.markers.append(m)
-        if self._trail:
+        if self._trail and self.probe_x:
             rows = np.array(self._trail) * self._scale
             n = len(rows)
             for j, xp in enumerate(self.probe_x):
@@ -377,7 +377,8 @@ class RotorMarkers:
 
     def scaled(self, xy, target: float):
         """``xy`` magnified so that the line or a trail peaks at ``target`` (m), at most 100x."""
-        peak = max(float(np.max(np.abs(xy))), float(np.max(np.abs(self._trail))) if self._trail else 0.0)
+        trail = np.abs(self._trail) if self._trail and len(self.probe_x) else np.zeros(1)    # no probes: no trail
+        peak = max(float(np.max(np.abs(xy))), float(np.max(trail)))
         self._scale = magnification(peak, target)
         return xy * self._scale
 

@@ -7,7 +7,7 @@ What a value may be, and what a change does, is decided in ``params``
 """
 from __future__ import annotations
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, ParameterValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
 from ..params import PARAMS, layout, table
@@ -58,8 +58,8 @@ def declare(node) -> dict:
         if value.type_ == Parameter.Type.NOT_SET:
             raise StartupError(f"parameter {name} has no value in the parameter file")
     for name, (default, desc, rng, ro) in params.items():
-        if default == []:              # an empty list: its type said, not inferred
-            default = ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=[])
+        if default == [] and name in overrides:   # a list given: declared with its value's type
+            default = overrides[name].get_parameter_value()   # ([] alone would be taken for a byte array)
         try:
             node.declare_parameter(name, default, descriptor(default, desc, rng, ro))
         except Exception as e:  # InvalidParameterValue/Type from an override

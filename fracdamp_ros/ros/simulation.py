@@ -198,8 +198,10 @@ class Simulation:
                     self.inbox.wait(0.0)           # the inputs that came meanwhile
                     continue
                 self.inbox.wait(self.pacing.wait(time.monotonic()))   # inputs are taken here
-        except Exception as e:  # never die silently
-            self.log.error(f"simulation thread stopped: {e!r}")
+        except Exception as e:  # never die silently: said in the log and, as an ERROR, on /diagnostics
+            with self.lock:
+                self.paused_reason = f"simulation thread stopped: {e!r}"
+            self.log.error(self.paused_reason)
 
     def _take_request(self) -> None:
         with self.lock:
