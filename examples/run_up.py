@@ -10,14 +10,17 @@ can, up to the newest stamp: the same recording on any machine).
     fracdamp analyze runs/<the newest file>.mcap --out run_up
 
 The shipped rotor starts at 150 rad/s; at 0.5 s it is told 350 rad/s
-(through the critical speeds near 220 rad/s, at 100 rad/s^2), at 4.5 s
-100 rad/s (back through them), and the last command, at 8 s, covers the
-run to its end.  Prints the speed and the largest probe reading as the
-plant reports them.
+(through its first forward critical speed, 238 rad/s, at 100 rad/s^2), at
+4.5 s 100 rad/s (back through it), and the last command, at 8 s, covers
+the run to its end.  Against a free real-time plant (its stamps on the
+system clock) the same commands go unstamped, each when its time has come
+on the plant's clock.  Prints the speed and the largest probe reading as
+the plant reports them.
 """
 import argparse
 import math
 
+from geometry_msgs.msg import PointStamped
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -63,14 +66,31 @@ def main(argv=None):
         waited += 0.1
         if waited > 30:
             raise SystemExit(f"no plant subscribes to {ns}/joint_commands: is it running?")
-    for t, w in ((0.5, a.up), (4.5, a.down), (a.end, a.down)):
-        pub.publish(command(t, w))
+    plan = ((0.5, a.up), (4.5, a.down), (a.end, a.down))
+    first = []                 # the plant's first sample says which clock it runs on (a follow plant
+    node.create_subscription(  # waiting at 0 republishes it)
+        PointStamped, f"{ns}/end_displacement",
+        lambda m: first.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec), RELIABLE)
+    while not first and rclpy.ok():
+        rclpy.spin_once(node, timeout_sec=0.1)
+    t0 = first[0]
+    if t0 > 1e6:
+        # a free plant on the system clock: each command sent unstamped (it acts
+        # at once) when that much time has passed on the plant's clock
+        print("the plant runs on the system clock: commands sent as their times come", flush=True)
+        pending = [(t0 + t, w) for t, w in plan]
+    else:                                          # follow (or sim time): stamped with the plant time they act at
+        for t, w in plan:
+            pub.publish(command(t, w))
+        pending = []
     printed = -1.0
-    while seen["t"] < a.end - 0.011 and rclpy.ok():
-        rclpy.spin_once(node, timeout_sec=1.0)
+    while seen["t"] - t0 < a.end - 0.011 and rclpy.ok():
+        rclpy.spin_once(node, timeout_sec=0.05 if pending else 1.0)
+        while pending and seen["t"] >= pending[0][0]:
+            pub.publish(command(0.0, pending.pop(0)[1]))
         if seen["t"] - printed >= 0.5:
             printed = seen["t"]
-            print(f"t {seen['t']:5.2f} s  speed {seen['speed']:6.1f} rad/s  largest probe reading so far "
+            print(f"t {seen['t'] - t0:5.2f} s  speed {seen['speed']:6.1f} rad/s  largest probe reading so far "
                   f"{seen['peak'] * 1e6:7.2f} µm", flush=True)
         if pub.get_subscription_count() == 0:
             break                                  # the plant finished

@@ -351,3 +351,26 @@ def test_a_bare_rotor_without_disks_unbalances_or_probes(install, tmp_path):
     r = subprocess.run(["fracdamp", "analyze", str(path), "--out", str(out)], env=_env(install),
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "no probes" in r.stderr and not out.exists(), r.stderr
+
+
+def test_run_up_example_against_a_free_real_time_plant(install, tmp_path):
+    """examples/run_up.py against a free plant on the system clock: its
+    commands go unstamped as their times come on the plant's clock; what
+    holds at any machine speed: the rotor reaches 350 rad/s and comes back
+    to 100, never faster than the drive's 100 rad/s² (in plant time)."""
+    import signal
+
+    from rosutil import _stop
+    proc = start_node(install, tmp_path, ns="/", params_files=[_config(install)], shipped=False)
+    try:
+        ex = subprocess.run(["python", os.path.join(ROOT, "examples", "run_up.py")], env=_env(install),
+                            cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert ex.returncode == 0 and "system clock" in ex.stdout, ex.stdout + ex.stderr
+    finally:
+        rc = _stop(proc, signal.SIGINT)           # the example is done: Ctrl-C finishes the MCAP
+    assert rc == 0, f"log in {tmp_path}"
+    st = recorded(next(tmp_path.glob("*.mcap")), "shaft_state")
+    t = np.array([m.ros_msg.header.stamp.sec + 1e-9 * m.ros_msg.header.stamp.nanosec for m in st])
+    w = np.array([m.ros_msg.velocity[-1] for m in st])
+    assert abs(w.max() - 350.0) < 1e-9 and abs(w[-1] - 100.0) < 1e-9
+    assert np.all(np.abs(np.diff(w)) <= 100.0 * np.diff(t) + 1e-4)       # (stamps on the system clock: ~1e-8 s)
