@@ -98,18 +98,8 @@ def _last_diag(tmp, hw):
 
 
 def core_bulk_steps_per_s(seconds=3.0):
-    import yaml
-
-    from fracdamp_ros.params import build_plant, defaults, plant_config
-    with open(CFG) as f:
-        shipped = yaml.safe_load(f)["/**/shaft"]["ros__parameters"]
-    flat = {}
-    for k, v in shipped.items():
-        if isinstance(v, dict):
-            flat.update({f"{k}.{kk}": vv for kk, vv in v.items()})
-        else:
-            flat[k] = v
-    plant = build_plant(plant_config({**defaults(), **flat}))
+    from fracdamp_ros.params import build_plant, file_values, plant_config
+    plant = build_plant(plant_config(file_values(CFG)))
     plant.set_force(plant.describe().n_nodes - 1, 10.0)
     plant.advance(1000)
     n, t0 = 0, time.perf_counter()

@@ -112,20 +112,8 @@ def library_step_costs():
     """µs per step of the shipped rotor in the library: at constant speed
     (bulk), while the speed changes (step by step, maps cached), and a new
     speed band's map (s)."""
-    import yaml
-
-    from fracdamp_ros.params import build_plant, defaults, layout, plant_config
-    with open(CFG["rotor"]) as f:
-        y = yaml.safe_load(f)["/**/shaft"]["ros__parameters"]
-    flat = {}
-    for k, v in y.items():
-        if isinstance(v, dict):
-            flat.update({f"{k}.{kk}": vv for kk, vv in v.items()})
-        else:
-            flat[k] = v
-    base = defaults(**layout(flat))
-    flat = {k: float(v) if isinstance(base.get(k), float) and isinstance(v, int) else v for k, v in flat.items()}
-    plant = build_plant(plant_config({**base, **flat}))
+    from fracdamp_ros.params import build_plant, file_values, plant_config
+    plant = build_plant(plant_config(file_values(CFG["rotor"])))
     spin = plant.describe().joint_names.index("spin")
     plant.advance(1000)
     t0 = time.perf_counter()

@@ -298,5 +298,25 @@ def build_plant(cfg: PlantConfig):
                       max_energy=cfg.max_energy, substeps=cfg.substeps, bearings=list(cfg.bearings))
 
 
+def file_values(path: str) -> dict:
+    """Every parameter's value for a parameter file's ``/**/shaft`` section
+    (nested keys joined with dots; an integer, or a number PyYAML leaves a
+    string, where a double is meant taken as that double; the rest the
+    defaults), as the node would declare them."""
+    import yaml
+    with open(path) as f:
+        section = yaml.safe_load(f)["/**/shaft"]["ros__parameters"]
+    flat = {}
+    for k, v in section.items():
+        if isinstance(v, dict):
+            flat.update({f"{k}.{kk}": vv for kk, vv in v.items()})
+        else:
+            flat[k] = v
+    base = defaults(**layout(flat))
+    # a double: ROS reads an integer as one, and 210.0e9 (PyYAML, YAML 1.1, leaves it a string)
+    return {**base, **{k: float(v) if isinstance(base.get(k), float) and type(v) in (int, str) else v
+                       for k, v in flat.items()}}
+
+
 def defaults(bearings=DEFAULT_BEARINGS, **layout_) -> dict:
     return {k: v[0] for k, v in table(bearings, **layout_).items()}

@@ -116,13 +116,18 @@ def rotor_config(values: dict, geom, bearings, node_of) -> RotorConfig:
                        bool(values["rotor.gyroscopic"]), bool(values["rotor.rotary_inertia"]))
 
 
+def rotor_of(cfg):
+    """The Rotor (matrices, bearings, disks) of a ``params.PlantConfig`` (model rotor)."""
+    from .core.rotor import Rotor
+    r = cfg.rotor
+    return Rotor(cfg.geometry, r.bearings, r.disks, rotary_inertia=r.rotary_inertia, gyroscopic=r.gyroscopic)
+
+
 def build_rotor_plant(cfg):
     """The node's rotor plant of a ``params.PlantConfig`` (model rotor)."""
-    from .core.rotor import Rotor
     from .core.rotor_plant import RotorNodePlant
     r = cfg.rotor
-    rotor = Rotor(cfg.geometry, r.bearings, r.disks, rotary_inertia=r.rotary_inertia, gyroscopic=r.gyroscopic)
-    return RotorNodePlant(rotor, r.unbalances, r.probes, speed=r.speed, max_accel=r.max_accel,
+    return RotorNodePlant(rotor_of(cfg), r.unbalances, r.probes, speed=r.speed, max_accel=r.max_accel,
                           max_speed=r.max_speed, dt=cfg.dt, substeps=cfg.substeps, history=cfg.history,
                           form="caputo" if cfg.form == "paper_literal" else cfg.form, band=r.band,
                           max_energy=cfg.max_energy, n_modes=cfg.n_modal, modes_step=r.modes_step,

@@ -95,12 +95,10 @@ def major_axis(X, Y):
 
 def rotor_of(params: dict):
     """The run's rotor and its configuration, from its recorded parameters."""
-    from ..core.rotor import Rotor
     from ..params import defaults, layout, plant_config
+    from ..rotor_params import rotor_of as built
     cfg = plant_config({**defaults(**layout(params)), **params})
-    r = cfg.rotor
-    rotor = Rotor(cfg.geometry, r.bearings, r.disks, rotary_inertia=r.rotary_inertia, gyroscopic=r.gyroscopic)
-    return rotor, r
+    return built(cfg), cfg.rotor
 
 
 def analyze_rotor_run(path: str, progress=None) -> dict:
