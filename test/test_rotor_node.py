@@ -353,10 +353,11 @@ def test_a_bare_rotor_without_disks_unbalances_or_probes(install, tmp_path):
     assert r.returncode == 2 and "no probes" in r.stderr and not out.exists(), r.stderr
 
 
-def test_run_up_example_against_a_free_real_time_plant(install, tmp_path):
+def test_run_up_example_against_a_free_real_time_plant(install, tmp_path, ros):
     """examples/run_up.py against a free plant on the system clock: its
-    commands go unstamped as their times come on the plant's clock; what
-    holds at any machine speed: the rotor reaches 350 rad/s and comes back
+    commands go unstamped as their times come on the plant's clock (acting
+    at once: where a busy machine keeps the plant behind the wall clock, later
+    in its own time); what holds at any machine speed: the rotor reaches 350 rad/s and comes back
     to 100, never faster than the drive's 100 rad/s² (in plant time)."""
     import signal
 
@@ -366,8 +367,13 @@ def test_run_up_example_against_a_free_real_time_plant(install, tmp_path):
         ex = subprocess.run(["python", os.path.join(ROOT, "examples", "run_up.py")], env=_env(install),
                             cwd=tmp_path, capture_output=True, text=True, timeout=300)
         assert ex.returncode == 0 and "system clock" in ex.stdout, ex.stdout + ex.stderr
+        # a plant behind the wall clock (a busy machine) takes the last commands later in its own time
+        last = []
+        sub = ros.create_subscription(JointState, "/shaft_state", lambda m: last.append(m.velocity[-1]), RELIABLE)
+        assert spin_until(ros, lambda: last and last[-1] == 100.0, 300), "the coast-down never ended (hang?)"
+        ros.destroy_subscription(sub)
     finally:
-        rc = _stop(proc, signal.SIGINT)           # the example is done: Ctrl-C finishes the MCAP
+        rc = _stop(proc, signal.SIGINT)           # the run-up is done: Ctrl-C finishes the MCAP
     assert rc == 0, f"log in {tmp_path}"
     st = recorded(next(tmp_path.glob("*.mcap")), "shaft_state")
     t = np.array([m.ros_msg.header.stamp.sec + 1e-9 * m.ros_msg.header.stamp.nanosec for m in st])
