@@ -53,8 +53,9 @@ class Description(NamedTuple):
     ``has_initial_deflection``: the static-deflection start;
     ``live_params``: the parameters (by prefix) a running plant takes
     through :meth:`prepare_change` / :meth:`apply_change`;
-    ``velocity_joints``: the joints a velocity command drives (a rotor's
-    spin); ``force_labels``: the columns of bearing_forces (default the
+    ``velocity_joints``: (joint, its largest velocity command) for the
+    joints a velocity command drives (a rotor's spin, 0 .. its drive's top
+    speed); ``force_labels``: the columns of bearing_forces (default the
     bearing names); ``probe_names``: the probes' readings; ``modes_follow``:
     the modes change as it runs (the plant says when: ``modes_outdated``)."""
 

@@ -202,6 +202,6 @@ class RotorNodePlant:
                        disks=[(float(x[n]), d) for n, d in r.disks], probes=[(p.name, float(x[p.node]))
                                                                             for p in self.probes])
         return Description("rotor", "rotor", float(g.length), joints, r.n_nodes, names, inputs, outputs, markers,
-                           True, False, ("rotor.",), loads, velocity_joints=("spin",),
+                           True, False, ("rotor.",), loads, velocity_joints=(("spin", self.spin.max_speed),),
                            force_labels=tuple(f"{n}_{q}" for n in names for q in ("x", "y")),
                            probe_names=tuple(p.name for p in self.probes) + ("keyphasor",), modes_follow=True)

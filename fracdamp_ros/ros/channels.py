@@ -102,23 +102,23 @@ def _check_joints(ctx, fields):
     if len(effort) not in (0, len(names)) or len(velocity) not in (0, len(names)) or not (effort or velocity):
         raise InputRejected(f"joint_commands needs one effort or velocity per name ({len(names)} names, "
                             f"{len(effort)} efforts, {len(velocity)} velocities)")
-    index = ctx.joint_index
+    index, velocity_max = ctx.joint_index, dict(desc.velocity_joints)
     idx, kinds, vals = [], [], []
     for i, name in enumerate(names):
         j = index.get(name)
         if j is None:
             raise InputRejected(f"unknown joint {name!r} (joints: {desc.joint_names[0]} .. {desc.joint_names[-1]})")
         speed = velocity[i] if velocity else float("nan")
-        if name in desc.velocity_joints and speed == speed:       # a speed command (not NaN)
+        if name in velocity_max and speed == speed:       # a speed command (not NaN)
             idx.append(j)
             kinds.append("velocity")
-            limit = p.get("rotor.max_speed", 0.0)
+            limit = velocity_max[name]
             vals.append(check_command(f"{name} speed", speed, limit))
             if vals[-1] < 0:
                 raise InputRejected(f"{name} speed {speed:g} is negative (the drive turns one way: 0 .. {limit:g})")
             continue
         if speed == speed:
-            raise InputRejected(f"joint {name} takes no velocity command (only {list(desc.velocity_joints)})")
+            raise InputRejected(f"joint {name} takes no velocity command (only {list(velocity_max)})")
         if not effort:
             raise InputRejected(f"joint {name} needs an effort")
         limit = p["limits.max_force"] if desc.joint_loads[j] == "force" else p["limits.max_moment"]

@@ -21,6 +21,7 @@ and the elements.
 """
 from __future__ import annotations
 
+from collections import deque
 import math
 import struct
 
@@ -319,7 +320,7 @@ class RotorMarkers:
         self.x, self.d, self.frame = np.asarray(x, float), float(diameter), frame_id
         self.bearing_x, self.disks = list(bearing_x), list(disks)
         self.probe_x = [px for _name, px in probes]
-        self._trail = []            # newest orbit rows, (2P,) each
+        self._trail = deque(maxlen=self.TRAIL)      # newest orbit rows, (2P,) each
         self.node_of = {float(xi): i for i, xi in enumerate(self.x)}
 
     @staticmethod
@@ -328,8 +329,7 @@ class RotorMarkers:
         return np.column_stack((u[0:-1:4], u[1:-1:4]))
 
     def trail(self, orbits) -> None:
-        self._trail.append(np.asarray(orbits, float))
-        del self._trail[:-self.TRAIL]
+        self._trail.append(orbits)
 
     def _marker(self, ns, i, kind, stamp):
         m = Marker()
