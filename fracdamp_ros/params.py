@@ -127,7 +127,8 @@ def layout(values: dict) -> dict:
     named lists), from ``values`` (missing: the defaults)."""
     out = {"model": values.get("model", "shaft"), "bearings": values.get("bearings", DEFAULT_BEARINGS)}
     if out["model"] == "rotor":
-        out.update({k: values.get(k, []) for k in ("disks", "unbalances", "probes")})
+        from .rotor_params import LISTS
+        out.update({k: values.get(k, []) for k in LISTS})
     return out
 
 
