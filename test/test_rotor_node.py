@@ -370,7 +370,7 @@ def test_run_up_example_against_a_free_real_time_plant(install, tmp_path, ros):
         # a plant behind the wall clock (a busy machine) takes the last commands later in its own time
         last = []
         sub = ros.create_subscription(JointState, "/shaft_state", lambda m: last.append(m.velocity[-1]), RELIABLE)
-        assert spin_until(ros, lambda: last and last[-1] == 100.0, 300), "the coast-down never ended (hang?)"
+        assert spin_until(ros, lambda: last and abs(last[-1] - 100.0) < 1e-9, 300), "the coast-down never ended (hang?)"
         ros.destroy_subscription(sub)
     finally:
         rc = _stop(proc, signal.SIGINT)           # the run-up is done: Ctrl-C finishes the MCAP
