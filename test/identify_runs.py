@@ -11,29 +11,34 @@ from fracdamp_ros.core.shaft import ShaftGeometry
 
 GEOM = ShaftGeometry()
 MID = GEOM.elements // 2
-CHIRP_S, SETTLE_S = 15.0, 2.0
+SETTLE_S = 1.0
 
-CASES = {   # name: (left (k, c, alpha), right, force node)
-    "soft": ((2e4, 300.0, 0.5), (2e4, 300.0, 0.5), MID),
-    "stiff_damped": ((1e4, 1000.0, 0.3), (1e4, 1000.0, 0.3), MID),
-    "unequal": ((2e4, 300.0, 0.5), (1e4, 1000.0, 0.3), 15),
+# name: (left (k, c, alpha), right, force node, chirp seconds).  One set of
+# three parameters is well determined by a 6 s chirp (offline, over three
+# noise draws at 1 %, its errors stayed within half the targets: 3.3 s a
+# fit, against 8.6 s for 15 s); the unequal rig's six, and their intervals,
+# need the 15 s.
+CASES = {
+    "soft": ((2e4, 300.0, 0.5), (2e4, 300.0, 0.5), MID, 6.0),
+    "stiff_damped": ((1e4, 1000.0, 0.3), (1e4, 1000.0, 0.3), MID, 6.0),
+    "unequal": ((2e4, 300.0, 0.5), (1e4, 1000.0, 0.3), 15, 15.0),
 }
 
 
 def record_runs(install, tmp_path_factory, ros, names):
     """The issue runs ``names`` (of CASES) recorded by the installed node,
-    side by side in their own namespaces: a 15 s chirp 1-200 Hz, 20 N, by `excite` on the
-    plant's clock, then 2 s of rest; the plants follow its stamps (sim
+    side by side in their own namespaces: a chirp 1-200 Hz, 20 N (its length
+    in CASES), by `excite` on the plant's clock, then 1 s of rest; the plants follow its stamps (sim
     time) and stop themselves at the end."""
     exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "excite"
     procs, dirs = {}, {}
     try:
         for name in names:
-            left, right, _node = CASES[name]
+            left, right, _node, chirp_s = CASES[name]
             d = tmp_path_factory.mktemp(name)
             dirs[name] = d
             params = ["end_displacement_rate:=1000.0", "sync.mode:=follow", "real_time_factor:=0.0",
-                      f"run.duration:={CHIRP_S + SETTLE_S}"] + [
+                      f"run.duration:={chirp_s + SETTLE_S}"] + [
                 f"bearing_{side}.{q}:={float(v)}" for side, b in (("left", left), ("right", right))
                 for q, v in zip(("k", "c", "alpha"), b)]
             # one clock per plant and its excite (three sim-time clocks in one domain would mix)
@@ -43,7 +48,7 @@ def record_runs(install, tmp_path_factory, ros, names):
         excites = [subprocess.Popen([str(exe), "--ros-args", "-r", f"__ns:=/{name}", "-r", f"/clock:=/{name}/clock",
                                      "-p", "use_sim_time:=true",
                                      "-p", "signal:=chirp", "-p", f"node:={node}", "-p", "amplitude:=20.0",
-                                     "-p", "f0:=1.0", "-p", "f1:=200.0", "-p", f"duration:={CHIRP_S}",
+                                     "-p", "f0:=1.0", "-p", "f1:=200.0", "-p", f"duration:={CASES[name][3]}",
                                      "-p", f"settle:={SETTLE_S}", "-p", "lead:=0.2"],
                                     env=_env(install), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
                    for name, node in ((n, CASES[n][2]) for n in names)]
@@ -56,7 +61,7 @@ def record_runs(install, tmp_path_factory, ros, names):
     assert all(rc == 0 for rc in rcs.values()), rcs
     files = {name: next(d.glob("*.mcap")) for name, d in dirs.items()}
     for name, f in files.items():         # each one complete: every force of the chirp and its rest
-        assert len(messages_of(f, "force")) == int(CHIRP_S * 1000) + int(SETTLE_S * 1000) + 1, name
+        assert len(messages_of(f, "force")) == int(CASES[name][3] * 1000) + int(SETTLE_S * 1000) + 1, name
     return files
 
 

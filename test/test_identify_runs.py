@@ -19,7 +19,7 @@ def recorded(install, tmp_path_factory, ros):
 
 @pytest.mark.parametrize("name", ["soft", "stiff_damped"])
 def test_identify_identical_bearings_as_one_set(recorded, name):
-    left, right, _node = CASES[name]
+    left, right, _node, _chirp = CASES[name]
     exact = identify(load_run(str(recorded[name])), symmetric=True)
     assert exact["fit"] == "one set"
     for side in ("left", "right"):      # a noise-free run is fitted to the model's precision

@@ -20,7 +20,7 @@ def recorded(install, tmp_path_factory, ros):
 
 
 def test_identify_unequal_bearings_per_bearing_with_intervals(recorded):
-    left, right, _node = CASES["unequal"]
+    left, right, _node, _chirp = CASES["unequal"]
     res = identify(noisy(load_run(str(recorded["unequal"]))))
     assert res["fit"] == "per bearing" and res["note"] is None
     assert_targets(res, left, right)
@@ -40,7 +40,7 @@ def test_identify_unequal_bearings_per_bearing_with_intervals(recorded):
 
 
 def test_identify_cli_json_and_fix(install, recorded, tmp_path):
-    left, right, _node = CASES["unequal"]
+    left, right, _node, _chirp = CASES["unequal"]
     r = subprocess.run(["fracdamp", "identify", str(recorded["unequal"]), "--json",
                         "--fix", "left.alpha=0.5", "--out", str(tmp_path)],
                        capture_output=True, text=True, env=_env(install), timeout=600)

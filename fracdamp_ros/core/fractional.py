@@ -21,7 +21,7 @@ from functools import lru_cache
 import math
 
 import numpy as np
-from scipy import integrate, special
+from scipy import special
 
 from .choices import GL_FORMS, check_choice
 
@@ -341,6 +341,8 @@ def mittag_leffler_relaxation(alpha: float, t, lam: float = 1.0) -> np.ndarray:
     def kern(r, tt):
         ra = r ** alpha
         return math.exp(-r * tt) * sa / math.pi * ra / r / (ra * ra + 2 * ra * ca + 1)
+
+    from scipy import integrate  # here: a plant never needs it, and it costs 0.4 s to import
 
     out = np.empty(tau.size)
     for i, tt in enumerate(tau):

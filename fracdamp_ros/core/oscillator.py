@@ -10,7 +10,6 @@ from fractions import Fraction
 import math
 
 import numpy as np
-from scipy import integrate
 
 from .choices import EXCITATIONS, SCHEMES, check_choice, check_number
 from .fractional import check_alpha, gl_coefficients
@@ -290,6 +289,8 @@ def exact_response(p: OscillatorParams, t, excitation: str = "ic", x0: float = 0
     def cut(r, tt):
         s = complex(-r, -0.0)  # lower side of the cut: arg s = -π
         return math.exp(-r * tt) * X(s).imag
+
+    from scipy import integrate  # here: the plants never need it, and it costs 0.4 s to import
 
     res_coef = num(sp) / complex(_char_poly_ds(p, sp))
     t = np.atleast_1d(np.asarray(t, dtype=float))
