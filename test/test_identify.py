@@ -23,7 +23,7 @@ def _plant_run(bearings, node, n, substeps, seed=3, base=False):
     y = np.zeros(n)
     for i in range(n - 1):
         p.set_force(node, f[i])
-        p.set_base(yb[i], 0.0)
+        p.set_base(yb[i], *[0.0] * (len(bearings) - 1))
         p.advance(1)
         y[i + 1] = p.end_displacement
     return p, f, yb, y
@@ -46,6 +46,22 @@ def test_stepped_response_is_the_integrator(substeps):
                              [("dof", sh.node_dof(MID)), ("base", 0)], 2048)
         y1 = S1.response(sh.k, sh.c, sh.alpha, S1.spectra(np.vstack([f, yb])), y.size)
         assert np.max(np.abs(y1 - y)) > 1e-3 * np.max(np.abs(y))
+
+
+def test_three_bearings_stepped_response_is_the_integrator():
+    """Three bearings (the adjugate inverse of the B = 3 update) against the
+    integrator, and that inverse against LAPACK's."""
+    from fracdamp_ros.core.stepped import _inverse
+    bearings = [(0, Bearing(2e4, 300, 0.5)), (MID, Bearing(5e4, 100, 0.7)), (GEOM.elements, Bearing(1e4, 1000, 0.3))]
+    p, f, _yb, y = _plant_run(bearings, 15, 1500, 4)
+    sh = p.shaft
+    S = SteppedResponse(sh.M, sh.K_shaft, sh.bearing_dofs, 1e-3, 4, sh.end_dof, [("dof", sh.node_dof(15))], 2048)
+    ym = S.response(sh.k, sh.c, sh.alpha, S.spectra(f), y.size)
+    assert np.max(np.abs(ym - y)) < 2e-6 * np.max(np.abs(y))
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((3, 3, 50)) + 1j * rng.standard_normal((3, 3, 50))
+    inv = np.array(_inverse([[A[i, j] for j in range(3)] for i in range(3)]))
+    assert np.allclose(np.moveaxis(inv, -1, 0), np.linalg.inv(np.moveaxis(A, -1, 0)), rtol=0, atol=1e-9)
 
 
 def test_model_derivatives_match_differences():

@@ -333,10 +333,14 @@ def _start(problem: Problem, fixed: dict, per_bearing: bool) -> tuple[dict, dict
     grids = {"k": np.log(np.logspace(2, 9, 15)), "c": np.log(np.logspace(-1, 6, 15)),
              "alpha": np.array([0.1, 0.3, 0.5, 0.7, 0.9])}
     mesh = np.array(np.meshgrid(*[grids[q] for _g, q in one.free], indexing="ij")).reshape(len(one.free), -1).T
-    costs = np.array([np.sum(frf_residual(th) ** 2) for th in mesh])
+    names = [q for _g, q in one.free]
+    costs = np.empty(len(mesh))
+    # α by α: the model keeps the operators of the last few α (SteppedResponse._operators)
+    order = np.argsort(mesh[:, names.index("alpha")], kind="stable") if "alpha" in names else range(len(mesh))
+    for i in order:
+        costs[i] = np.sum(frf_residual(mesh[i]) ** 2)
     # the best grid point of each α (a small α makes the damper a spring that fits a
     # magnitude well: the overall best points all lie there), else the best three
-    names = [q for _g, q in one.free]
     if "alpha" in names:
         col = mesh[:, names.index("alpha")]
         picks = [np.flatnonzero(col == a)[np.argmin(costs[col == a])] for a in np.unique(col)]

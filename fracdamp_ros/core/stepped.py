@@ -42,6 +42,8 @@ window to its stated error; this module uses the exact W.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg
 
@@ -89,9 +91,10 @@ class SteppedResponse:
         zeta = np.exp(1j * wk * self.h)
         self.ck = (1 - np.exp(-1j * omega * self.dt))[:, None] / (self.s * (zeta - 1))
         sT = (2 / self.h) * (zeta - 1) / (zeta + 1)
-        self.zeta_inv = 1 / zeta
-        self.hsT = self.h * sT
-        self.log_w = np.log(1 - self.zeta_inv)         # W = (1 - ζ⁻¹)^α = exp(α log(1 - ζ⁻¹))
+        zeta_inv = 1 / zeta
+        self.log_w = np.log(1 - zeta_inv)              # W = (1 - ζ⁻¹)^α = exp(α log(1 - ζ⁻¹))
+        self._u_base = self.h * sT + zeta_inv - 1      # D_u = h^-α (h s_T + ζ⁻¹ - 1 + W)
+        self._by_alpha = {}
         # the undamped free-free receptance G0 = Σ_i φ_i φ_iᵀ / (s_T² + ω_i²) between
         # the DOFs the update needs: out-input, out-bearing, bearing-input, bearing-bearing
         in_dofs = sorted({i for kind, i in self.inputs if kind == "dof"})
@@ -115,19 +118,31 @@ class SteppedResponse:
         self.G_Ei = {i: [entry(b, i) for b in E] for i in in_dofs}
         self.G_EE = [[entry(a, b) for b in E] for a in E]
 
-    def _supports(self, k, c, alpha):
-        """Per bearing: the shaft-side and base-side dynamic stiffness Λu,
-        Λy at every point, and their derivatives in (k, c, α)."""
+    def _operators(self, a: float, derivatives: bool):
+        """D_u, D_y of one α at every point, and with ``derivatives`` ∂D_u/∂α,
+        ∂D_y/∂α; kept for the last few α (the bearings of one set share
+        them, and the start's grid visits each α many times): the complex
+        power W costs ~25 times a product of two such arrays."""
+        ops = self._by_alpha.get(a)
+        if ops is None:
+            if len(self._by_alpha) >= 4:
+                self._by_alpha.pop(next(iter(self._by_alpha)))
+            W = np.exp(a * self.log_w)
+            hpow = self.h ** -a
+            ops = self._by_alpha[a] = [hpow * (self._u_base + W), hpow * W, None]   # D_u, D_y
+        if derivatives and ops[2] is None:
+            lnh = math.log(self.h)
+            ops[2] = (-lnh * ops[0] + self.log_w * ops[1], (self.log_w - lnh) * ops[1])
+        return ops
+
+    def _supports(self, k, c, alpha, derivatives: bool = False):
+        """Per bearing: (k, c, D_u, D_y, ∂D/∂α or None); its shaft-side dynamic
+        stiffness is Λu = k + c D_u, its base-side one Λy = k + c D_y."""
         k, c, alpha = (np.broadcast_to(np.asarray(x, float), (self.B,)) for x in (k, c, alpha))
         out = []
-        lnh = np.log(self.h)
         for j in range(self.B):
-            W = np.exp(alpha[j] * self.log_w)
-            hu = self.h ** -alpha[j] * (self.hsT + self.zeta_inv - 1 + W)      # D_u
-            hy = self.h ** -alpha[j] * W                                       # D_y
-            du_a = c[j] * (-lnh * hu + self.h ** -alpha[j] * self.log_w * W)   # ∂(c D_u)/∂α
-            dy_a = c[j] * (-lnh + self.log_w) * hy
-            out.append((k[j] + c[j] * hu, k[j] + c[j] * hy, (hu, du_a), (hy, dy_a)))
+            Du, Dy, dD = self._operators(float(alpha[j]), derivatives)
+            out.append((float(k[j]), float(c[j]), Du, Dy, dD))
         return out
 
     def _receptances(self, lam):
@@ -149,31 +164,38 @@ class SteppedResponse:
         """H_Δ (m per input unit) of every input channel at every bin:
         (channels, bins); with ``derivatives`` also ∂H_Δ/∂(k_j, c_j, α_j):
         (channels, 3B, bins), in the order k_0, c_0, α_0, k_1, ..."""
-        sup = self._supports(k, c, alpha)
-        lam = [s[0] for s in sup]
+        sup = self._supports(k, c, alpha, derivatives)
+        lam, lam_y = [], {}
+        for j, (kj, cj, Du, _Dy, _dD) in enumerate(sup):
+            same = next((i for i in range(j) if sup[i][0] == kj and sup[i][1] == cj and sup[i][2] is Du),
+                        None)                           # a bearing like an earlier one (one set): its Λu again
+            lam.append(lam[same] if same is not None else kj + cj * Du)
         G_oE, G_EE, G_Ei, G_oi = self._receptances(lam)
         C = len(self.inputs)
         H = np.empty((C, self.omega.size), complex)
         dH = np.zeros((C, 3 * self.B, self.omega.size), complex) if derivatives else None
+        alias = lambda x: np.einsum("fs,fs->f", self.ck, x)     # noqa: E731  Σ_k c_k x_k
         for n, (kind, i) in enumerate(self.inputs):
             if kind == "dof":
                 Hh = G_oi[i]
                 col = G_Ei[i]                                   # G_Ei: ∂G_oi/∂Λu_j = -G_oj G_ji
             else:                                               # base under bearing i: G_oi Λy_i
-                Hh = G_oE[i] * sup[i][1]
-                col = [G_EE[a][i] * sup[i][1] for a in range(self.B)]
-            H[n] = np.sum(self.ck * Hh, axis=1)
+                if i not in lam_y:
+                    lam_y[i] = sup[i][0] + sup[i][1] * sup[i][3]
+                Hh = G_oE[i] * lam_y[i]
+                col = [G_EE[a][i] * lam_y[i] for a in range(self.B)]
+            H[n] = alias(Hh)
             if not derivatives:
                 continue
             for j in range(self.B):
                 dlam = -G_oE[j] * col[j]                        # ∂Hh/∂Λu_j
-                (hu, du_a), (hy, dy_a) = sup[j][2], sup[j][3]
-                parts = [dlam, dlam * hu, dlam * du_a]          # ∂/∂k, ∂/∂c, ∂/∂α through Λu
+                _k, cj, Du, Dy, (dDu, dDy) = sup[j]
+                parts = [dlam, dlam * Du, cj * (dlam * dDu)]    # ∂/∂k, ∂/∂c, ∂/∂α through Λu
                 if kind == "base" and i == j:                   # and through Λy of its own bearing
                     g = G_oE[j]
-                    parts = [parts[0] + g, parts[1] + g * hy, parts[2] + g * dy_a]
+                    parts = [parts[0] + g, parts[1] + g * Dy, parts[2] + cj * (g * dDy)]
                 for q, part in enumerate(parts):
-                    dH[n, 3 * j + q] = np.sum(self.ck * part, axis=1)
+                    dH[n, 3 * j + q] = alias(part)
         return (H, dH) if derivatives else H
 
     def spectra(self, u) -> np.ndarray:
@@ -198,8 +220,9 @@ class SteppedResponse:
 
 def _inverse(A):
     """The inverse of a B × B matrix of point arrays (nested lists of
-    arrays), elementwise over the points: closed form for B ≤ 2 (a batched
-    LAPACK call costs ~1 µs per matrix, the bulk of an evaluation)."""
+    arrays), elementwise over the points: closed form (the adjugate) for
+    B ≤ 3 (a batched LAPACK call costs ~1 µs per matrix, the bulk of an
+    evaluation: 0.32 s for a three-bearing model of 345,000 points)."""
     B = len(A)
     if B == 1:
         return [[1 / A[0][0]]]
@@ -207,5 +230,12 @@ def _inverse(A):
         (a, b), (c, d) = A
         det = a * d - b * c
         return [[d / det, -b / det], [-c / det, a / det]]
+    if B == 3:
+        (a, b, c), (d, e, f), (g, h, i) = A
+        co = [[e * i - f * h, c * h - b * i, b * f - c * e],      # the adjugate: cofactors, transposed
+              [f * g - d * i, a * i - c * g, c * d - a * f],
+              [d * h - e * g, b * g - a * h, a * e - b * d]]
+        inv_det = 1 / (a * co[0][0] + b * co[1][0] + c * co[2][0])
+        return [[x * inv_det for x in row] for row in co]
     M = np.linalg.inv(np.moveaxis(np.array(A), (0, 1), (-2, -1)))
     return [[M[..., i, j] for j in range(B)] for i in range(B)]
