@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import statistics
 import subprocess
 import time
 
@@ -44,6 +45,16 @@ def burst(node, cli, vals, changes, gap):
         rclpy.spin_once(node, timeout_sec=0.05)
     return {"changes": changes, "gap_s": gap, "late_ticks": int(vals["late_ticks"]) - late0,
             "answered_in_s": answered, "bearing_swap_ms": float(vals.get("bearing_swap_ms", "nan"))}
+
+
+def quiet(node, vals, seconds):
+    """Late ticks over ``seconds`` without a change: the machine's own rate,
+    beside which a burst's count is read."""
+    late0 = int(vals["late_ticks"])
+    end = time.monotonic() + seconds + 2.5            # and the next diagnostics, as a burst waits
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return {"changes": 0, "seconds": seconds, "late_ticks": int(vals["late_ticks"]) - late0}
 
 
 def storm(node, cli, n=200, seconds=2.0, invalid_every=10):
@@ -98,11 +109,20 @@ def main():
     end = time.monotonic() + 5
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
-    res = {"date": time.strftime("%Y-%m-%d"), "runs": [burst(node, cli, vals, 10, 0.5),
-                                                       burst(node, cli, vals, 10, 0.3),
-                                                       burst(node, cli, vals, 50, 0.1)]}
+    res = {"date": time.strftime("%Y-%m-%d"), "runs": [burst(node, cli, vals, 10, 0.5)]}
+    # the issue's case, three times, each beside a quiet window of the same length
+    tens, quiets = [], []
+    for _ in range(3):
+        tens.append(burst(node, cli, vals, 10, 0.3))
+        quiets.append(quiet(node, vals, tens[-1]["answered_in_s"]))
+    res["runs"] += tens + [burst(node, cli, vals, 50, 0.1)]
+    res["ten_at_0.3s"] = {"late_ticks": [r["late_ticks"] for r in tens],
+                          "quiet_late_ticks": [q["late_ticks"] for q in quiets],
+                          "median": statistics.median(r["late_ticks"] for r in tens),
+                          "quiet_median": statistics.median(q["late_ticks"] for q in quiets)}
     for r in res["runs"]:
         print(json.dumps(r), flush=True)
+    print(json.dumps(res["ten_at_0.3s"]), flush=True)
     st = storm(node, cli)
     get = node.create_client(GetParameters, "/bc/shaft/get_parameters")
     assert get.wait_for_service(timeout_sec=30)

@@ -73,6 +73,14 @@ def render_substeps(sub) -> list:
     return L
 
 
+def _ten(t) -> str:
+    """The issue's case: ten changes 0.3 s apart, repeated beside quiet windows."""
+    total = max(t["late_ticks"])
+    return (f" Ten changes 0.3 s apart, {len(t['late_ticks'])} times: {', '.join(map(str, t['late_ticks']))} late "
+            f"ticks (quiet windows of the same length beside them: {', '.join(map(str, t['quiet_late_ticks']))}); "
+            f"target ≤ 1 late tick in total: {'met' if total <= 1 else 'not met'}.")
+
+
 def render_identify(r) -> list:
     draws = next(iter(r["cases"].values()))["noisy_fits"] // 2
     L = [f"Identification (`bench/bench_identify.py`, {r['date']}: 20 s chirp runs 1-200 Hz, 20 N, stepped by "
@@ -182,9 +190,10 @@ def render() -> str:
         L += [f"Live bearing changes (`bench/bench_bearing_changes.py`, {bc['date']}, default config): " + "; ".join(
             f"{r['changes']} changes {r['gap_s']:g} s apart: {r['late_ticks']} late ticks, answered in "
             f"{r['answered_in_s']:.1f} s" for r in bc["runs"]) +
-            f" (the new system, its block powers and output rows are built off the simulation thread; the "
-            f"swap holds the lock {bc['runs'][-1]['bearing_swap_ms']:.1f} ms; target ≤ 1 late tick for ten "
-            f"changes 0.3 s apart: not met)." + (
+            f" (the new system, its block powers, output rows and modal basis are built off the simulation "
+            f"thread, and the swap takes them without building: it holds the lock "
+            f"{bc['runs'][-1]['bearing_swap_ms']:.2f} ms)."
+            + (_ten(bc["ten_at_0.3s"]) if "ten_at_0.3s" in bc else "") + (
                 f" A storm of {bc['storm']['sets']} sets in {bc['storm']['over_s']:g} s from one client, each "
                 f"changing k, c, α of both bearings, every tenth with α = 1.5: {bc['storm']['answered']} answered, "
                 f"{bc['storm']['refused']} refused (expected {bc['storm']['expected_refused']}), the last answer "

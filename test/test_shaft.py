@@ -1,5 +1,6 @@
 """FE shaft, complex eigenmodes and Newmark–GL against independent references."""
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -431,23 +432,36 @@ def test_three_bearings_propagator_against_full_history_and_exact():
     assert np.max(np.abs(runs["soe", 32] - ref)) < np.max(np.abs(runs["soe", 4] - ref))
 
 
-def test_bearing_swap_with_a_prepared_propagator_equals_the_change_in_place():
-    """The node builds the new propagator off its simulation thread and swaps
-    it in: the state and history carry over exactly as with set_bearing."""
+@pytest.mark.parametrize("history", ["soe", "full"])
+def test_bearing_swap_with_a_prepared_system_equals_the_change_in_place(history):
+    """The node builds the new system off its simulation thread and swaps it
+    in (NewmarkGL.take_system): the state and history carry over exactly as
+    with set_bearing, bit for bit, for a change of every quantity of one
+    bearing and then of α alone on the other."""
     old, new = Bearing(1e4, 50.0, 0.6), Bearing(2e4, 300.0, 0.4)
+    then = Bearing(1e4, 50.0, 0.8)
     runs = []
     for swap in (False, True):
-        p = ShaftPlant(GEOM, old, old, dt=1e-3, substeps=8)
+        p = ShaftPlant(GEOM, old, old, dt=1e-3, substeps=8, history=history)
         p.seismic_start(3e-3)
         a = p.advance(150).end_displacement
         if swap:
-            prepared = p.integrator_with([new, old])          # on another thread, in the node
-            p.set_bearings([new, old], prepared)
-            assert p.integrator._prop is prepared._prop       # adopted, not rebuilt
+            prepared = p.prepare_change(SimpleNamespace(bearings=[(0, new), (GEOM.elements, old)]))
+            assert prepared[2]._modal is not None             # on another thread, in the node
+            p.apply_change(prepared)
+            assert p.integrator._prop is prepared[1]._prop    # taken, not rebuilt
+            assert p.shaft is prepared[2]                     # with its modal basis
         else:
             p.set_bearing(0, k=new.k, c=new.c, alpha=new.alpha)
-        runs.append(np.concatenate((a, p.advance(150).end_displacement)))
+        b = p.advance(150).end_displacement
+        if swap:
+            p.set_bearings([new, then], p.integrator_with([new, then]))
+        else:
+            p.set_bearing(1, alpha=then.alpha)
+        runs.append(np.concatenate((a, b, p.advance(150).end_displacement, *p.modal())))
     assert np.array_equal(runs[0], runs[1])
+    with pytest.raises(ValueError, match="other bearings"):
+        p.set_bearings([old, old], p.integrator_with([new, old]))
 
 
 def test_reading_the_state_never_changes_the_run():

@@ -187,6 +187,12 @@ class FullGLHistory:
         self.alphas[b] = alpha
         self._g[b] = gl_coefficients(alpha, self._g.shape[1])
 
+    def take_weights(self, other: "FullGLHistory") -> None:
+        """The orders of ``other`` (the stored samples kept)."""
+        for b, a in enumerate(other.alphas):
+            if a != self.alphas[b]:
+                self.set_alpha(b, a)
+
     def lagged(self) -> np.ndarray:
         """Σ_{j=1}^{n} g[j] z[n-j]  (n = samples stored; lag 1 = newest)."""
         n = self._n
@@ -249,6 +255,15 @@ class SOEHistory:
         self.alphas[b] = alpha
         self.kernels[b] = soe_kernel(alpha, *self._opts)
         self._refresh_weights()
+
+    def take_weights(self, other: "SOEHistory") -> None:
+        """The orders and weights of ``other``, a history of the same options
+        (the same window and rates): the window and tail sums kept."""
+        if other._opts != self._opts or other.alphas.size != self.alphas.size:
+            raise ValueError("take_weights: the other history has other options")
+        self.alphas = other.alphas.copy()
+        self.kernels = list(other.kernels)
+        self.g_win, self.w_soe = other.g_win, other.w_soe
 
     def lagged(self) -> np.ndarray:
         return self.lagged_of(self.W, self.S)

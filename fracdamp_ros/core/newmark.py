@@ -448,6 +448,30 @@ class NewmarkGL:
                 *(x.tobytes() for x in (self.M, self.K_struct, self.dofs, self.k, self.c, self.alpha, self.C,
                                         self.U, self.R)))
 
+    def _structure_key(self):
+        """What an integrator's system is besides its supports' parameters."""
+        return (self.history_kind, self.form, self.dt, self.substeps, sorted(self._history_opts.items()),
+                *(x.tobytes() for x in (self.M, self.K_struct, self.dofs, self.C, self.U, self.R)))
+
+    def take_system(self, other: "NewmarkGL") -> None:
+        """Every support at once as in ``other``, an integrator of the same
+        structure built and prepared elsewhere: its parameters and all that
+        is built from them (the step's matrices, the history's weights, the
+        propagator) are taken, this one's state and history kept.  The
+        same as :meth:`set_support` for each support, without building
+        anything here: the node swaps a change in between two steps."""
+        if other._structure_key() != self._structure_key():
+            raise ValueError("take_system: the other integrator is of another structure")
+        self.settle()                # a deferred block belongs to the old system
+        self.k, self.c, self.alpha = other.k.copy(), other.c.copy(), other.alpha.copy()
+        for name in ("K", "h_neg_alpha", "cbar", "Keff_inv", "KM", "KE", "KC", "KU"):
+            setattr(self, name, getattr(other, name))
+        self._KF = (None, None)
+        self._hist.take_weights(other._hist)
+        self._prop = other._prop
+        if self._prop is not None:
+            self._prop.ig = self
+
     def adopt_propagator(self, other: "NewmarkGL | None") -> None:
         """Reuse the SOE propagator of another integrator of the same system
         (a reset: new state), instead of rebuilding it."""

@@ -115,8 +115,12 @@ class _Plant:
         """Install a new integrator, reusing the old one's propagator when the
         system is unchanged, and build what its first advance needs."""
         new.adopt_propagator(getattr(self, "integrator", None))
-        new.prepare()
+        new.prepare(record_dofs=self._recorded_dofs())   # and its output rows: a first tick builds nothing
         self.integrator = new
+
+    def _recorded_dofs(self):
+        """The DOFs every advance records."""
+        return [self.end_dof]
 
     @property
     def max_energy(self) -> float:
@@ -150,7 +154,7 @@ class _Plant:
         """n steps with the held inputs: every step's end displacement and
         bearing forces, and the full state after each step number in ``at``
         (1..n, increasing)."""
-        rec = self.integrator.advance(n, self.force, self.base, record_dofs=[self.end_dof], at=at)
+        rec = self.integrator.advance(n, self.force, self.base, record_dofs=self._recorded_dofs(), at=at)
         N = self.integrator.N
         return Advance(rec.t, rec.u[:, 0], rec.support_force, rec.states[:, :N], rec.states[:, N:])
 
@@ -235,34 +239,60 @@ class ShaftPlant(_Plant):
         bearings[j] = replace(bearings[j], **changes)
         self.set_bearings(bearings)
 
-    def integrator_with(self, bearings) -> NewmarkGL:
-        """A prepared integrator of this shaft with other ``bearings`` (one
-        Bearing per bearing, in order), built without touching the plant:
-        what :meth:`set_bearings` adopts, so that the expensive build (the
-        composed propagator) can run on another thread."""
-        ig = self._integrator(Shaft(self.shaft.geom, bearings=list(zip(self.shaft.bearing_nodes, bearings))))
-        ig.prepare(record_dofs=[self.end_dof])        # the rows advance() asks for, built here too
+    def shaft_with(self, bearings) -> Shaft:
+        """This shaft with other ``bearings`` (one Bearing per bearing, in
+        order), its undamped modal basis (the modal topic's) computed: built
+        without touching the plant."""
+        shaft = self.shaft
+        for j, (old, b) in enumerate(zip(shaft.bearings, bearings)):
+            changes = {q: getattr(b, q) for q in ("k", "c", "alpha") if getattr(b, q) != getattr(old, q)}
+            if changes:         # only what changed: a new k alone invalidates the modal basis
+                shaft = shaft.with_bearing(j, **changes)
+        shaft.undamped_modes()
+        return shaft
+
+    def integrator_with(self, bearings, shaft: Shaft | None = None) -> NewmarkGL:
+        """A prepared integrator of this shaft with other ``bearings`` (of
+        ``shaft``, when given, from :meth:`shaft_with`), built without
+        touching the plant: what :meth:`set_bearings` adopts, so that the
+        expensive build (the composed propagator) can run on another thread."""
+        if shaft is None:
+            shaft = Shaft(self.shaft.geom, bearings=list(zip(self.shaft.bearing_nodes, bearings)))
+        ig = self._integrator(shaft)
+        ig.prepare(record_dofs=self._recorded_dofs())   # the rows advance() asks for, built here too
         return ig
 
-    def set_bearings(self, bearings, prepared: NewmarkGL | None = None) -> None:
+    def set_bearings(self, bearings, prepared: NewmarkGL | None = None, shaft: Shaft | None = None) -> None:
         """Change every bearing at once (state and history kept, as
         :meth:`set_bearing`); with ``prepared`` (from :meth:`integrator_with`
-        for the same bearings) its propagator is taken instead of built."""
+        for the same bearings) its system (matrices, history weights,
+        propagator) is taken instead of built, and with ``shaft`` (from
+        :meth:`shaft_with`) its modal basis: a swap of ~0.2 ms."""
+        if shaft is not None:
+            if [(b.k, b.c, b.alpha) for b in bearings] != [(b.k, b.c, b.alpha) for b in shaft.bearings]:
+                raise ValueError("set_bearings: the prepared shaft is of other bearings")
+            self.shaft = shaft
         for j, (old, b) in enumerate(zip(self.shaft.bearings, bearings)):
             changes = {q: getattr(b, q) for q in ("k", "c", "alpha") if getattr(b, q) != getattr(old, q)}
             if changes:         # only what changed: a new k alone invalidates the modal basis
                 self.shaft = self.shaft.with_bearing(j, **changes)
-                self.integrator.set_support(j, **changes)
-        self.integrator.adopt_propagator(prepared)
+                if prepared is None:
+                    self.integrator.set_support(j, **changes)
+        if prepared is not None:             # everything built already: taken, nothing built here
+            if [(b.k, b.c, b.alpha) for b in bearings] != list(zip(prepared.k, prepared.c, prepared.alpha)):
+                raise ValueError("set_bearings: the prepared integrator is of other bearings")
+            self.integrator.take_system(prepared)
         self.integrator.prepare()            # a no-op when the prepared propagator was taken
 
     # -- a change of parameters, as the node makes it ------------------------
     def prepare_change(self, cfg):
         """What :meth:`apply_change` needs to take ``cfg``'s bearings (a
         ``params.PlantConfig``): built without touching the plant, so that
-        the expensive part can run on another thread."""
+        the expensive part (the propagator, the modal basis) runs on another
+        thread and the swap builds nothing."""
         bearings = [b for _n, b in cfg.bearings]
-        return bearings, self.integrator_with(bearings)
+        shaft = self.shaft_with(bearings)
+        return bearings, self.integrator_with(bearings, shaft), shaft
 
     def apply_change(self, prepared) -> None:
         self.set_bearings(*prepared)

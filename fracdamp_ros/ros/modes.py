@@ -54,6 +54,11 @@ class Computations:
         self._modes_in = node.create_guard_condition(lambda: None)
         self.modes = LatestJob(self._solve_modes, self._modes_solved, on_ready=self._modes_in.trigger, name="modes")
         self.system = LatestJob(self._build_system, self._system_built, name="system")
+        try:        # the BLAS libraries found once: a scan reads /proc/self/maps holding the interpreter ~10 ms
+            from threadpoolctl import ThreadpoolController
+            self._blas = ThreadpoolController()
+        except ImportError:
+            self._blas = None
 
     def start(self) -> None:
         """The poles, and the first modes before the clock starts."""
@@ -124,12 +129,10 @@ class Computations:
     def _build_system(self, cfg):        # on the system thread
         # One BLAS thread while it builds: a second one would take the core
         # the simulation runs on (10 bearing changes cost 22 late ticks with
-        # two BLAS threads, 10 with one), for the ~0.1 s of the build only.
-        try:
-            from threadpoolctl import threadpool_limits
-        except ImportError:                      # optional: then the build shares the cores
+        # two BLAS threads, 10 with one), for the ~0.2 s of the build only.
+        if self._blas is None:                   # threadpoolctl is optional: then the build shares the cores
             return self.sim.plant.prepare_change(cfg)
-        with threadpool_limits(limits=1, user_api="blas"):
+        with self._blas.limit(limits=1, user_api="blas"):
             return self.sim.plant.prepare_change(cfg)
 
     def _system_built(self, gen, prepared, err):   # on the system thread
