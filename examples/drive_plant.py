@@ -52,6 +52,7 @@ def main():
     modes = json.loads(call(node, node.create_client(Trigger, "compute_eigenmodes"), Trigger.Request()).message)
     for m in modes["modes"][:3]:
         print(f"mode {m['mode']}: {m['frequency_hz']:.3f} Hz, loss factor {m['loss_factor']:.4f}")
+    rclpy.get_global_executor().shutdown()   # a wait it stopped in may hold the node's entities
     node.destroy_node()
     rclpy.shutdown()
 

@@ -96,6 +96,7 @@ def main(argv=None):
             break                                  # the plant finished
     if not math.isnan(seen["peak_speed"]):
         print(f"peak reading {seen['peak'] * 1e6:.2f} µm at {seen['peak_speed']:.1f} rad/s")
+    rclpy.get_global_executor().shutdown()   # a wait it stopped in may hold the node's entities
     node.destroy_node()
     rclpy.shutdown()
 

@@ -86,6 +86,8 @@ def main(args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if rclpy.ok():
+            rclpy.get_global_executor().shutdown()   # a wait it stopped in may hold the node's entities
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

@@ -187,6 +187,8 @@ def main(args=None):
         pass
     finally:
         if node is not None:
+            if rclpy.ok():     # its wait may hold the node's entities (see shaft_node.serve)
+                rclpy.get_global_executor().shutdown()
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

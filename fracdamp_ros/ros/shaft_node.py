@@ -287,18 +287,22 @@ class ShaftNode(Node):
         self.finished = self.plant.finished
 
 
+TEARDOWN_S = 20.0     # the longest a node's teardown may take once its recording is finished
+
+
 def serve(name: str, make, start, finish, args=None) -> int:
     """The process of a plant node: ``make()`` the node (StartupError: exit
     2 with the message), ``start(node)``, spin until a signal (SIGINT,
     SIGTERM, SIGHUP: a closed terminal must still finish the MCAP) or the
     run's end, then ``finish(node)`` in any case."""
+    import faulthandler
     import sys
     # Three threads share the GIL (executor, simulation, MCAP writer); with
     # the default 5 ms switch interval the simulation thread, woken by its
     # tick or an input, could wait up to 5 ms for the writer to let it run.
     sys.setswitchinterval(1e-4)
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    node = None
+    node = executor = None
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, lambda signum, frame: stop.set())
@@ -315,11 +319,19 @@ def serve(name: str, make, start, finish, args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()      # before the node: its wait may still hold the node's entities
         if node is not None:
-            finish(node)
+            finish(node)             # the MCAP file is finished: nothing recorded can be lost from here
+            # Once, at the end of a follow run on a loaded machine, destroy_node
+            # never returned (100 % CPU inside rclpy, holding the interpreter);
+            # then the process ends after TEARDOWN_S with every thread's stack
+            # on stderr and exit status 1, instead of never ending.
+            faulthandler.dump_traceback_later(TEARDOWN_S, exit=True)
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return 0
 
 
