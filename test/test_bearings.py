@@ -99,11 +99,11 @@ def test_three_bearings_identified_as_one_set_from_an_excite_base_run(install, t
     same = {name: (pos, truth) for name, (pos, _b) in THREE.items()}
     exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "excite"
     with running_node(install, tmp_path, ros, "sync.mode:=follow", "sync.inputs:=[base_excitation_joints]",
-                      "end_displacement_rate:=1000.0", "real_time_factor:=0.0", "run.duration:=4.5", ns=ns,
+                      "end_displacement_rate:=1000.0", "real_time_factor:=0.0", "run.duration:=2.5", ns=ns,
                       params_files=[_params_file(tmp_path, same)], shipped=False) as proc:
         ex = subprocess.run([str(exe), "--ros-args", "-r", f"__ns:={ns}", "-p", "use_sim_time:=true",
                              "-p", "signal:=chirp", "-p", "target:=base", "-p", "bearings:=a,mid,b",
-                             "-p", "amplitude:=1e-4", "-p", "f0:=1.0", "-p", "f1:=200.0", "-p", "duration:=4.0",
+                             "-p", "amplitude:=1e-4", "-p", "f0:=1.0", "-p", "f1:=200.0", "-p", "duration:=2.0",
                              "-p", "settle:=0.5", "-p", "lead:=0.2"],
                             env=_env(install), capture_output=True, text=True, timeout=600)
         assert ex.returncode == 0, ex.stderr

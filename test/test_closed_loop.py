@@ -145,11 +145,13 @@ def test_a_1khz_command_stream_loses_nothing(install, tmp_path, ros):
 
 def test_excite_refuses_bad_parameters_with_a_message(install):
     exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "excite"
-    for bad, word in (("amplitude:=abc", "amplitude"), ("signal:=bogus", "signal"), ("rate:=-5.0", "rate"),
-                      ("node:=1.5", "node")):
-        r = subprocess.run([str(exe), "--ros-args", "-p", bad], env=_env(install), capture_output=True,
-                           text=True, timeout=120)
-        assert r.returncode == 2 and word in r.stderr and "Traceback" not in r.stderr, (bad, r.stderr)
+    cases = (("amplitude:=abc", "amplitude"), ("signal:=bogus", "signal"), ("rate:=-5.0", "rate"),
+             ("node:=1.5", "node"))
+    procs = [subprocess.Popen([str(exe), "--ros-args", "-p", bad], env=_env(install), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for bad, _word in cases]   # side by side
+    for (bad, word), p in zip(cases, procs):
+        _out, err = p.communicate(timeout=120)
+        assert p.returncode == 2 and word in err and "Traceback" not in err, (bad, err)
 
 
 def test_excite_publishes_the_requested_signal_at_its_stamps(install, tmp_path, ros):
