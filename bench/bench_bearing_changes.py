@@ -26,6 +26,12 @@ import rclpy  # noqa: E402
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+def spin_for(node, seconds, step=0.05):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=step)
+
+
 def burst(node, cli, vals, changes, gap):
     late0 = int(vals["late_ticks"])
     t0 = time.monotonic()
@@ -36,13 +42,9 @@ def burst(node, cli, vals, changes, gap):
         f = cli.call_async(req)
         while not f.done():
             rclpy.spin_once(node, timeout_sec=0.01)
-        end = time.monotonic() + gap
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.01)
+        spin_for(node, gap, 0.01)
     answered = time.monotonic() - t0
-    end = time.monotonic() + 2.5                     # the next diagnostics
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+    spin_for(node, 2.5)                     # the next diagnostics
     return {"changes": changes, "gap_s": gap, "late_ticks": int(vals["late_ticks"]) - late0,
             "answered_in_s": answered, "bearing_swap_ms": float(vals.get("bearing_swap_ms", "nan"))}
 
@@ -51,9 +53,7 @@ def quiet(node, vals, seconds):
     """Late ticks over ``seconds`` without a change: the machine's own rate,
     beside which a burst's count is read."""
     late0 = int(vals["late_ticks"])
-    end = time.monotonic() + seconds + 2.5            # and the next diagnostics, as a burst waits
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+    spin_for(node, seconds + 2.5)            # and the next diagnostics, as a burst waits
     return {"changes": 0, "seconds": seconds, "late_ticks": int(vals["late_ticks"]) - late0}
 
 
@@ -106,9 +106,7 @@ def main():
     cli = node.create_client(SetParameters, "/bc/shaft/set_parameters",
                              qos_profile=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     assert cli.wait_for_service(timeout_sec=30)
-    end = time.monotonic() + 5
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+    spin_for(node, 5)
     res = {"date": time.strftime("%Y-%m-%d"), "runs": [burst(node, cli, vals, 10, 0.5)]}
     # the issue's case, three times, each beside a quiet window of the same length
     tens, quiets = [], []
@@ -131,9 +129,7 @@ def main():
         rclpy.spin_once(node, timeout_sec=0.01)
     st["final_alpha"] = [v.double_value for v in f.result().values]
     late0 = int(vals["late_ticks"])
-    end = time.monotonic() + 2.5
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+    spin_for(node, 2.5)
     st["late_ticks_after"] = int(vals["late_ticks"]) - late0
     res["storm"] = st
     print(json.dumps(st), flush=True)

@@ -1,10 +1,8 @@
 """The identification runs the tests record: three rigs, a chirp from
 `excite` on the plant's clock, the plant in ``sync.mode: follow`` (sim
 time), so that every run is the same on any machine, however busy."""
-import subprocess
-
 import numpy as np
-from rosutil import _env, _stop, _wait_up, start_node
+from rosutil import follow_runs
 from rosutil import recorded as messages_of
 
 from fracdamp_ros.core.shaft import ShaftGeometry
@@ -30,36 +28,16 @@ def record_runs(install, tmp_path_factory, ros, names):
     side by side in their own namespaces: a chirp 1-200 Hz, 20 N (its length
     in CASES), by `excite` on the plant's clock, then 1 s of rest; the plants follow its stamps (sim
     time) and stop themselves at the end."""
-    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "excite"
-    procs, dirs = {}, {}
-    try:
-        for name in names:
-            left, right, _node, chirp_s = CASES[name]
-            d = tmp_path_factory.mktemp(name)
-            dirs[name] = d
-            params = ["end_displacement_rate:=1000.0", "sync.mode:=follow", "real_time_factor:=0.0",
-                      f"run.duration:={chirp_s + SETTLE_S}"] + [
-                f"bearing_{side}.{q}:={float(v)}" for side, b in (("left", left), ("right", right))
-                for q, v in zip(("k", "c", "alpha"), b)]
-            # one clock per plant and its excite (three sim-time clocks in one domain would mix)
-            procs[name] = start_node(install, d, *params, ns=f"/{name}", remaps=[f"/clock:=/{name}/clock"])
-        for name in names:
-            _wait_up(ros, f"/{name}")
-        excites = [subprocess.Popen([str(exe), "--ros-args", "-r", f"__ns:=/{name}", "-r", f"/clock:=/{name}/clock",
-                                     "-p", "use_sim_time:=true",
-                                     "-p", "signal:=chirp", "-p", f"node:={node}", "-p", "amplitude:=20.0",
-                                     "-p", "f0:=1.0", "-p", "f1:=200.0", "-p", f"duration:={CASES[name][3]}",
-                                     "-p", f"settle:={SETTLE_S}", "-p", "lead:=0.2"],
-                                    env=_env(install), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-                   for name, node in ((n, CASES[n][2]) for n in names)]
-        for e in excites:     # a deadline only a hang reaches
-            assert e.wait(timeout=600) == 0, e.stderr.read()
-        for p in procs.values():
-            p.wait(timeout=600)       # the plants stop at run.duration
-    finally:
-        rcs = {name: _stop(p) for name, p in procs.items()}
-    assert all(rc == 0 for rc in rcs.values()), rcs
-    files = {name: next(d.glob("*.mcap")) for name, d in dirs.items()}
+    runs = []
+    for name in names:
+        left, right, node, chirp_s = CASES[name]
+        plant = ["end_displacement_rate:=1000.0", f"run.duration:={chirp_s + SETTLE_S}"] + [
+            f"bearing_{side}.{q}:={float(v)}" for side, b in (("left", left), ("right", right))
+            for q, v in zip(("k", "c", "alpha"), b)]
+        excite = ["signal:=chirp", f"node:={node}", "amplitude:=20.0", "f0:=1.0", "f1:=200.0",
+                  f"duration:={chirp_s}", f"settle:={SETTLE_S}", "lead:=0.2"]
+        runs.append((tmp_path_factory.mktemp(name), f"/{name}", plant, excite))
+    files = dict(zip(names, follow_runs(install, ros, runs)))
     for name, f in files.items():         # each one complete: every force of the chirp and its rest
         assert len(messages_of(f, "force")) == int(CASES[name][3] * 1000) + int(SETTLE_S * 1000) + 1, name
     return files

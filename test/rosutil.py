@@ -107,6 +107,35 @@ def _stop(proc, sig=signal.SIGTERM):
     return proc.wait(timeout=20)
 
 
+def follow_runs(install, ros, runs, timeout=600):
+    """Follow plants in sim time (``sync.mode: follow``), each driven by its
+    `excite` in sim time, side by side, each pair on a clock of its own
+    (/clock remapped into its namespace: sim-time clocks in one domain would
+    mix); the plants stop themselves at run.duration.  ``runs``: (directory,
+    namespace, plant parameters, excite parameters) each; returns their
+    MCAP files.  ``timeout``: a deadline only a hang reaches."""
+    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "excite"
+    procs = []
+    try:
+        for d, ns, plant, _excite in runs:
+            procs.append(start_node(install, d, "sync.mode:=follow", "real_time_factor:=0.0", *plant, ns=ns,
+                                    remaps=[f"/clock:={ns}/clock"]))
+        for p, (_d, ns, _plant, _excite) in zip(procs, runs):
+            _wait_up(ros, ns, p)
+        excites = [subprocess.Popen([str(exe), "--ros-args", "-r", f"__ns:={ns}", "-r", f"/clock:={ns}/clock",
+                                     "-p", "use_sim_time:=true"] + [a for x in excite for a in ("-p", x)],
+                                    env=_env(install), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                   for _d, ns, _plant, excite in runs]
+        for e in excites:
+            assert e.wait(timeout=timeout) == 0, e.stderr.read()
+        for p in procs:
+            p.wait(timeout=timeout)
+    finally:
+        rcs = [_stop(p) for p in procs]
+    assert rcs == [0] * len(procs), rcs
+    return [next(d.glob("*.mcap")) for d, _ns, _plant, _excite in runs]
+
+
 def step_response(ros, ns, frame_id, force, n):
     """Send a held force to the plant in ``ns`` and return its end
     displacement at each of the n steps from the first one that saw it, as

@@ -3,7 +3,6 @@ the sample at t = 0 and late inputs: the installed plant over DDS."""
 import json
 import os
 import signal
-import subprocess
 import time
 
 import numpy as np
@@ -12,7 +11,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rosutil import Diag, _env, _stop, _wait_up, recorded, running_node, spin_until, stamp, start_node  # noqa: E402
+from rosutil import Diag, follow_runs, recorded, running_node, spin_until, stamp  # noqa: E402
 
 from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS  # noqa: E402
 from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
@@ -50,33 +49,6 @@ def test_a_lockstep_answer_stamped_ahead_releases_nothing(install, tmp_path, ros
     assert max(ends) == 1_000_000, f"samples released without an answer, up to {max(ends) * 1e-9:.3f} s"
 
 
-def _follow_runs(install, dirs, ros, nss):
-    """Follow plants in sim time, each driven by its excite (sim time too),
-    side by side, each on a clock of its own (/clock remapped into its
-    namespace): 0.5 s of a chirp at 1 kHz; the plants stop themselves at
-    run.duration."""
-    exe = install / "fracdamp_ros" / "lib" / "fracdamp_ros" / "excite"
-    procs = [start_node(install, d, "sync.mode:=follow", "end_displacement_rate:=1000.0", "real_time_factor:=0.0",
-                        "run.duration:=0.5", ns=ns, remaps=[f"/clock:={ns}/clock"]) for d, ns in zip(dirs, nss)]
-    try:
-        for p, ns in zip(procs, nss):
-            _wait_up(ros, ns, p)
-        excites = [subprocess.Popen([str(exe), "--ros-args", "-r", f"__ns:={ns}", "-r", f"/clock:={ns}/clock",
-                                     "-p", "use_sim_time:=true", "-p", "signal:=chirp", "-p", "node:=30",
-                                     "-p", "amplitude:=20.0", "-p", "f0:=2.0", "-p", "f1:=100.0",
-                                     "-p", "duration:=0.5"],
-                                    env=_env(install), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-                   for ns in nss]
-        for e in excites:                           # a deadline only a hang reaches
-            assert e.wait(timeout=120) == 0, e.stderr.read()
-        for p in procs:
-            p.wait(timeout=120)                     # the plants stop at run.duration
-    finally:
-        rcs = [_stop(p) for p in procs]
-    assert rcs == [0] * len(procs), rcs
-    return [next(d.glob("*.mcap")) for d in dirs]
-
-
 # channels whose content depends on the wall clock (what crosses them, or when)
 WALL = ("/diagnostics", "/markers", "/parameter_events")
 
@@ -102,7 +74,10 @@ def _content(path, ns):
 def test_a_follow_run_repeats_and_equals_the_library(install, tmp_path, ros):
     for tag in ("a", "b"):
         (tmp_path / tag).mkdir()
-    files = _follow_runs(install, [tmp_path / "a", tmp_path / "b"], ros, ["/followa", "/followb"])
+    plant = ["end_displacement_rate:=1000.0", "run.duration:=0.5"]
+    excite = ["signal:=chirp", "node:=30", "amplitude:=20.0", "f0:=2.0", "f1:=100.0", "duration:=0.5"]
+    files = follow_runs(install, ros, [(tmp_path / tag, f"/follow{tag}", plant, excite) for tag in "ab"],
+                        timeout=120)
     a, b = (_content(f, f"/follow{tag}") for f, tag in zip(files, "ab"))
     assert len(a) > 1000 and a == b, "two follow runs recorded different outputs"
     _tau, force = samples("chirp", 1000.0, 0.5, amplitude=20.0, f0=2.0, f1=100.0)

@@ -193,18 +193,20 @@ class NewmarkGL:
         self._init_state(u0, v0, F0, y0)
 
     # ------------------------------------------------------------------ setup
+    # what _rebuild_matrices builds from the parameters (take_system takes them whole)
+    _DERIVED = ("K", "h_neg_alpha", "cbar", "Keff_inv", "KM", "KE", "KC", "KU")
+
     def _rebuild_matrices(self):
-        self.K = self.K_struct + (self.E * self.k) @ self.E.T
-        self.h_neg_alpha = self.h ** (-self.alpha)     # h^(-α) per support (h = Δt without substeps)
-        self.cbar = self.c * self.h ** (1.0 - self.alpha)   # (21)
+        K = self.K_struct + (self.E * self.k) @ self.E.T
+        cbar = self.c * self.h ** (1.0 - self.alpha)   # (21)
         a0, a1 = self._coef[0], self._coef[1]
-        Keff = self.K + a0 * self.M + a1 * (self.C + (self.E * self.cbar) @ self.E.T)
-        self.Keff_inv = np.linalg.inv(Keff)
+        Keff_inv = np.linalg.inv(K + a0 * self.M + a1 * (self.C + (self.E * cbar) @ self.E.T))
         # the solve of a step, folded into products: u1 = K⁻¹F + K⁻¹M p + K⁻¹E s (+ K⁻¹C q + K⁻¹U p)
-        self.KM = self.Keff_inv @ self.M
-        self.KE = self.Keff_inv @ self.E
-        self.KC = self.Keff_inv @ self.C if self.C.any() else None
-        self.KU = self.Keff_inv @ self.U
+        derived = {"K": K, "h_neg_alpha": self.h ** (-self.alpha),     # h^(-α) per support (h = Δt without substeps)
+                   "cbar": cbar, "Keff_inv": Keff_inv, "KM": Keff_inv @ self.M, "KE": Keff_inv @ self.E,
+                   "KC": Keff_inv @ self.C if self.C.any() else None, "KU": Keff_inv @ self.U}
+        assert tuple(derived) == self._DERIVED
+        self.__dict__.update(derived)
         self._KF = (None, None)          # (F, K⁻¹F) of the last held force
         self._prop = None
 
@@ -464,7 +466,7 @@ class NewmarkGL:
             raise ValueError("take_system: the other integrator is of another structure")
         self.settle()                # a deferred block belongs to the old system
         self.k, self.c, self.alpha = other.k.copy(), other.c.copy(), other.alpha.copy()
-        for name in ("K", "h_neg_alpha", "cbar", "Keff_inv", "KM", "KE", "KC", "KU"):
+        for name in self._DERIVED:
             setattr(self, name, getattr(other, name))
         self._KF = (None, None)
         self._hist.take_weights(other._hist)

@@ -115,12 +115,8 @@ class _Plant:
         """Install a new integrator, reusing the old one's propagator when the
         system is unchanged, and build what its first advance needs."""
         new.adopt_propagator(getattr(self, "integrator", None))
-        new.prepare(record_dofs=self._recorded_dofs())   # and its output rows: a first tick builds nothing
+        new.prepare(record_dofs=[self.end_dof])   # and the output rows advance() records: a first tick builds nothing
         self.integrator = new
-
-    def _recorded_dofs(self):
-        """The DOFs every advance records."""
-        return [self.end_dof]
 
     @property
     def max_energy(self) -> float:
@@ -154,7 +150,7 @@ class _Plant:
         """n steps with the held inputs: every step's end displacement and
         bearing forces, and the full state after each step number in ``at``
         (1..n, increasing)."""
-        rec = self.integrator.advance(n, self.force, self.base, record_dofs=self._recorded_dofs(), at=at)
+        rec = self.integrator.advance(n, self.force, self.base, record_dofs=[self.end_dof], at=at)
         N = self.integrator.N
         return Advance(rec.t, rec.u[:, 0], rec.support_force, rec.states[:, :N], rec.states[:, N:])
 
@@ -239,16 +235,24 @@ class ShaftPlant(_Plant):
         bearings[j] = replace(bearings[j], **changes)
         self.set_bearings(bearings)
 
-    def shaft_with(self, bearings) -> Shaft:
-        """This shaft with other ``bearings`` (one Bearing per bearing, in
-        order), its undamped modal basis (the modal topic's) computed: built
-        without touching the plant."""
-        shaft = self.shaft
+    @staticmethod
+    def _changes(shaft: Shaft, bearings):
+        """(j, {quantity: new value}) for each bearing of ``shaft`` that
+        ``bearings`` (one Bearing per bearing, in order) changes."""
         for j, (old, b) in enumerate(zip(shaft.bearings, bearings)):
             changes = {q: getattr(b, q) for q in ("k", "c", "alpha") if getattr(b, q) != getattr(old, q)}
-            if changes:         # only what changed: a new k alone invalidates the modal basis
-                shaft = shaft.with_bearing(j, **changes)
-        shaft.undamped_modes()
+            if changes:
+                yield j, changes
+
+    def shaft_with(self, bearings, modal: bool = True) -> Shaft:
+        """This shaft with other ``bearings``, built without touching the
+        plant; with ``modal`` its undamped modal basis (the modal topic's)
+        computed too (a new k alone invalidates it)."""
+        shaft = self.shaft
+        for j, changes in self._changes(shaft, bearings):
+            shaft = shaft.with_bearing(j, **changes)
+        if modal:
+            shaft.undamped_modes()
         return shaft
 
     def integrator_with(self, bearings, shaft: Shaft | None = None) -> NewmarkGL:
@@ -256,10 +260,8 @@ class ShaftPlant(_Plant):
         ``shaft``, when given, from :meth:`shaft_with`), built without
         touching the plant: what :meth:`set_bearings` adopts, so that the
         expensive build (the composed propagator) can run on another thread."""
-        if shaft is None:
-            shaft = Shaft(self.shaft.geom, bearings=list(zip(self.shaft.bearing_nodes, bearings)))
-        ig = self._integrator(shaft)
-        ig.prepare(record_dofs=self._recorded_dofs())   # the rows advance() asks for, built here too
+        ig = self._integrator(self.shaft_with(bearings, modal=False) if shaft is None else shaft)
+        ig.prepare(record_dofs=[self.end_dof])        # the rows advance() asks for, built here too
         return ig
 
     def set_bearings(self, bearings, prepared: NewmarkGL | None = None, shaft: Shaft | None = None) -> None:
@@ -268,20 +270,17 @@ class ShaftPlant(_Plant):
         for the same bearings) its system (matrices, history weights,
         propagator) is taken instead of built, and with ``shaft`` (from
         :meth:`shaft_with`) its modal basis: a swap of ~0.2 ms."""
-        if shaft is not None:
-            if [(b.k, b.c, b.alpha) for b in bearings] != [(b.k, b.c, b.alpha) for b in shaft.bearings]:
-                raise ValueError("set_bearings: the prepared shaft is of other bearings")
-            self.shaft = shaft
-        for j, (old, b) in enumerate(zip(self.shaft.bearings, bearings)):
-            changes = {q: getattr(b, q) for q in ("k", "c", "alpha") if getattr(b, q) != getattr(old, q)}
-            if changes:         # only what changed: a new k alone invalidates the modal basis
-                self.shaft = self.shaft.with_bearing(j, **changes)
-                if prepared is None:
-                    self.integrator.set_support(j, **changes)
-        if prepared is not None:             # everything built already: taken, nothing built here
-            if [(b.k, b.c, b.alpha) for b in bearings] != list(zip(prepared.k, prepared.c, prepared.alpha)):
-                raise ValueError("set_bearings: the prepared integrator is of other bearings")
+        values = [(b.k, b.c, b.alpha) for b in bearings]
+        if shaft is not None and values != [(b.k, b.c, b.alpha) for b in shaft.bearings]:
+            raise ValueError("set_bearings: the prepared shaft is of other bearings")
+        if prepared is not None and values != list(zip(prepared.k, prepared.c, prepared.alpha)):
+            raise ValueError("set_bearings: the prepared integrator is of other bearings")
+        if prepared is None:
+            for j, changes in self._changes(self.shaft, bearings):
+                self.integrator.set_support(j, **changes)
+        else:                                # everything built already: taken, nothing built here
             self.integrator.take_system(prepared)
+        self.shaft = self.shaft_with(bearings, modal=False) if shaft is None else shaft
         self.integrator.prepare()            # a no-op when the prepared propagator was taken
 
     # -- a change of parameters, as the node makes it ------------------------

@@ -165,11 +165,12 @@ class SteppedResponse:
         (channels, bins); with ``derivatives`` also ∂H_Δ/∂(k_j, c_j, α_j):
         (channels, 3B, bins), in the order k_0, c_0, α_0, k_1, ..."""
         sup = self._supports(k, c, alpha, derivatives)
-        lam, lam_y = [], {}
-        for j, (kj, cj, Du, _Dy, _dD) in enumerate(sup):
-            same = next((i for i in range(j) if sup[i][0] == kj and sup[i][1] == cj and sup[i][2] is Du),
-                        None)                           # a bearing like an earlier one (one set): its Λu again
-            lam.append(lam[same] if same is not None else kj + cj * Du)
+        lam, lam_of, lam_y = [], {}, {}
+        for kj, cj, Du, _Dy, _dD in sup:
+            key = (kj, cj, id(Du))         # D_u is one array per α (_operators): one set forms Λu once
+            if key not in lam_of:
+                lam_of[key] = kj + cj * Du
+            lam.append(lam_of[key])
         G_oE, G_EE, G_Ei, G_oi = self._receptances(lam)
         C = len(self.inputs)
         H = np.empty((C, self.omega.size), complex)
