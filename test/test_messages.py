@@ -132,3 +132,8 @@ def test_shaft_markers_equal_the_message_built_from_objects():
         assert line.scale.x == 0.04 and line.ns == "shaft"
         assert [m.pose.position.x for m in arr.markers[1:]] == [0.0, 1.0]
         assert arr.markers[1].pose.position.y == -2.5 * 0.04 and arr.markers[2].scale.z == 0.08
+    u = np.zeros(2 * x.size)
+    for peak, scale in ((0.05 * 3.1, 0.1 / (0.05 * 3.1)), (1e-5, 100.0)):    # magnified to 0.1 m, at most 100x
+        u[0::2] = y / np.max(np.abs(y)) * peak
+        line = deserialize_message(mk.drawing(STAMPS[0], u, 0.1).data, MarkerArray).markers[0]
+        assert np.allclose([p.y for p in line.points], u[0::2] * scale, rtol=1e-15, atol=0)

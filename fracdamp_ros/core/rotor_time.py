@@ -156,25 +156,24 @@ class LiveSpeed:
             self.command_speed(t, self.target)
 
     def speed(self, t: float) -> float:
-        return self.w0 + self.a * (min(max(t, self.t0), self.t1) - self.t0)
+        return float(self.speeds(t))
 
     def accel(self, t: float) -> float:
         return self.a if self.t0 <= t < self.t1 else 0.0
 
     def angle(self, t: float) -> float:
-        tau = min(max(t, self.t0), self.t1) - self.t0
-        phi = self.phi0 + self.w0 * tau + 0.5 * self.a * tau * tau
-        return phi + self.speed(t) * max(t - self.t1, 0.0) + self.w0 * min(t - self.t0, 0.0)
+        return float(self.angles(t))
 
     def constant_over(self, t0: float, t1: float) -> bool:
         return self.a == 0.0 or t0 >= self.t1
 
-    def speeds(self, t: np.ndarray) -> np.ndarray:
-        """:meth:`speed` at many times (from the newest command on)."""
+    def speeds(self, t) -> np.ndarray:
+        """Ω at one time or many (from the newest command on)."""
         return self.w0 + self.a * (np.clip(t, self.t0, self.t1) - self.t0)
 
-    def angles(self, t: np.ndarray) -> np.ndarray:
-        """:meth:`angle` at many times (from the newest command on)."""
+    def angles(self, t) -> np.ndarray:
+        """φ at one time or many (from the newest command on): the ramp's
+        integral, then the speed it ends at."""
         tau = np.clip(t, self.t0, self.t1) - self.t0
         w1 = self.w0 + self.a * (self.t1 - self.t0)
         return self.phi0 + self.w0 * tau + 0.5 * self.a * tau * tau + w1 * np.maximum(t - self.t1, 0.0)

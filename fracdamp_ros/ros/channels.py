@@ -224,8 +224,7 @@ class Builders:
 
     def markers(self, t, u):
         """The deflected line (w, or a rotor's x and y) scaled to MARKER_SCALE_M at most (at most 100x)."""
-        mk = self._markers
-        return mk.build(_ns(t), mk.scaled(mk.deflection(u), self.MARKER_SCALE_M))
+        return self._markers.drawing(_ns(t), u, self.MARKER_SCALE_M)
 
     def eigenmodes(self, t, modes):
         """One row per mode; the columns are the model's (its modes' ``FIELDS``)."""

@@ -21,6 +21,7 @@ SIGINT or SIGTERM; a bad parameter exits 2 with a message.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -176,10 +177,19 @@ def main(args=None):
             rclpy.spin_once(node, timeout_sec=0.0005)
             if tty and node.sent % 200 == 0:
                 print(f"\rexcite {node.params['signal']}: {node.sent}/{node.tau.size}", end="", flush=True)
-        if not stop.is_set():         # the reliable writer delivers the last ones before we go
-            node.pub.wait_for_all_acked(Duration(seconds=5))
+        # the reliable writer delivers the last ones before we go
+        delivered = not stop.is_set() and node.pub.wait_for_all_acked(Duration(seconds=5))
         if tty:
             print(f"\rexcite {node.params['signal']}: {node.sent}/{node.tau.size} sent")
+        if delivered:
+            # Every sample is acknowledged by every plant: nothing is left to
+            # do, so end here without destroying the node.  On a loaded
+            # machine that destruction was seen to spin inside rclpy/Fast DDS
+            # for minutes, holding the interpreter; the plants drop this
+            # participant at the end of its lease instead.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
     except ValueError as e:
         print(f"excite: {e}", file=sys.stderr)
         return 2

@@ -283,18 +283,14 @@ class ShaftMarkers:
         self._y = at + 8                  # byte offset of the first y; stride 24
         self._template = data
 
-    @staticmethod
-    def deflection(u) -> np.ndarray:
-        """The drawn line's y: the displacements w of the state [w, θ, ...]."""
-        return u[0::2]
-
     def trail(self, orbits) -> None:
         """A planar shaft has no orbits to trail."""
 
-    @staticmethod
-    def scaled(w, target: float):
-        """``w`` magnified so that it peaks at ``target`` (m), at most 100x."""
-        return w * magnification(float(np.max(np.abs(w))), target)
+    def drawing(self, stamp_ns: int, u, target: float) -> Raw:
+        """The markers of the state ``u`` = [w, θ, ...]: the line's y is w,
+        magnified so that it peaks at ``target`` (m), at most 100x."""
+        w = u[0::2]
+        return self.build(stamp_ns, w * magnification(float(np.max(np.abs(w))), target))
 
     def build(self, stamp_ns: int, y) -> Raw:
         """The markers at ``stamp_ns`` with the line's y (m, already scaled)."""
@@ -323,13 +319,17 @@ class RotorMarkers:
         self._trail = deque(maxlen=self.TRAIL)      # newest orbit rows, (2P,) each
         self.node_of = {float(xi): i for i, xi in enumerate(self.x)}
 
-    @staticmethod
-    def deflection(u) -> np.ndarray:
-        """The state's x and y of every node, (n_nodes, 2)."""
-        return np.column_stack((u[0:-1:4], u[1:-1:4]))
-
     def trail(self, orbits) -> None:
         self._trail.append(orbits)
+
+    def drawing(self, stamp_ns: int, u, target: float) -> Raw:
+        """The markers of the state ``u``: every node's x and y, magnified
+        with the trails so that the line or a trail peaks at ``target`` (m),
+        at most 100x."""
+        xy = np.column_stack((u[0:-1:4], u[1:-1:4]))
+        trail = np.abs(self._trail) if self._trail and len(self.probe_x) else np.zeros(1)    # no probes: no trail
+        scale = magnification(max(float(np.max(np.abs(xy))), float(np.max(trail))), target)
+        return self.build(stamp_ns, xy * scale, scale)
 
     def _marker(self, ns, i, kind, stamp):
         m = Marker()
@@ -338,9 +338,9 @@ class RotorMarkers:
         m.pose.orientation = Quaternion(w=1.0)
         return m
 
-    def build(self, stamp_ns: int, xy) -> Raw:
-        """The markers at ``stamp_ns``; ``xy`` the nodes' x, y already scaled by
-        :meth:`scale` (the trails take the same scale)."""
+    def build(self, stamp_ns: int, xy, scale: float) -> Raw:
+        """The markers at ``stamp_ns``; ``xy`` the nodes' x, y already
+        magnified by ``scale``, which the trails take too."""
         st = stamp_msg(stamp_ns)
         line = self._marker("rotor", 0, Marker.LINE_STRIP, st)
         line.scale.x = self.d
@@ -363,7 +363,7 @@ class RotorMarkers:
             m.color = ColorRGBA(r=0.2, g=0.4, b=0.8, a=0.4)
             arr.markers.append(m)
         if self._trail and self.probe_x:
-            rows = np.array(self._trail) * self._scale
+            rows = np.array(self._trail) * scale
             n = len(rows)
             for j, xp in enumerate(self.probe_x):
                 m = self._marker("orbits", j, Marker.LINE_STRIP, st)
@@ -372,15 +372,6 @@ class RotorMarkers:
                 m.colors = [ColorRGBA(r=0.9, g=0.1, b=0.1, a=float(k + 1) / n) for k in range(n)]   # fading
                 arr.markers.append(m)
         return Raw(MarkerArray, bytes(serialize_message(arr)))
-
-    _scale = 1.0
-
-    def scaled(self, xy, target: float):
-        """``xy`` magnified so that the line or a trail peaks at ``target`` (m), at most 100x."""
-        trail = np.abs(self._trail) if self._trail and len(self.probe_x) else np.zeros(1)    # no probes: no trail
-        peak = max(float(np.max(np.abs(xy))), float(np.max(trail)))
-        self._scale = magnification(peak, target)
-        return xy * self._scale
 
 
 def magnification(peak: float, target: float) -> float:
