@@ -9,6 +9,8 @@ echo "[test] ruff check (configuration: ruff.toml)"
 ruff check .
 # the tests use the package just built into ./install (one colcon build per run)
 export FRACDAMP_BUILT="$ROOT"
-# two workers (one DDS domain each); the tests of a module that shares a
-# recording or a plant stay on one worker (xdist_group), the rest spread
-exec python -m pytest -q -n 2 --dist loadgroup "$@"
+# three workers (one DDS domain each) on two cores: a third of the suite's
+# time is spent waiting (discovery, real-time runs), which a third worker
+# fills (4:10 -> 3:43 unloaded).  The tests of a module that shares a
+# recording or a plant stay on one worker (xdist_group), the rest spread.
+exec python -m pytest -q -n 3 --dist loadgroup "$@"

@@ -56,11 +56,17 @@ def install(tmp_path_factory):
 def ros():
     """One rclpy context and test node for the whole session."""
     rclpy = pytest.importorskip("rclpy")
+    import faulthandler
     rclpy.init()
     node = rclpy.create_node("fracdamp_tester")
     yield node
+    # rarely, on a loaded machine, a node's destruction spins inside
+    # rclpy/Fast DDS and never returns: end this worker with the stacks
+    # on stderr rather than hang the run (the tests have all reported)
+    faulthandler.dump_traceback_later(60, exit=True)
     node.destroy_node()
     rclpy.shutdown()
+    faulthandler.cancel_dump_traceback_later()
 
 
 # The longest modules first: with `-n 2 --dist loadgroup` (scripts/test.sh)
