@@ -113,6 +113,7 @@ def render() -> str:
     rot = _load("rotor")
     cov = _load("identify_coverage")
     ad, rt, rn = _load("adapter"), _load("rotor_time"), _load("rotor_node")
+    fl = _load("flood")
     L = []
     if ad:
         m = ad["median"]
@@ -129,6 +130,21 @@ def render() -> str:
               f"answer, the velocity-feedback example) **{m['delay_ratio']:.2f}×** a trivial rclpy plant's "
               f"({m['delay_ms_node']:.2f} against {m['delay_ms_trivial']:.2f} ms; target ≤ 1.2: "
               f"{'met' if m['delay_ratio'] <= 1.2 else 'not met'}).", ""]
+    if fl:
+        m = fl["median"]
+        per_run = ", ".join(f"{100 * r['late_fraction']:.1f} %" for r in fl["runs"]["flood"])
+        L += [f"A `force` flood (`bench/bench_flood.py`, {fl['date']}, medians of {fl['repeats']} × "
+              f"{fl['seconds']:.0f} s, the conditions interleaved, a real-time plant with end_displacement at "
+              f"1 kHz): {m['flood']['flood_rate_hz']:,.0f} messages/s from another process (which busy-waits "
+              f"between them: a core) cost **{100 * m['flood']['late_fraction']:.1f} %** late ticks (per run: "
+              f"{per_run}), against {100 * m['quiet']['late_fraction']:.1f} % for the plant alone and "
+              f"{100 * m['busy_elsewhere']['late_fraction']:.1f} % beside the same flooder publishing to a topic "
+              f"nobody takes; the plant's CPU {100 * m['flood']['plant_cpu']:.0f} % of a core against "
+              f"{100 * m['quiet']['plant_cpu']:.0f} % alone (about "
+              f"{1e6 * (m['flood']['plant_cpu'] - m['busy_elsewhere']['plant_cpu']) / m['flood']['flood_rate_hz']:.0f}"
+              f" µs per input, the middleware's receipt included), real-time factor "
+              f"{m['flood']['real_time_factor']:.4f}; the last value won (the end at "
+              f"{1e3 * fl['w_end_after_flood_m']:.4f} mm, the static deflection under 25 N).", ""]
     if rt:
         ps = rt["per_step"]
         ru, vr = rt["run_up"], rt["vs_ross"]
@@ -299,7 +315,7 @@ def main():
     text = render()
     merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep", "closed_loop",
                                     "bearing_changes", "identify", "rotor", "identify_coverage", "adapter",
-                                    "rotor_time", "rotor_node")}
+                                    "rotor_time", "rotor_node", "flood")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

@@ -17,4 +17,8 @@ python bench/bench_bearing_changes.py
 python bench/bench_identify.py
 python bench/bench_identify_coverage.py
 python bench/bench_rotor.py
+python bench/bench_rotor_time.py
+python bench/bench_rotor_node.py
+python bench/bench_adapter.py
+python bench/bench_flood.py
 python bench/report.py

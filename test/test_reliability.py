@@ -149,7 +149,7 @@ def _flood(install, tmp_path, ros, seconds):
     """A 10 kHz force flood from another process against a real-time plant:
     every input the plant received is accounted for, the last value wins,
     the plant keeps serving.  The rates and late ticks are printed as figures
-    (bench/bench_flood.py measures them), never asserted: they depend on
+    (bench/bench_flood.py measures them against baselines), never asserted: they depend on
     how busy the machine is."""
     ns = "/flood"
     with running_node(install, tmp_path, ros, "mcap.enabled:=false", "end_displacement_rate:=1000.0",
