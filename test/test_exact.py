@@ -10,6 +10,7 @@ from fracdamp_ros.core.plant import SEISMIC_CASES, ShaftPlant, run_seismic_case
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
 
 RELEASE = 3e-3
+pytestmark = pytest.mark.xdist_group("exact")   # one worker: the module's exact responses computed once
 
 
 def _case_shaft(case):

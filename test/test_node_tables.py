@@ -38,7 +38,9 @@ def test_a_remapped_run_is_recorded_under_its_names_and_analysed(ros, install, t
         msg.wrench.force.y = 50.0
         for _ in range(3):            # held: the last one wins
             pub.publish(msg)
-        assert spin_until(ros, lambda: any(abs(v) > 1e-7 for v in got), 30), "the force never acted (hang?)"
+        # (and more than 100 samples seen: the recording then has them whatever the machine's speed)
+        assert spin_until(ros, lambda: any(abs(v) > 1e-7 for v in got) and len(got) > 100, 30), (
+            "the force never acted (hang?)")
         names = dict(ros.get_topic_names_and_types())
         assert "/x/w_end" in names and "/x/cmd_force" in names and "/x/end_displacement" not in names
     finally:
