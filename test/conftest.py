@@ -69,10 +69,11 @@ def ros():
     faulthandler.cancel_dump_traceback_later()
 
 
-# The longest modules first: with `-n 2 --dist loadgroup` (scripts/test.sh)
-# the one that records three runs and fits them (one xdist group) starts at
-# once on one worker while the other takes the rest.
-FIRST = ("test_identify_runs.py", "test_identify_runs_unequal.py", "test_readme.py", "test_sync.py")
+# The longest xdist groups first, longest first (with `--dist loadgroup`,
+# scripts/test.sh): each starts at once on a worker while the others take
+# the rest, so none of them is left to run alone at the end.
+FIRST = ("test_rotor_node.py", "test_readme.py", "test_identify_runs_unequal.py", "test_rotor_ross.py",
+         "test_identify_runs.py", "test_sync.py")
 
 
 def pytest_collection_modifyitems(config, items):
