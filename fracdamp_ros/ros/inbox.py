@@ -81,11 +81,21 @@ class Inbox:
 
     def destroy(self) -> None:
         """Take the subscriptions and the guard condition off the node."""
+        self.release()
         for sub, _h in self._subs:
             self._node.destroy_subscription(sub)
         self._events = []
         self._node.destroy_guard_condition(self._guard)
-        self._subs, self._ws = [], None
+        self._subs = []
+
+    def release(self) -> None:
+        """Destroy the wait set, once its owner has stopped waiting on it:
+        it must not outlive the subscriptions it refers to, which the node
+        destroys (rclpy's executors make a wait set per wait for this)."""
+        if self._ws is not None:
+            self._ws.clear_entities()
+            self._ws.destroy_when_not_in_use()
+            self._ws = None
 
     def wake(self) -> None:
         """End the owner's current (or next) wait at once."""

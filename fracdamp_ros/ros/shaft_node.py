@@ -156,6 +156,8 @@ class Plant:
         self.inbox.wake()
         if self._thread.is_alive():
             self._thread.join(timeout=5.0)
+        if not self._thread.is_alive():
+            self.inbox.release()       # before the node destroys what it waited on
 
     # ----------------------------------------------------------- parameters
     def validate(self, params):
