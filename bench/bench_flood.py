@@ -33,32 +33,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 HERE = os.path.dirname(os.path.abspath(__file__))
 NS = "/benchflood"
 
-# publishes WrenchStamped at 10 kHz (a busy wait between messages: Python's
-# sleep is too coarse) for argv[2] s, then 25 N five times (the last value)
-FLOODER = r"""
-import sys, time, rclpy
-from geometry_msgs.msg import WrenchStamped
-rclpy.init()
-n = rclpy.create_node("flooder")
-pub = n.create_publisher(WrenchStamped, sys.argv[1], 10)
-if sys.argv[3] == "wait":
-    end = time.monotonic() + 20
-    while pub.get_subscription_count() == 0 and time.monotonic() < end:
-        rclpy.spin_once(n, timeout_sec=0.05)
-t0 = time.monotonic(); k = 0
-m = WrenchStamped(); m.header.frame_id = "node_60"
-while time.monotonic() - t0 < float(sys.argv[2]):
-    k += 1
-    m.wrench.force.y = float(k % 100)
-    pub.publish(m)
-    target = t0 + k / 10000.0
-    while time.monotonic() < target:
-        pass
-m.wrench.force.y = 25.0
-for _ in range(5):
-    pub.publish(m); time.sleep(0.05)
-print(k / (time.monotonic() - t0))
-"""
+FLOODER = os.path.join(HERE, "flooder.py")     # 10 kHz, then 25 N: the last value
 
 
 def cpu_seconds(pid: int) -> float:
@@ -106,8 +81,8 @@ def window(node, diag, plant_pid, seconds, flood_topic=None):
     if flood_topic is None:
         spin_for(node, seconds)
     else:
-        fl = subprocess.Popen([sys.executable, "-c", FLOODER, flood_topic, str(seconds),
-                               "wait" if flood_topic.endswith("/force") else "nowait"],
+        fl = subprocess.Popen([sys.executable, FLOODER, flood_topic, str(seconds)]
+                              + ([] if flood_topic.endswith("/force") else ["nowait"]),
                               stdout=subprocess.PIPE, text=True)
         while fl.poll() is None:
             rclpy.spin_once(node, timeout_sec=0.05)

@@ -7,12 +7,14 @@ Fast cases run in CI; the long ones are marked ``slow``:
 """
 import json
 import math
+import os
 import resource
 import signal
 import subprocess
 import sys
 import time
 
+from conftest import ROOT
 import pytest
 
 # ---------------------------------------------------------------- the node
@@ -120,29 +122,7 @@ def test_unwritable_directory_and_full_disk_keep_the_plant_running(install, tmp_
     assert recover(str(f), str(tmp_path / "fixed.mcap")) > 500
 
 
-FLOOD = r"""
-import sys, time, rclpy
-from geometry_msgs.msg import WrenchStamped
-rclpy.init()
-n = rclpy.create_node("flooder")
-pub = n.create_publisher(WrenchStamped, sys.argv[1], 10)
-end = time.monotonic() + 20
-while pub.get_subscription_count() == 0 and time.monotonic() < end:
-    rclpy.spin_once(n, timeout_sec=0.05)
-t0 = time.monotonic(); k = 0
-m = WrenchStamped(); m.header.frame_id = "node_60"
-while time.monotonic() - t0 < float(sys.argv[2]):
-    k += 1
-    m.wrench.force.y = float(k % 100)
-    pub.publish(m)
-    target = t0 + k / 10000.0
-    while time.monotonic() < target:
-        pass
-m.wrench.force.y = 25.0          # the last value must win
-for _ in range(5):
-    pub.publish(m); time.sleep(0.05)
-print(k / (time.monotonic() - t0))
-"""
+FLOODER = os.path.join(ROOT, "bench", "flooder.py")   # shared with bench/bench_flood.py
 
 
 def _flood(install, tmp_path, ros, seconds):
@@ -157,7 +137,7 @@ def _flood(install, tmp_path, ros, seconds):
         d = Diag(ros, f"{ns}/shaft")
         assert spin_until(ros, lambda: d.values, 30), "no diagnostics (hang?)"
         late0, sim0, t0 = int(d.values["late_ticks"]), float(d.values["sim_time_s"]), time.monotonic()
-        fl = subprocess.Popen([sys.executable, "-c", FLOOD, f"{ns}/force", str(seconds)],
+        fl = subprocess.Popen([sys.executable, FLOODER, f"{ns}/force", str(seconds)],
                               stdout=subprocess.PIPE, text=True)
         while fl.poll() is None:
             rclpy.spin_once(ros, timeout_sec=0.05)
