@@ -71,9 +71,11 @@ def ros():
 
 # The longest xdist groups first, longest first (with `--dist loadgroup`,
 # scripts/test.sh): each starts at once on a worker while the others take
-# the rest, so none of them is left to run alone at the end.
+# the rest, so none of them is left to run alone at the end.  The last three
+# are the pure tests' longest (subprocesses: Dask, the CLI, the paper's
+# script): first among those, the pure run (-n 2) took 53 s instead of 60.
 FIRST = ("test_rotor_node.py", "test_readme.py", "test_identify_runs_unequal.py", "test_rotor_ross.py",
-         "test_identify_runs.py", "test_sync.py")
+         "test_identify_runs.py", "test_sync.py", "test_sweep.py", "test_exact.py", "test_paper.py")
 
 
 def pytest_collection_modifyitems(config, items):
