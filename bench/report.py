@@ -114,6 +114,7 @@ def render() -> str:
     cov = _load("identify_coverage")
     ad, rt, rn = _load("adapter"), _load("rotor_time"), _load("rotor_node")
     fl = _load("flood")
+    tk = _load("tick")
     L = []
     if ad:
         m = ad["median"]
@@ -145,6 +146,17 @@ def render() -> str:
               f" µs per input, the middleware's receipt included), real-time factor "
               f"{m['flood']['real_time_factor']:.4f}; the last value won (the end at "
               f"{1e3 * fl['w_end_after_flood_m']:.4f} mm, the static deflection under 25 N).", ""]
+    if tk:
+        c, n = tk["core"]["median"], tk["node"]["median"]
+        L += [f"A real-time plant's 100 Hz tick (`bench/bench_tick.py`, {tk['date']}, the shipped shaft, medians of "
+              f"{tk['repeats']}): its simulation thread spends **{n['tick_us_per_tick']:.0f} µs** of CPU per tick "
+              f"(the advance {n['advance_us_per_tick']:.0f} µs, publishing {n['publish_us_per_tick']:.0f} µs) and "
+              f"{n['wait_us_per_tick']:.0f} µs in its {n['waits_per_tick']:.0f} waits; the process "
+              f"{100 * n['process_cpu_share']:.1f} % of a core. The same advance (ten steps, the state formed at the "
+              f"tick) costs {c['advance_loop_us']:.0f} µs in a loop and **{c['advance_after_10ms_sleep_us']:.0f} µs** "
+              f"when each is followed by a 10 ms sleep (the product with the {tk['core']['map_bytes'] / 1e6:.1f} MB "
+              f"map alone: {c['map_product_loop_us']:.0f} against {c['map_product_after_10ms_sleep_us']:.0f} µs): "
+              f"between ticks the map and the interpreter's working set leave the cache.", ""]
     if rt:
         ps = rt["per_step"]
         ru, vr = rt["run_up"], rt["vs_ross"]
@@ -315,7 +327,7 @@ def main():
     text = render()
     merged = {n: _load(n) for n in ("core", "node", "peers", "substeps", "sweep", "closed_loop",
                                     "bearing_changes", "identify", "rotor", "identify_coverage", "adapter",
-                                    "rotor_time", "rotor_node", "flood")}
+                                    "rotor_time", "rotor_node", "flood", "tick")}
     with open(os.path.join(HERE, "results.json"), "w") as f:
         json.dump(merged, f, indent=1)
     readme = os.path.join(ROOT, "README.md")

@@ -21,4 +21,5 @@ python bench/bench_rotor_time.py
 python bench/bench_rotor_node.py
 python bench/bench_adapter.py
 python bench/bench_flood.py
+python bench/bench_tick.py
 python bench/report.py
