@@ -37,10 +37,8 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "bench"))
-from bench_node import cpu_seconds  # noqa: E402
+from installed import NODE_EXE, SHAFT_CONFIG, cpu_seconds  # noqa: E402
 
-EXE = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
-CFG = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
 CONTROLLER = os.path.join(ROOT, "examples", "velocity_feedback.py")
 
 # a trivial rclpy plant: end_displacement at 1 kHz from a timer, stamped in
@@ -75,7 +73,7 @@ TRIVIAL = textwrap.dedent("""
 
 
 def _node(tmp, ns, *params):
-    args = [EXE, "--ros-args", "--params-file", CFG, "-r", f"__ns:={ns}", "-p", f"mcap.directory:={tmp}"]
+    args = [NODE_EXE, "--ros-args", "--params-file", SHAFT_CONFIG, "-r", f"__ns:={ns}", "-p", f"mcap.directory:={tmp}"]
     for p in params:
         args += ["-p", p]
     return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -99,7 +97,7 @@ def _last_diag(tmp, hw):
 
 def core_bulk_steps_per_s(seconds=3.0):
     from fracdamp_ros.params import build_plant, file_values, plant_config
-    plant = build_plant(plant_config(file_values(CFG)))
+    plant = build_plant(plant_config(file_values(SHAFT_CONFIG)))
     plant.set_force(plant.describe().n_nodes - 1, 10.0)
     plant.advance(1000)
     n, t0 = 0, time.perf_counter()

@@ -19,17 +19,12 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from installed import NODE_EXE, SHAFT_CONFIG, spin_for  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 import rclpy  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def spin_for(node, seconds, step=0.05):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=step)
 
 
 def burst(node, cli, vals, changes, gap):
@@ -89,8 +84,7 @@ def storm(node, cli, n=200, seconds=2.0, invalid_every=10):
 
 
 def main():
-    exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
-    cfg = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
+    exe, cfg = NODE_EXE, SHAFT_CONFIG
     proc = subprocess.Popen([exe, "--ros-args", "--params-file", cfg, "-r", "__ns:=/bc", "-p", "mcap.enabled:=false"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()

@@ -30,7 +30,7 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "bench"))
-from bench_node import cpu_seconds  # noqa: E402
+from installed import NODE_EXE, SHAFT_CONFIG, cpu_seconds  # noqa: E402
 
 
 def run(exe, cfg, tmp, seconds, extra, ns):
@@ -79,8 +79,7 @@ def main():
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args()
-    exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
-    cfg = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
+    exe, cfg = NODE_EXE, SHAFT_CONFIG
     res = {"date": time.strftime("%Y-%m-%d")}
     runs = []
     for i in range(a.repeats):

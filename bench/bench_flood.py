@@ -27,6 +27,7 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from installed import NODE_EXE, SHAFT_CONFIG, cpu_seconds, spin_for  # noqa: E402
 import rclpy  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -34,12 +35,6 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 NS = "/benchflood"
 
 FLOODER = os.path.join(HERE, "flooder.py")     # 10 kHz, then 25 N: the last value
-
-
-def cpu_seconds(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 class Diagnostics:
@@ -63,12 +58,6 @@ class Diagnostics:
             rclpy.spin_once(node, timeout_sec=0.05)
         v = self.values
         return self.seen, int(v["late_ticks"]), float(v["sim_time_s"]), int(v["inputs_received"])
-
-
-def spin_for(node, seconds):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
 
 
 def window(node, diag, plant_pid, seconds, flood_topic=None):
@@ -100,8 +89,7 @@ def main():
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args()
-    exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
-    cfg = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
+    exe, cfg = NODE_EXE, SHAFT_CONFIG
     tmp = tempfile.mkdtemp(prefix="fracdamp-bench-")
     plant = subprocess.Popen([exe, "--ros-args", "--params-file", cfg, "-r", f"__ns:={NS}",
                               "-p", f"mcap.directory:={tmp}", "-p", "mcap.enabled:=false",

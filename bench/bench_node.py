@@ -23,16 +23,11 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
+from installed import NODE_EXE, SHAFT_CONFIG, cpu_seconds  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def cpu_seconds(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def sim_time_mode(exe, cfg, tmp, seconds):
@@ -71,8 +66,7 @@ def main():
     ap.add_argument("--extra", action="store_true",
                     help="append to results_node.json as an extra run instead of replacing it")
     a = ap.parse_args()
-    exe = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
-    cfg = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config", "shaft.yaml")
+    exe, cfg = NODE_EXE, SHAFT_CONFIG
     tmp = tempfile.mkdtemp(prefix="fracdamp-bench-")
     plant_cmd = [exe, "--ros-args", "--params-file", cfg, "-r", "__ns:=/bench",
                  "-p", f"mcap.directory:={tmp}", "-p", f"end_displacement_rate:={a.end_rate}"]

@@ -31,14 +31,14 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-EXE = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
-SHARE = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config")
-CFG = {"rotor": os.path.join(SHARE, "rotor.yaml"), "shaft": os.path.join(SHARE, "shaft.yaml")}
+from installed import CONFIG_DIR, NODE_EXE  # noqa: E402
+
+CFG = {"rotor": os.path.join(CONFIG_DIR, "rotor.yaml"), "shaft": os.path.join(CONFIG_DIR, "shaft.yaml")}
 
 
 def _run(model, tmp, ns, *params):
     """The node with its shipped file until its run.duration; its last diagnostics and the wall time."""
-    args = [EXE, "--ros-args", "--params-file", CFG[model], "-r", f"__ns:={ns}", "-p", f"mcap.directory:={tmp}",
+    args = [NODE_EXE, "--ros-args", "--params-file", CFG[model], "-r", f"__ns:={ns}", "-p", f"mcap.directory:={tmp}",
             "-p", "end_displacement_rate:=1000.0"]
     for p in params:
         args += ["-p", p]
@@ -69,7 +69,8 @@ def sim_time(model, seconds=20.0):
 def run_up_wall():
     """The README's run-up (8 s of plant time) driven by examples/run_up.py: wall seconds."""
     with tempfile.TemporaryDirectory() as tmp:
-        args = [EXE, "--ros-args", "--params-file", CFG["rotor"], "-r", "__ns:=/ru", "-p", f"mcap.directory:={tmp}",
+        args = [NODE_EXE, "--ros-args", "--params-file", CFG["rotor"], "-r", "__ns:=/ru",
+                "-p", f"mcap.directory:={tmp}",
                 "-p", "sync.mode:=follow", "-p", "real_time_factor:=0.0", "-p", "run.duration:=8.0"]
         node = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         t0 = time.perf_counter()
@@ -87,7 +88,8 @@ def real_time_run_up(modes_step):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     with tempfile.TemporaryDirectory() as tmp:
-        args = [EXE, "--ros-args", "--params-file", CFG["rotor"], "-r", "__ns:=/rtru", "-p", f"mcap.directory:={tmp}",
+        args = [NODE_EXE, "--ros-args", "--params-file", CFG["rotor"], "-r", "__ns:=/rtru",
+                "-p", f"mcap.directory:={tmp}",
                 "-p", "run.duration:=6.0", "-p", f"rotor.modes_speed_step:={modes_step}"]
         proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         n = rclpy.create_node("rtru_cmd")

@@ -1,6 +1,6 @@
 """Benchmark: what one 100 Hz tick of a real-time plant costs, and why.
 
-1. The core alone, the shipped shaft (config/shaft.yaml): the tick's
+1. The core alone, the shipped shaft (the installed config/shaft.yaml): the tick's
    advance (ten steps, the state formed at the tick, as the node asks for
    it) in a loop, against the same advance followed each time by a 10 ms
    sleep (the node's rhythm), and the bare product with the map T^10 both
@@ -30,9 +30,9 @@ import tempfile
 import threading
 import time
 
+from installed import SHAFT_CONFIG
+
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-CONFIG = os.path.join(ROOT, "config", "shaft.yaml")
 
 
 def _per_call(fn, calls: int, sleep_s: float) -> float:
@@ -50,7 +50,7 @@ def _per_call(fn, calls: int, sleep_s: float) -> float:
 def core(repeats: int, calls: int = 300) -> dict:
     from fracdamp_ros.params import build_plant, file_values, plant_config
 
-    plant = build_plant(plant_config(file_values(CONFIG)))
+    plant = build_plant(plant_config(file_values(SHAFT_CONFIG)))
     prop = plant.integrator._propagator()
     T10, X = prop.powers[10][0], prop.pack()
     plant.advance(10, at=[10])
@@ -98,12 +98,12 @@ def node_run(seconds: float) -> dict:
         ticks = calls["tick"] or 1
         out.update({f"{k}_us_per_tick": 1e6 * cpu[k] / ticks for k in ("tick", "advance", "publish", "wait")})
         out.update(ticks_per_s=calls["tick"] / wall, waits_per_tick=calls["wait"] / ticks,
-                   process_cpu_share=proc / wall, sim_thread_share=(cpu["tick"] + cpu["wait"]) / wall)
+                   process_cpu_share=proc / wall)
         os.kill(os.getpid(), signal.SIGINT)
 
     threading.Thread(target=measure, daemon=True).start()
     from fracdamp_ros.ros.shaft_node import main
-    sys.argv = ["shaft_node", "--ros-args", "--params-file", CONFIG]
+    sys.argv = ["shaft_node", "--ros-args", "--params-file", SHAFT_CONFIG]
     try:
         main()
     except SystemExit:

@@ -1,0 +1,28 @@
+"""What the node benchmarks share: the installed plant (colcon's ./install,
+as scripts/setup.sh builds it), a process's CPU time, and spinning a node
+for a while."""
+from __future__ import annotations
+
+import os
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+NODE_EXE = os.path.join(ROOT, "install", "fracdamp_ros", "lib", "fracdamp_ros", "shaft_node")
+CONFIG_DIR = os.path.join(ROOT, "install", "fracdamp_ros", "share", "fracdamp_ros", "config")
+SHAFT_CONFIG = os.path.join(CONFIG_DIR, "shaft.yaml")
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` so far (s), from /proc."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def spin_for(node, seconds: float, step: float = 0.05) -> None:
+    """Serve ``node``'s callbacks for ``seconds`` of wall time."""
+    import rclpy
+
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=step)
