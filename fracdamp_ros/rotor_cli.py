@@ -89,15 +89,19 @@ def cmd_campbell(a):
     rotor = rotor_from(a)
     res = campbell(rotor, a.speed, a.modes)
     doc = {"speeds": res.speeds.tolist(), "modes": [[m.as_dict() for m in ms.modes] for ms in res.modes],
-           "critical_speeds": res.critical_speeds, "instability_speed": res.instability_speed}
+           "search": [ms.region() for ms in res.modes], "complete": res.complete,
+           "critical_speeds": res.critical_speeds, "criticals": [c.as_dict() for c in res.criticals],
+           "instability_speed": res.instability_speed}
     if a.out:
         os.makedirs(a.out, exist_ok=True)
         with open(os.path.join(a.out, "campbell.csv"), "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(["speed", "mode", "omega", "log_dec", "whirl", "pole_re", "pole_im", "residual"])
+            w.writerow(["speed (rad/s)", "mode", "omega (rad/s)", "log_dec", "whirl", "forward content",
+                        "pole_re (1/s)", "pole_im (rad/s)", "residual"])
             for sp, ms in zip(res.speeds, res.modes):
                 for j, m in enumerate(ms.modes):
-                    w.writerow([sp, j + 1, m.omega, m.log_dec, m.whirl, m.pole.real, m.pole.imag, m.residual])
+                    w.writerow([sp, j + 1, m.omega, m.log_dec, m.whirl, m.forward, m.pole.real, m.pole.imag,
+                                m.residual])
         doc["plot"] = plot_campbell(res, os.path.join(a.out, "campbell.png"))
     if a.json:
         return doc
@@ -106,7 +110,10 @@ def cmd_campbell(a):
     last = res.modes[-1]
     lines.append(f"at {last.speed:g} rad/s: " + ", ".join(f"{m.omega:.6g} ({m.whirl[0]}, δ={m.log_dec:.4g})"
                                                            for m in last.modes))
-    lines.append("critical speeds (rad/s): " + (", ".join(f"{w:.6g}" for w in res.critical_speeds) or "none"))
+    lines.append("complete: " + ("every pole below each speed's band top (argument principle)" if res.complete
+                                 else "NO: at some speed the count of poles disagrees with those found"))
+    lines.append("critical speeds (rad/s): " + (", ".join(f"{c.speed:.6g} ({c.whirl})" for c in res.criticals)
+                                                or "none"))
     lines.append("instability onset (rad/s): " + ("none" if res.instability_speed is None
                                                   else f"{res.instability_speed:.6g}"))
     if "plot" in doc:
@@ -122,7 +129,11 @@ def plot_campbell(res, path):
     pts = [(sp, m.omega, m.log_dec, m.whirl) for sp, ms in zip(res.speeds, res.modes) for m in ms.modes]
     ld = np.array([p[2] for p in pts])
     norm = matplotlib.colors.Normalize(vmin=min(0.0, ld.min()), vmax=max(ld.max(), 1e-9))
-    for whirl, marker in (("forward", "^"), ("backward", "v"), ("mixed", "o")):
+    if res.tracks is not None and len(res.speeds) > 1:      # the mode lines, tracked by shape
+        for j in range(res.tracks.shape[1]):
+            ax.plot(res.speeds, [ms.modes[res.tracks[i, j]].omega for i, ms in enumerate(res.modes)],
+                    color="0.75", lw=0.7, zorder=0)
+    for whirl, marker in (("forward", "^"), ("backward", "v"), ("mixed", "o"), ("planar", "s")):
         sel = [p for p in pts if p[3] == whirl]
         if sel:
             sc = ax.scatter([p[0] for p in sel], [p[1] for p in sel], c=[p[2] for p in sel], cmap="viridis",
@@ -144,16 +155,17 @@ def plot_campbell(res, path):
 
 
 def cmd_unbalance(a):
-    from .core.rotor import amplification, campbell, unbalance_response
+    from .core.rotor import amplification_from_model, campbell, unbalance_response
     rotor = rotor_from(a)
     probes = a.probe or [a.node]
     for n in [a.node, *probes]:
         rotor.node_index(n)                             # ValueError naming a node not on the rotor
-    res = unbalance_response(rotor, [(a.node, a.magnitude, a.phase)], a.speed)
+    unb = [(a.node, a.magnitude, a.phase)]
+    res = unbalance_response(rotor, unb, a.speed)
     # the critical speeds inside the range, from a Campbell diagram over it
     if res.speeds.size > 1 and res.speeds[-1] > 0:
         grid = np.linspace(max(res.speeds[0], 1e-3), res.speeds[-1], 25)
-        crit = [w for w in campbell(rotor, grid, 6).critical_speeds if res.speeds[0] <= w <= res.speeds[-1]]
+        crit = [w for w in campbell(rotor, grid, 8).critical_speeds if res.speeds[0] <= w <= res.speeds[-1]]
     else:
         crit = []
     doc = {"speeds": res.speeds.tolist(), "unbalance": {"node": a.node, "magnitude": a.magnitude, "phase": a.phase},
@@ -164,9 +176,24 @@ def cmd_unbalance(a):
                               "x": {k: v.tolist() for k, v in p["x"].items()},
                               "y": {k: v.tolist() for k, v in p["y"].items()},
                               "major_axis": p["major_axis"].tolist(),
-                              "amplification": [amplification(res.speeds, p["major_axis"], w) for w in crit]})
+                              "amplification": [amplification_from_model(rotor, unb, n, w) for w in crit]})
     if a.out:
         os.makedirs(a.out, exist_ok=True)
+        with open(os.path.join(a.out, "unbalance.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            head = ["speed (rad/s)"]
+            for p in doc["probes"]:
+                n = p["node"]
+                head += [f"node {n} x amplitude (m)", f"node {n} x phase (rad)", f"node {n} y amplitude (m)",
+                         f"node {n} y phase (rad)", f"node {n} major axis (m)"]
+            w.writerow(head)
+            for i, sp in enumerate(doc["speeds"]):
+                row = [sp]
+                for p in doc["probes"]:
+                    row += [p["x"]["amplitude"][i], p["x"]["phase"][i], p["y"]["amplitude"][i], p["y"]["phase"][i],
+                            p["major_axis"][i]]
+                w.writerow(row)
+        doc["csv"] = os.path.join(a.out, "unbalance.csv")
         doc["plot"] = plot_bode(doc, os.path.join(a.out, "unbalance.png"))
     if a.json:
         return doc

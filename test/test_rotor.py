@@ -88,14 +88,19 @@ def test_a_repeated_pole_at_rest_counts_twice():
     assert count_poles(r, 0.0, 0.5 * (ms.modes[1].omega + ms.modes[2].omega)) == 2
 
 
-def test_critical_speed_is_where_the_forward_mode_meets_the_synchronous_line():
+def test_critical_speeds_are_where_any_mode_meets_the_synchronous_line():
+    """Each critical speed (backward and forward alike: an isotropic rotor's
+    pair gives one of each) is where its mode's damped frequency equals the
+    speed, refined from the 50 rad/s grid to 1e-8, and says its whirl."""
     r = _rotor()
     res = campbell(r, np.linspace(0.0, 600.0, 13), 4)
-    wc = res.critical_speeds[0]
-    # at the critical speed, the first forward mode's frequency equals the speed itself
-    fwd = [m for m in r.modes(wc, 4).modes if m.whirl == "forward"][0]
-    assert fwd.omega == pytest.approx(wc, rel=2e-3)               # linear interpolation between 50 rad/s points
-    assert res.instability_speed is None
+    assert [c.whirl for c in res.criticals] == ["backward", "forward", "backward", "forward"]
+    assert res.critical_speeds == sorted(res.critical_speeds)
+    for c in res.criticals:
+        there = r.modes(c.speed, 4).modes[c.mode - 1]
+        assert there.omega == pytest.approx(c.speed, rel=1e-8)
+        assert there.whirl == c.whirl and (c.forward > 0.99 if c.whirl == "forward" else c.forward < 0.01)
+    assert res.instability_speed is None and res.complete
 
 
 def test_unbalance_response_solves_the_synchronous_equation_and_peaks_at_the_critical_speed():
@@ -133,7 +138,8 @@ def test_campbell_and_unbalance_cli(tmp_path):
     assert doc["speeds"] == lib.speeds.tolist() and doc["critical_speeds"] == pytest.approx(lib.critical_speeds)
     assert [len(ms) for ms in doc["modes"]] == [4] * 13
     first = doc["modes"][5][0]
-    assert set(first) == {"omega", "log_dec", "whirl", "pole", "residual"} and first["residual"] <= 1e-10
+    assert set(first) == {"omega", "log_dec", "whirl", "forward", "pole", "residual"} and first["residual"] <= 1e-10
+    assert all(reg["complete"] and reg["count"] >= 4 for reg in doc["search"])
     assert all(a["omega"] <= b["omega"] for ms in doc["modes"] for a, b in zip(ms, ms[1:]))
     assert (tmp_path / "campbell.png").stat().st_size > 10_000 and (tmp_path / "campbell.csv").exists()
     one = _cli("campbell", *ROTOR_FLAGS, "--speed", "300:300:1", "--modes", "2", "--json")

@@ -119,7 +119,8 @@ def test_a_slow_run_up_follows_the_steady_response_and_peaks_at_the_critical_spe
     above the Campbell diagram's forward critical speed (within 6 %: a sweep
     lags) and below the steady response's peak."""
     r = rotor()
-    crit = [w for w in campbell(r, np.linspace(1.0, 300.0, 16), 4).critical_speeds if 100 < w < 300]
+    crit = [c.speed for c in campbell(r, np.linspace(1.0, 300.0, 16), 4).criticals
+            if c.whirl == "forward" and 100 < c.speed < 300]
     assert crit, "no critical speed in the range"
     prof = SpeedProfile([(0.0, 0.0), (6.0, 300.0)])
     run = RotorPlant(r, UNB, prof, dt=1e-3).run(6.0, probes=[MID])       # 20 rad/s bands

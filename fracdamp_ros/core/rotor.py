@@ -35,6 +35,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import linalg
 
+from .allpoles import FractionalSystem, ModalBasis, all_poles, count_zeros, newton
 from .choices import check_number
 from .fractional import check_alpha
 from .shaft import ShaftGeometry, beam_element
@@ -218,6 +219,30 @@ class Rotor:
             D[idx] += b.stiffness_derivative(s)
         return D
 
+    def system(self, speed: float) -> FractionalSystem:
+        """D(s) at ``speed`` as a :class:`~.allpoles.FractionalSystem`: the
+        springs and cross-coupling in K, the gyroscopics and viscous
+        dampers in C, each direct fractional damper on its DOF."""
+        C, K = float(speed) * self.G, self.K.copy()
+        frac = []
+        for n, b in self.bearings:
+            x, y, _a, _b = self.node_dofs(n)
+            K[x, x] += b.kxx
+            K[y, y] += b.kyy
+            K[x, y] += b.kxy
+            K[y, x] += b.kyx
+            C[x, y] += b.cxy
+            C[y, x] += b.cyx
+            frac += [(x, b.cxx, b.alpha_x), (y, b.cyy, b.alpha_y)]
+        return FractionalSystem(self.M, C, K, tuple(frac))
+
+    @property
+    def pole_basis(self) -> ModalBasis:
+        """The complete search's basis (speed-independent: M, K and the dampers' DOFs), made once."""
+        if getattr(self, "_pole_basis", None) is None:
+            self._pole_basis = ModalBasis(self.system(0.0))
+        return self._pole_basis
+
     def linearised(self, omega: float):
         """(C, K) of the viscous system whose bearings have the fractional
         ones' dynamic stiffness at the frequency ``omega`` (rad/s): k + c
@@ -241,8 +266,9 @@ class Rotor:
 class RotorMode:
     pole: complex              # s (1/s): Im s the damped frequency (rad/s)
     residual: float            # σ_min / σ_max of D(s)
-    whirl: str                 # "forward", "backward" or "mixed"
+    whirl: str                 # "forward", "backward", "mixed" or (at rest, a line orbit) "planar"
     shape: np.ndarray | None = None   # complex, N (x, y, α, β per node), max |x, y| = 1
+    forward: float = float("nan")     # forward content: Σ a² / Σ (a² + b²) over the nodes' orbits
 
     @property
     def omega(self) -> float:
@@ -254,7 +280,7 @@ class RotorMode:
         return -2 * math.pi * self.pole.real / self.pole.imag
 
     def as_dict(self) -> dict:
-        d = {"omega": self.omega, "log_dec": self.log_dec, "whirl": self.whirl,
+        d = {"omega": self.omega, "log_dec": self.log_dec, "whirl": self.whirl, "forward": self.forward,
              "pole": [self.pole.real, self.pole.imag], "residual": self.residual}
         if self.shape is not None:
             d["shape"] = {"re": self.shape.real.tolist(), "im": self.shape.imag.tolist()}
@@ -263,8 +289,20 @@ class RotorMode:
 
 @dataclass
 class RotorModes:
+    """The lowest modes at ``speed``, and the region in which the search
+    proved them complete: every pole with omega_min < Im s < omega_top and
+    |Re s| < sigma is among them (``count`` zeros of det D there, by the
+    argument principle, ``complete`` when they are all found)."""
+
     speed: float
     modes: list = field(default_factory=list)
+    complete: bool = True
+    count: int = 0
+    omega_top: float = math.inf
+    sigma: float = math.inf
+    omega_min: float = 0.0
+    real_poles: list = field(default_factory=list)    # s > 0: non-oscillatory, unstable
+    vectors: list = field(default_factory=list, repr=False)   # unit vectors of the modes (tracking)
 
     @property
     def omega(self) -> np.ndarray:
@@ -278,14 +316,23 @@ class RotorModes:
     def whirl(self) -> list:
         return [m.whirl for m in self.modes]
 
-    WHIRL = {"forward": 1.0, "backward": -1.0, "mixed": 0.0}
-    # the eigenmodes topic's columns (whirl: +1 forward, -1 backward, 0 mixed)
+    @property
+    def stable(self) -> bool:
+        """No pole in the right half plane among those found (complete ones: none at all in the region)."""
+        return not self.real_poles and all(m.pole.real < 0 for m in self.modes)
+
+    WHIRL = {"forward": 1.0, "backward": -1.0, "mixed": 0.0, "planar": 0.0}
+    # the eigenmodes topic's columns (whirl: +1 forward, -1 backward, 0 mixed or planar)
     FIELDS = ("omega", "log_dec", "whirl", "pole_re", "pole_im", "residual", "speed")
 
     def columns(self) -> np.ndarray:
         """One row per mode, the columns of ``FIELDS``."""
         return np.array([[m.omega, m.log_dec, self.WHIRL[m.whirl], m.pole.real, m.pole.imag, m.residual,
                           self.speed] for m in self.modes], float).reshape(-1, len(self.FIELDS))
+
+    def region(self) -> dict:
+        return {"omega_min": self.omega_min, "omega_top": self.omega_top, "sigma": self.sigma,
+                "count": self.count, "complete": self.complete}
 
     def as_dict(self, shapes: bool = True) -> dict:
         """The modes at ``speed`` (rad/s) as JSON, with their shapes (x, y,
@@ -296,21 +343,37 @@ class RotorModes:
             if not shapes:
                 d.pop("shape", None)
             out.append(d)
-        return {"speed": self.speed, "modes": out}
+        return {"speed": self.speed, "modes": out, "search": self.region()}
 
 
-def whirl_direction(v: np.ndarray) -> str:
+def _orbits(v: np.ndarray):
+    """Each node's forward and backward orbit radii (x + iy = a e^{iωt} + b e^{−iωt})."""
+    X, Y = v[0::4], v[1::4]
+    return np.abs(X + 1j * Y) / 2, np.abs(X - 1j * Y) / 2
+
+
+def forward_content(v: np.ndarray) -> float:
+    """Σ a² / Σ (a² + b²): 1 a purely forward mode, 0 a purely backward one, ½ a line."""
+    a, b = _orbits(v)
+    tot = float(np.sum(a * a + b * b))
+    return float(np.sum(a * a)) / tot if tot > 0 else 0.5
+
+
+def whirl_direction(v: np.ndarray, speed: float = 1.0) -> str:
     """As ROSS says it: a node whirls forward when its orbit turns with the
     spin (from x towards y), else backward; the mode is forward when every
     node does, backward when every node does, mixed otherwise.  A node's
     orbit x + iy = a e^{iωt} + b e^{−iωt} has the forward radius
     a = |X + iY|/2 and the backward one b = |X − iY|/2 (forward: a > b).
     Nodes whose orbit vanishes (below 1e-9 of the largest: a node of the
-    mode at a rigid support) say nothing."""
-    X, Y = v[0::4], v[1::4]
-    fwd, bwd = np.abs(X + 1j * Y), np.abs(X - 1j * Y)
+    mode at a rigid support) say nothing.  At rest (``speed`` 0) a mode
+    whose every orbit is a line (a = b to 1e-6) is "planar": it whirls
+    neither way."""
+    fwd, bwd = _orbits(v)
     size = np.maximum(fwd, bwd)
     seen = size > 1e-9 * size.max()
+    if speed == 0 and np.all(np.abs(fwd - bwd)[seen] <= 1e-6 * size.max()):
+        return "planar"
     forward = fwd[seen] > bwd[seen]
     if forward.all():
         return "forward"
@@ -364,140 +427,95 @@ def _residual(D: np.ndarray, iters: int = 40) -> float:
     return float(smin / smax)
 
 
-def _newton(rotor: Rotor, speed: float, s: complex, v: np.ndarray, iters: int = 30):
-    """Newton on the bordered system [[D, D'v], [uᴴ, 0]] (u = the start
-    vector): the pole s and its vector, or None if it does not converge."""
-    u = v / np.vdot(v, v)
-    N = rotor.N
-    A = np.zeros((N + 1, N + 1), complex)
-    last = math.inf
-    for _ in range(iters):
-        D = rotor.dynamic_stiffness(s, speed)
-        A[:N, :N] = D
-        A[:N, N] = rotor.dynamic_stiffness_derivative(s, speed) @ v
-        A[N, :N] = u.conj()
-        rhs = -np.concatenate([D @ v, [np.vdot(u, v) - 1]])
-        try:
-            step = np.linalg.solve(A, rhs)
-        except np.linalg.LinAlgError:
-            return None
-        v = v + step[:N]
-        s = s + step[N]
-        if not np.isfinite(s) or s.imag <= 0:
-            return None
-        ds = abs(step[N])
-        # converged: at rounding level, or no longer shrinking once below 1e-11
-        if ds <= 4e-15 * abs(s) or (ds <= 1e-11 * abs(s) and ds >= 0.5 * last):
-            return s, v
-        last = ds
-    return (s, v) if last <= 1e-10 * abs(s) else None
-
-
-def _qep(rotor: Rotor, speed: float, omega_ref: float):
-    """Eigenpairs (s, q) with Im s > 0 of the viscous system linearised at omega_ref."""
-    C, K = rotor.linearised(omega_ref)
-    N = rotor.N
-    Minv = rotor.M_inv
-    A = np.block([[np.zeros((N, N)), np.eye(N)], [-Minv @ K, -Minv @ (C + speed * rotor.G)]])
-    lam, V = np.linalg.eig(A)
-    keep = lam.imag > 1e-9 * np.abs(lam)
-    order = np.argsort(lam[keep].imag)
-    return lam[keep][order], V[:N, keep][:, order]
+def _planes(vecs: list, poles: list) -> list:
+    """At rest, a repeated pole (the two planes of an isotropic rotor) has
+    a plane of vectors: take its two planar ones (x–z alone, y–z alone)
+    where they exist, instead of whatever mix Newton returned."""
+    out = list(vecs)
+    xdofs = np.sort(np.r_[np.arange(0, len(vecs[0]), 4), np.arange(3, len(vecs[0]), 4)]) if vecs else []
+    ydofs = np.sort(np.r_[np.arange(1, len(vecs[0]), 4), np.arange(2, len(vecs[0]), 4)]) if vecs else []
+    i = 0
+    while i + 1 < len(poles):
+        if abs(poles[i + 1] - poles[i]) <= 1e-8 * abs(poles[i]):
+            V = np.column_stack([out[i], out[i + 1]])
+            planar = []
+            for other in (ydofs, xdofs):           # the x-plane mode has no y part, and the other way
+                _u, sv, wh = np.linalg.svd(V[other])
+                if sv[-1] <= 1e-6 * sv[0]:
+                    w = V @ wh[-1].conj()
+                    planar.append(w / np.linalg.norm(w))
+            if len(planar) == 2:
+                out[i], out[i + 1] = planar
+            i += 2
+        else:
+            i += 1
+    return out
 
 
 def rotor_modes(rotor: Rotor, speed: float, n: int = 8, *, shapes: bool = False,
                 start: RotorModes | None = None) -> RotorModes:
     """The ``n`` lowest-frequency poles of D(s) with Im s > 0 at spin
-    speed ``speed`` (rad/s), each converged by Newton on the fractional
-    D(s) itself from the viscous system linearised at its frequency, with
-    its residual σ_min/σ_max, log decrement and whirl (a repeated pole, as
-    the two planes give at Ω = 0, counts as many times as it is repeated).
-    Use :func:`count_poles` to check that none in the band was missed.
-    ``start``: the modes (with shapes) at a nearby speed, continued by
-    Newton from their poles and shapes (a speed that changes as a rotor
-    runs); the viscous starts below are used only when that does not give
-    ``n`` distinct poles."""
+    speed ``speed`` (rad/s), every one of them (:func:`.allpoles.all_poles`:
+    the companion linearisation in r = s^{1/q}, Newton on D(s) itself, the
+    count by the argument principle as the check; a repeated pole, as the
+    two planes give at Ω = 0, counts as many times as it is repeated), each
+    with its residual σ_min/σ_max, log decrement, whirl and forward
+    content.  ``start`` (the modes at a nearby speed) is accepted for the
+    callers that follow a run-up; the search needs no start."""
     with _serial():
-        return _rotor_modes(rotor, speed, n, shapes, start)
+        return _rotor_modes(rotor, speed, n, shapes)
 
 
-def _rotor_modes(rotor: Rotor, speed: float, n: int, shapes: bool, start: RotorModes | None = None) -> RotorModes:
-    found = []      # (s, v)
-
-    def absorb(s0, v0) -> bool:
-        got = _newton(rotor, speed, complex(s0), v0.astype(complex))
-        if got is None:
-            return False
-        s, v = got
-        v = v / np.linalg.norm(v)
-        for s1, v1 in found:
-            if abs(s - s1) <= 1e-8 * abs(s) and abs(np.vdot(v1, v)) > 0.99:
-                return False           # the same pole and vector: another start found it
-        found.append((s, v))
-        return True
-
-    if start is not None and len(start.modes) >= n and all(m.shape is not None for m in start.modes[:n]):
-        for m in start.modes[:n]:              # continued from a nearby speed
-            absorb(m.pole, m.shape)
-        if len(found) < n:
-            found.clear()                      # not all of them: from the viscous starts instead
-    if len(found) < n:
-        # starts: the viscous system with the bearings linearised near ω = 0
-        # (exact for viscous bearings); a start that does not bring a new pole is
-        # linearised again at its own frequency and tried once more
-        lam, V = _qep(rotor, speed, 1.0)
-        missed = [s0 for s0, v0 in zip(lam[: n + 2], V.T[: n + 2]) if not absorb(s0, v0)]
-        for s0 in missed:
-            if len(found) >= n and s0.imag > max(s.imag for s, _v in found):
-                break
-            lam1, V1 = _qep(rotor, speed, s0.imag)
-            j = int(np.argmin(np.abs(lam1 - s0)))
-            absorb(lam1[j], V1[:, j])
-    found.sort(key=lambda sv: sv[0].imag)
+def _rotor_modes(rotor: Rotor, speed: float, n: int, shapes: bool) -> RotorModes:
+    found = all_poles(rotor.system(speed), n=n, basis=rotor.pole_basis)
+    poles, vecs = found.poles, found.vectors
+    if speed == 0:
+        vecs = _planes(vecs, poles)
     out = []
-    for s, v in found[:n]:
-        out.append(RotorMode(s, _residual(rotor.dynamic_stiffness(s, speed)), whirl_direction(v),
-                             _normalised(v) if shapes else None))
-    return RotorModes(float(speed), out)
+    for s, v in zip(poles[:n], vecs[:n]):
+        out.append(RotorMode(s, _residual(rotor.dynamic_stiffness(s, speed)), whirl_direction(v, speed),
+                             _normalised(v) if shapes else None, forward_content(v)))
+    if not found.complete:
+        import warnings
+        warnings.warn(f"rotor modes at {speed:g} rad/s: the argument principle counts {found.count} poles with "
+                      f"Im s < {found.omega_top:.6g} and {found.found} were found", RuntimeWarning, stacklevel=3)
+    return RotorModes(float(speed), out, found.complete, found.count, found.omega_top, found.sigma,
+                      found.omega_min, list(found.real_poles), list(vecs[:n]))
 
 
 def count_poles(rotor: Rotor, speed: float, omega_max: float, sigma: float | None = None,
                 omega_min: float = 1e-3) -> int:
     """The number of zeros of det D(s) in the rectangle omega_min < Im s <
-    omega_max, −sigma < Re s < sigma/10 (sigma defaults to omega_max), by
-    the argument principle: the winding of det D along its edges, sampled
-    until no step turns its phase by more than π/4 (D is analytic there:
-    the branch cut of s^α lies on the negative real axis, outside)."""
-    sigma = float(omega_max if sigma is None else sigma)
-    corners = [complex(-sigma, omega_min), complex(sigma / 10, omega_min),
-               complex(sigma / 10, omega_max), complex(-sigma, omega_max)]
+    omega_max, |Re s| < sigma (sigma defaults to 2 omega_max), by the
+    argument principle (:func:`.allpoles.count_zeros`)."""
+    sigma = float(2 * omega_max if sigma is None else sigma)
+    return count_zeros(rotor.system(speed), float(omega_max), sigma, float(omega_min))
 
-    def phase(s):
-        sign, _ = np.linalg.slogdet(rotor.dynamic_stiffness(s, speed))
-        return np.angle(sign)
 
-    total = 0.0
-    for a, b in zip(corners, corners[1:] + corners[:1]):
-        ts = list(np.linspace(0.0, 1.0, 65))
-        ph = [phase(a + t * (b - a)) for t in ts]
-        i = 0
-        while i < len(ts) - 1:
-            d = (ph[i + 1] - ph[i] + math.pi) % (2 * math.pi) - math.pi
-            if abs(d) > math.pi / 4 and ts[i + 1] - ts[i] > 1e-12:
-                tm = 0.5 * (ts[i] + ts[i + 1])
-                ts.insert(i + 1, tm)
-                ph.insert(i + 1, phase(a + tm * (b - a)))
-                continue
-            total += d
-            i += 1
-    return int(round(total / (2 * math.pi)))
+class Critical(NamedTuple):
+    """A critical speed: where a mode's damped frequency meets the
+    excitation's (``order`` × the speed), whatever its whirl."""
+
+    speed: float          # rad/s
+    mode: int             # its rank (1 = lowest) among the modes at that speed
+    whirl: str
+    forward: float        # forward content
+    log_dec: float
+    pole: complex
+
+    def as_dict(self) -> dict:
+        return {"speed": self.speed, "mode": self.mode, "whirl": self.whirl, "forward": self.forward,
+                "log_dec": self.log_dec, "pole": [self.pole.real, self.pole.imag]}
 
 
 class Campbell(NamedTuple):
     speeds: np.ndarray                 # rad/s
-    modes: list                        # RotorModes per speed
-    critical_speeds: list              # rad/s: forward modes crossing ω = Ω
-    instability_speed: float | None    # rad/s: the first log decrement crossing zero
+    modes: list                        # RotorModes per speed (every pole below each one's omega_top)
+    critical_speeds: list              # rad/s: any mode crossing ω = order × Ω, refined
+    instability_speed: float | None    # rad/s: the first speed with a pole in the right half plane
+    criticals: list = []               # Critical per critical speed
+    tracks: np.ndarray | None = None   # (speeds, n): tracks[i, j] = the index in modes[i] of line j
+    complete: bool = True              # every speed's search was proven complete
 
 
 def _crossings(x: np.ndarray, f: np.ndarray) -> list:
@@ -511,26 +529,103 @@ def _crossings(x: np.ndarray, f: np.ndarray) -> list:
     return out
 
 
-def campbell(rotor: Rotor, speeds, n: int = 8) -> Campbell:
-    """The ``n`` lowest poles at every speed (rad/s), the critical speeds
-    (a forward mode, followed by its rank among the forward modes, crossing
-    the synchronous line ω = Ω, interpolated between speeds) and the onset
-    speed of instability (the first log decrement crossing zero)."""
+def mac(u: np.ndarray, v: np.ndarray) -> float:
+    """The modal assurance criterion |uᴴv|² / (|u|² |v|²)."""
+    return float(abs(np.vdot(u, v)) ** 2 / (np.vdot(u, u).real * np.vdot(v, v).real))
+
+
+def track(prev: RotorModes, cur: RotorModes) -> np.ndarray:
+    """perm[j] = the index in ``cur`` of ``prev``'s mode j: matched by shape
+    (MAC) and by pole, so that modes that cross or veer keep their lines."""
+    from scipy.optimize import linear_sum_assignment
+    n = min(len(prev.modes), len(cur.modes))
+    cost = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            a, b = prev.modes[i].pole, cur.modes[j].pole
+            cost[i, j] = (1 - mac(prev.vectors[i], cur.vectors[j])) + abs(a - b) / max(abs(a), abs(b))
+    rows, cols = linear_sum_assignment(cost)
+    perm = np.empty(n, int)
+    perm[rows] = cols
+    return perm
+
+
+def _refine_critical(rotor: Rotor, lo: float, hi: float, a: RotorMode, b: RotorMode, va, vb, order: float):
+    """The speed where one mode's damped frequency equals order × speed,
+    between speeds lo and hi where it is ``a`` (vector va) and ``b`` (vb),
+    on opposite sides of the line: secant (Illinois) steps on the speed,
+    the mode followed by Newton on D(s) from the nearer end's pole and
+    vector.  Returns (speed, RotorMode there) or None if Newton loses it."""
+    f_lo, f_hi = a.omega - order * lo, b.omega - order * hi
+    x = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+    got = None
+    for _ in range(30):
+        t = (x - lo) / (hi - lo)
+        s0 = a.pole + t * (b.pole - a.pole)
+        got = newton(rotor.system(x), s0, va if t < 0.5 else vb)
+        if got is None:
+            return None
+        fx = got[0].imag - order * x
+        if abs(fx) <= 1e-11 * max(abs(x), 1.0) or hi - lo <= 1e-13 * hi:
+            break
+        if fx * f_lo < 0:
+            hi, f_hi, vb = x, fx, got[1]
+            f_lo *= 0.5
+        else:
+            lo, f_lo, va = x, fx, got[1]
+            f_hi *= 0.5
+        x = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+    s1, v1 = got
+    v1 = v1 / np.linalg.norm(v1)
+    return x, RotorMode(s1, _residual(rotor.dynamic_stiffness(s1, x)), whirl_direction(v1, x), None,
+                        forward_content(v1))
+
+
+def campbell(rotor: Rotor, speeds, n: int = 8, *, order: float = 1.0) -> Campbell:
+    """Every pole below the ``n``-th at every speed (rad/s), the critical
+    speeds (where any mode's damped frequency meets order × Ω, whatever its
+    whirl: found between speeds by the sorted frequencies, which a complete
+    search makes continuous, and refined by secant steps) with each one's
+    mode, whirl and forward content, the onset of instability (the first
+    speed where the largest Re s crosses zero, interpolated) and the mode
+    lines (tracked by MAC and pole)."""
     speeds = np.asarray(speeds, float)
     with _serial():
         modes = [_rotor_modes(rotor, w, n, False) for w in speeds]
-    crit = []
-    spin = [i for i, w in enumerate(speeds) if w > 0]     # at Ω = 0 a mode does not whirl either way
-    n_fwd = min((sum(m.whirl == "forward" for m in modes[i].modes) for i in spin), default=0)
-    for j in range(n_fwd):
-        om = np.array([[m.omega for m in modes[i].modes if m.whirl == "forward"][j] for i in spin])
-        crit += _crossings(speeds[spin], om - speeds[spin])
-    onsets = []
-    for j in range(min(len(ms.modes) for ms in modes) if modes else 0):   # each mode, by its rank
-        ld = np.array([ms.modes[j].log_dec for ms in modes])
-        onsets += [float(speeds[0])] if ld[0] <= 0 else _crossings(speeds, ld)[:1]
-    unstable = min(onsets) if onsets else None
-    return Campbell(speeds, modes, sorted(crit), unstable)
+        m = min((len(ms.modes) for ms in modes), default=0)
+        om = np.array([[ms.modes[j].omega for j in range(m)] for ms in modes]).reshape(len(speeds), m)
+        crit = []
+        for j in range(m):
+            f = om[:, j] - order * speeds
+            for i in range(len(speeds) - 1):
+                if f[i] == 0 and speeds[i] > 0:
+                    crit.append((float(speeds[i]), j, modes[i].modes[j]))
+                elif f[i] * f[i + 1] < 0:
+                    a, b = modes[i], modes[i + 1]
+                    got = _refine_critical(rotor, speeds[i], speeds[i + 1], a.modes[j], b.modes[j],
+                                           a.vectors[j], b.vectors[j], order)
+                    if got is None:          # lost by Newton: the grid's interpolation, said as such
+                        x = float(speeds[i] - f[i] * (speeds[i + 1] - speeds[i]) / (f[i + 1] - f[i]))
+                        got = (x, a.modes[j] if x - speeds[i] < speeds[i + 1] - x else b.modes[j])
+                    crit.append((float(got[0]), j, got[1]))
+        criticals = [Critical(x, j + 1, md.whirl, md.forward, md.log_dec, md.pole)
+                     for x, j, md in sorted(crit, key=lambda c: c[0])]
+    growth = np.array([max([mm.pole.real for mm in ms.modes] + [p for p in ms.real_poles]) for ms in modes])
+    unstable = None
+    if len(growth):
+        if growth[0] >= 0:
+            unstable = float(speeds[0])
+        else:
+            on = _crossings(speeds, growth)
+            unstable = on[0] if on else None
+    tracks = np.zeros((len(speeds), m), int)
+    if len(speeds):
+        tracks[0] = np.arange(m)
+        for i in range(1, len(speeds)):
+            perm = track(modes[i - 1], modes[i])[:m]
+            tracks[i] = perm[tracks[i - 1]]
+    return Campbell(speeds, modes, [c.speed for c in criticals], unstable, criticals, tracks,
+                    all(ms.complete for ms in modes))
 
 
 class UnbalanceResponse(NamedTuple):
@@ -593,6 +688,53 @@ def amplification(speeds: np.ndarray, amplitude: np.ndarray, critical: float) ->
         if amplitude[j + 1] <= half < amplitude[j] or amplitude[j + 1] < half <= amplitude[j]:
             n2 = float(np.interp(half, [amplitude[j + 1], amplitude[j]], [speeds[j + 1], speeds[j]]))
             break
+    af = nc / (n2 - n1) if n1 is not None and n2 is not None and n2 > n1 else None
+    sm = None if af is None else (0.0 if af < 2.5 else 17.0 * (1 - 1 / (af - 1.5)))
+    return {"critical_speed": float(critical), "peak_speed": nc, "peak_amplitude": peak,
+            "half_power_speeds": [n1, n2], "amplification_factor": af, "separation_margin_required_percent": sm}
+
+
+def _major_axis(rotor: Rotor, unbalances, node: int, speed: float) -> float:
+    q = np.linalg.solve(rotor.dynamic_stiffness(1j * speed, speed), unbalance_force(rotor, unbalances, speed))
+    X, Y = q[4 * node], q[4 * node + 1]
+    return 0.5 * (abs(X + 1j * Y) + abs(X - 1j * Y))
+
+
+def amplification_from_model(rotor: Rotor, unbalances, node: int, critical: float, *, window: float = 0.15) -> dict:
+    """API 684's amplification factor at a critical speed from the model
+    itself, whatever grid draws the curve: the peak of the probe's major
+    axis within ``window`` (relative) of ``critical`` located to 1e-10 by a
+    bounded maximisation of the exact steady response, then the half-power
+    speeds N1 < Nc < N2 (major axis = peak/√2) by root finding on each side;
+    AF = Nc / (N2 − N1), and the separation margin API 684 then requires
+    (AF < 2.5: none; else 17 (1 − 1/(AF − 1.5)) %)."""
+    from scipy.optimize import brentq, minimize_scalar
+    node = rotor.node_index(node)
+    with _serial():
+        f = lambda w: _major_axis(rotor, unbalances, node, w)      # noqa: E731
+        lo, hi = critical * (1 - window), critical * (1 + window)
+        grid = np.linspace(lo, hi, 61)
+        vals = np.array([f(w) for w in grid])
+        k = int(np.argmax(vals))
+        a, b = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+        opt = minimize_scalar(lambda w: -f(w), bounds=(a, b), method="bounded",
+                              options={"xatol": 1e-10 * critical})
+        nc, peak = float(opt.x), float(-opt.fun)
+        half = peak / math.sqrt(2)
+
+        def side(direction):
+            step = 1e-3 * nc
+            w = nc
+            for _ in range(200):
+                w2 = w + direction * step
+                if w2 <= 0:
+                    return None
+                if f(w2) < half:
+                    return float(brentq(lambda x: f(x) - half, min(w, w2), max(w, w2), xtol=1e-12 * nc))
+                w, step = w2, step * 1.5
+            return None
+
+        n1, n2 = side(-1), side(+1)
     af = nc / (n2 - n1) if n1 is not None and n2 is not None and n2 > n1 else None
     sm = None if af is None else (0.0 if af < 2.5 else 17.0 * (1 - 1 / (af - 1.5)))
     return {"critical_speed": float(critical), "peak_speed": nc, "peak_amplitude": peak,
