@@ -74,18 +74,24 @@ def reference_poles(rotor: Rotor, speed: float, q: int, omega_top: float) -> np.
     r = rho[np.abs(np.angle(rho)) < math.pi / q * (1 - 1e-9)] * w0
     s_all = r ** q
     s_all = s_all[(s_all.imag > 0) & (s_all.imag < 1.2 * omega_top)]
+    out = _polish(lambda s: _D(rotor, speed, s), s_all)
+    return np.sort_complex(out[(out.imag > 0) & (out.imag < omega_top)])
+
+
+def _polish(DdD, starts) -> np.ndarray:
+    """Newton on log det D (s ← s − 1/tr(D⁻¹ D')), deflated of the poles
+    already polished (Maehly), so that two close poles stay two."""
     out = []
-    for s in s_all:          # Newton on log det D, deflated of the poles already polished (Maehly)
+    for s in starts:
         for _ in range(50):
-            D, dD = _D(rotor, speed, s)
+            D, dD = DdD(s)
             near = [p for p in out if abs(p - s) < 1e-2 * abs(s)]
             step = 1.0 / (np.trace(np.linalg.solve(D, dD)) - sum(1.0 / (s - p) for p in near))
             s = s - step
             if abs(step) <= 1e-14 * abs(s):
                 break
         out.append(s)
-    out = np.array(out)
-    return np.sort_complex(out[(out.imag > 0) & (out.imag < omega_top)])
+    return np.array(out)
 
 
 def _match(found, ref, rel):
@@ -278,3 +284,40 @@ def test_the_planar_system_is_a_fractional_system_too():
     r = np.roots([1, 0, 0, 1, 1])                      # r⁴ + r + 1 = 0, r = s^½
     s = [x ** 2 for x in r if abs(np.angle(x)) < math.pi / 2 and (x ** 2).imag > 0]
     assert ps.complete and len(ps.poles) == 1 and ps.poles[0] == pytest.approx(s[0], rel=1e-12)
+
+
+def test_the_planar_shaft_reports_every_true_pole_with_its_modes():
+    """The planar shaft (core.eigen): besides each complex mode's own true
+    pole, ``poles`` holds every pole below the band, checked by the count;
+    against the shaft's companion reference (α = 1/2), all of them, and each
+    mode's true pole among them."""
+    from fracdamp_ros.core.eigen import complex_modes
+    from fracdamp_ros.core.shaft import Bearing, Shaft
+    geom = ShaftGeometry(length=1.0, diameter=0.04, elements=12)
+    sh = Shaft(geom, bearings=[(0, Bearing(1e4, 3000.0, 0.5)), (6, Bearing(5e3, 800.0, 0.5)),
+                               (12, Bearing(1e4, 3000.0, 0.5))])
+    res = complex_modes(sh, 4)
+    assert res.poles_search["complete"] and res.poles_search["count"] == len(res.poles)
+    sysm = sh.system()
+    N = sysm.N
+    q = 2
+    w0 = math.sqrt(np.trace(sysm.K) / np.trace(sysm.M)) ** (1 / q)
+    A = [np.zeros((N, N)) for _ in range(2 * q + 1)]
+    A[0] += sysm.K
+    A[2 * q] += sysm.M * w0 ** (2 * q)
+    for d, c, a in sysm.frac:
+        A[round(a * q)][d, d] += c * w0 ** round(a * q)
+    n = 2 * q * N
+    L, B = np.zeros((n, n)), np.eye(n)
+    L[:-N, N:] = np.eye(n - N)
+    for k in range(2 * q):
+        L[-N:, k * N:(k + 1) * N] = -A[k]
+    B[-N:, -N:] = A[2 * q]
+    rho = linalg.eigvals(L, B)
+    r = rho[np.isfinite(rho)] * w0
+    s_ref = (r[np.abs(np.angle(r)) < math.pi / 2 * (1 - 1e-9)]) ** 2
+    s_ref = s_ref[(s_ref.imag > res.poles_search["omega_min"]) & (s_ref.imag < res.poles_search["omega_top"])]
+    s_ref = _polish(lambda s: (sysm.D(s), sysm.dD(s)), s_ref)
+    _match(res.poles, s_ref, 1e-8)
+    for m in res.modes:
+        assert m.pole is not None and min(abs(p - m.pole) for p in res.poles) <= 1e-12 * abs(m.pole)

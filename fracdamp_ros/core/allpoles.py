@@ -256,6 +256,7 @@ class _Reduced:
     def __init__(self, sys: FractionalSystem, T: np.ndarray, q: int, ps):
         n = T.shape[1]
         self.T, self.q = T, q
+        self.cut = bool(sys.frac)       # no fractional damper: D is a polynomial, no branch cut
         A = [np.zeros((n, n)) for _ in range(2 * q + 1)]
         A[0] += T.T @ sys.K @ T
         A[q] += T.T @ sys.C @ T
@@ -274,7 +275,8 @@ class _Reduced:
         for k in range(2 * q):
             L[(2 * q - 1) * n:, k * n:(k + 1) * n] = -Minv @ A[k]
         r = np.linalg.eigvals(L)
-        r = r[np.abs(np.angle(r)) < math.pi / q * (1 - 1e-9)]
+        if self.cut:            # s^α: only the principal sheet's roots
+            r = r[np.abs(np.angle(r)) < math.pi / q * (1 - 1e-9)]
         return r
 
     def vector(self, r: complex, k: int = 0) -> np.ndarray:
@@ -316,10 +318,13 @@ def newton(sys: FractionalSystem, s: complex, v: np.ndarray, iters: int = 30):
         if not np.isfinite(s) or s.imag <= 0:
             return None
         ds = abs(step[N])
-        if ds <= 4e-15 * abs(s) or (ds <= 1e-11 * abs(s) and ds >= 0.5 * last):
+        # converged: at rounding level, or no longer shrinking once at the
+        # noise that D's own rounding sets (a stiff FE model's low modes:
+        # ε ‖K‖ against s² M, ~1e-8 relative for a 60-element shaft)
+        if ds <= 4e-15 * abs(s) or (ds <= 1e-6 * abs(s) and ds >= 0.5 * last):
             return s, v
         last = ds
-    return (s, v) if last <= 1e-10 * abs(s) else None
+    return (s, v) if last <= 1e-6 * abs(s) else None
 
 
 @dataclass
@@ -373,6 +378,7 @@ def _search(sys, T, q, ps, exact, n, omega_max, omega_min):
     r0 = red.roots()
     s0 = r0 ** q
     real = sorted(float(x.real) for x in s0 if abs(x.imag) <= 1e-9 * abs(x) and x.real > 0)
+    low = [complex(x) for x in s0 if abs(x.imag) < 0.05 * abs(x)]     # near the real axis: hints for the count
     up = s0.imag > 0
     r0, s0 = r0[up], s0[up]
     order = np.argsort(s0.imag)
@@ -413,7 +419,7 @@ def _search(sys, T, q, ps, exact, n, omega_max, omega_min):
     wmin = omega_min if omega_min is not None else 1e-6 * top
     inside = [p for p in poles if wmin < p.imag < top]
     sigma = max(2.0 * top, 1.5 * max((abs(p.real) for p in inside), default=0.0))
-    count = count_zeros(sys, top, sigma, wmin, hints=poles)
+    count = count_zeros(sys, top, sigma, wmin, hints=poles + low)
     keep = [i for i, p in enumerate(poles) if p.imag < top]
     return PoleSet([poles[i] for i in keep], [vecs[i] for i in keep], top, sigma, wmin, count, len(inside),
                    T.shape[1], (q, list(ps), exact), real)

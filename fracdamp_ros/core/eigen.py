@@ -55,6 +55,11 @@ class ComplexMode:
 class ModalResults:
     modes: tuple
     elapsed_s: float = 0.0
+    # every true pole (Im s > 0) below the band top, by the complete search of
+    # core.allpoles, and that search's region and proof; a pole that no mode
+    # continues to (a bearing's own, heavily damped) is here and in no mode
+    poles: tuple = ()
+    poles_search: dict | None = None
 
     @property
     def omega(self) -> np.ndarray:
@@ -97,7 +102,8 @@ class ModalResults:
                 d["w_real"] = m.w_real.tolist()
                 d["w_phase"] = m.w_phase.tolist()
             out.append(d)
-        return {"modes": out, "elapsed_s": self.elapsed_s}
+        return {"modes": out, "elapsed_s": self.elapsed_s, "poles": [[p.real, p.imag] for p in self.poles],
+                "poles_search": self.poles_search}
 
 
 def _d_of(shaft: Shaft, omega: float) -> np.ndarray:
@@ -248,7 +254,25 @@ def complex_modes(shaft: Shaft, n_modes: int = 10, rtol: float = 1e-10,
         out.append(mode)
     out = [replace(m, pole=pole, real_poles=reals)
            for m, (pole, reals) in zip(out, _assign_poles(shaft, roots, n_rigid))]
-    return ModalResults(tuple(out), time.perf_counter() - t0)
+    every, search = _every_pole(shaft, out)
+    return ModalResults(tuple(out), time.perf_counter() - t0, every, search)
+
+
+def _every_pole(shaft: Shaft, modes: list):
+    """Every true pole below the band of ``modes`` (1.2 × the highest of
+    their ω_r and poles): :func:`.allpoles.all_poles` on the shaft, checked
+    by the argument principle."""
+    from .allpoles import all_poles
+    top = max([m.omega for m in modes] + [m.pole.imag for m in modes if m.pole is not None] + [1.0])
+    found = all_poles(shaft.system(), omega_max=1.2 * top)
+    search = {"omega_min": found.omega_min, "omega_top": found.omega_top, "sigma": found.sigma,
+              "count": found.count, "complete": found.complete}
+    own = [m.pole for m in modes if m.pole is not None]      # the modes' own, refined in the modal basis
+    every = []
+    for p in found.poles:
+        near = [q for q in own if abs(q - p) <= 1e-6 * abs(p)]
+        every.append(complex(near[0] if near else p))
+    return tuple(every), search
 
 
 def _d_at(shaft: Shaft, s: complex) -> np.ndarray:

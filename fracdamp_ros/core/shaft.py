@@ -182,6 +182,13 @@ class Shaft:
         K[self.bearing_dofs, self.bearing_dofs] += self.k
         return K
 
+    def system(self):
+        """D(s) = M s² + K + Σ c_j s^α_j e_j e_jᵀ as an :class:`~.allpoles.FractionalSystem`
+        (its every pole in a band: :func:`~.allpoles.all_poles`)."""
+        from .allpoles import FractionalSystem
+        return FractionalSystem(self.M, np.zeros((self.N, self.N)), self.stiffness(),
+                                tuple((int(d), b.c, b.alpha) for d, b in zip(self.bearing_dofs, self.bearings)))
+
     def viscous_state_matrix(self) -> np.ndarray:
         """A of ẋ = A x, x = (u, u̇), for viscous dampers (the c_j as
         dashpots): the linearised quadratic eigenproblem of the poles, and
