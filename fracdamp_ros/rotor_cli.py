@@ -155,7 +155,7 @@ def plot_campbell(res, path):
 
 
 def cmd_unbalance(a):
-    from .core.rotor import amplification_from_model, campbell, unbalance_response
+    from .core.rotor import campbell, unbalance_response
     rotor = rotor_from(a)
     probes = a.probe or [a.node]
     for n in [a.node, *probes]:
@@ -176,7 +176,7 @@ def cmd_unbalance(a):
                               "x": {k: v.tolist() for k, v in p["x"].items()},
                               "y": {k: v.tolist() for k, v in p["y"].items()},
                               "major_axis": p["major_axis"].tolist(),
-                              "amplification": [amplification_from_model(rotor, unb, n, w) for w in crit]})
+                              "amplification": _peaks(rotor, unb, n, crit)})
     if a.out:
         os.makedirs(a.out, exist_ok=True)
         with open(os.path.join(a.out, "unbalance.csv"), "w", newline="") as f:
@@ -204,12 +204,35 @@ def cmd_unbalance(a):
         lines.append(f"  node {p['node']}: peak major axis {p['major_axis'][k]:.4g} m at {res.speeds[k]:.6g} rad/s")
         for amp in p["amplification"]:
             af = amp["amplification_factor"]
-            lines.append(f"    critical {amp['critical_speed']:.6g} rad/s: AF "
+            near = ", ".join(f"{w:.6g}" for w in amp["critical_speeds"])
+            lines.append(f"    peak {amp['peak_speed']:.6g} rad/s (critical speeds {near}): AF "
                          f"{'n/a' if af is None else f'{af:.3g}'}, required separation margin "
                          f"{'n/a' if af is None else format(amp['separation_margin_required_percent'], '.3g') + ' %'}")
     if "plot" in doc:
         lines.append(f"plot: {doc['plot']}")
     return "\n".join(lines)
+
+
+def _peaks(rotor, unbalances, node, criticals) -> list:
+    """API 684's amplification factor at each peak of the probe's response
+    near the critical speeds, from the model (refined, whatever the speed
+    grid): one entry per distinct peak, with the critical speeds it
+    answers (a backward and a forward crossing can share one peak; a
+    critical speed the unbalance does not excite has none)."""
+    from .core.rotor import amplification_from_model
+    out = []
+    for w in criticals:
+        amp = amplification_from_model(rotor, unbalances, node, w)
+        if amp["peak_speed"] is None:
+            continue
+        same = [o for o in out if abs(o["peak_speed"] - amp["peak_speed"]) <= 1e-6 * amp["peak_speed"]]
+        if same:
+            same[0]["critical_speeds"].append(w)
+            continue
+        amp["critical_speeds"] = [w]
+        del amp["critical_speed"]
+        out.append(amp)
+    return out
 
 
 def plot_bode(doc, path):

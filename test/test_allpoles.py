@@ -321,3 +321,34 @@ def test_the_planar_shaft_reports_every_true_pole_with_its_modes():
     _match(res.poles, s_ref, 1e-8)
     for m in res.modes:
         assert m.pole is not None and min(abs(p - m.pole) for p in res.poles) <= 1e-12 * abs(m.pole)
+
+
+def test_the_amplification_factor_is_the_model_s_whatever_the_grid(tmp_path):
+    """API 684's AF of a lightly damped peak (log dec ~0.004) from `fracdamp
+    unbalance` on a 10 rad/s grid and on a 0.1 rad/s one: the same AF (the
+    model's, 1e-6), equal to the half-power band of a 1e-4 rad/s scan of the
+    exact response (1e-3); the backward crossing beside it shares the peak."""
+    flags = ["--length", "1.5", "--diameter", "0.05", "--elements", "12", "--bearing", "0:1e6:150:0.5",
+             "--bearing", "12:1e6:150:0.5", "--disk", "4:10:0.05:0.1", "--node", "4", "--magnitude", "1e-4"]
+    docs = []
+    for grid in ("20:400:39", "20:400:3801"):
+        r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "unbalance", *flags, "--speed", grid,
+                            "--probe", "4", "--json"], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        docs.append(json.loads(r.stdout)["probes"][0]["amplification"])
+    coarse, fine = docs[0][0], docs[1][0]
+    assert coarse["amplification_factor"] == pytest.approx(fine["amplification_factor"], rel=1e-6)
+    assert len(coarse["critical_speeds"]) == 2            # backward and forward crossings, one peak
+    g = ShaftGeometry(length=1.5, diameter=0.05, elements=12)
+    b = RotorBearing.isotropic(1e6, 150.0, 0.5)
+    rotor = Rotor(g, [(0, b), (12, b)], [(4, Disk(10.0, 0.05, 0.1))])
+    pk = coarse["peak_speed"]
+    w = np.arange(pk * 0.97, pk * 1.03, 1e-4)
+    amp = unbalance_response(rotor, [(4, 1e-4, 0.0)], w).probe(4)["major_axis"]
+    half = amp.max() / math.sqrt(2)
+    i0, i1 = np.nonzero(amp >= half)[0][[0, -1]]          # the half-power points, interpolated in the scan
+    n1 = np.interp(half, [amp[i0 - 1], amp[i0]], [w[i0 - 1], w[i0]])
+    n2 = np.interp(half, [amp[i1 + 1], amp[i1]], [w[i1 + 1], w[i1]])
+    af_scan = w[np.argmax(amp)] / (n2 - n1)
+    assert coarse["amplification_factor"] == pytest.approx(af_scan, rel=1e-3)
+    assert coarse["amplification_factor"] > 100

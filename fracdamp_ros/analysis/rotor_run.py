@@ -116,7 +116,8 @@ def analyze_rotor_run(path: str, progress=None) -> dict:
     model = unbalance_response(rotor, rc.unbalances, order.speed) if order.speed.size else None
     summary = {"file": os.path.basename(path), "model": "rotor", "duration_s": float(rec.t[-1]),
                "samples": int(rec.t.size), "speed_range_rad_s": [lo, hi], "probes": {},
-               "critical_speeds_rad_s": camp.critical_speeds, "gap": run.gap_text()}
+               "critical_speeds_rad_s": camp.critical_speeds,
+               "criticals": [c.as_dict() for c in camp.criticals], "gap": run.gap_text()}
     for k, (name, node, ang) in enumerate(probes):
         amp = np.abs(order.phasor[:, k]) if order.speed.size else np.zeros(0)
         i = int(np.argmax(amp)) if amp.size else None
@@ -134,7 +135,9 @@ def analyze_rotor_run(path: str, progress=None) -> dict:
     else:
         first = next(iter(summary["probes"].values()), {})
         summary["peak_speed_rad_s"] = first.get("peak_speed_rad_s")
-    crit = camp.critical_speeds
+    # an unbalance drives the forward whirl: the run-up's peak is compared with
+    # the mostly forward critical speeds (all of them if there is none)
+    crit = [c.speed for c in camp.criticals if c.forward >= 0.5] or camp.critical_speeds
     if crit and summary.get("peak_speed_rad_s") is not None:
         c = min(crit, key=lambda c: abs(c - summary["peak_speed_rad_s"]))
         summary["nearest_critical_rad_s"] = c
@@ -155,8 +158,9 @@ def summary_text(s: dict) -> str:
                          f"{p['peak_speed_rad_s']:.1f} rad/s")
     if s.get("peak_speed_rad_s") is not None:
         lines.append(f"  run-up peak at {s['peak_speed_rad_s']:.1f} rad/s")
-    lines.append("  critical speeds (Campbell, forward): " + (
-        ", ".join(f"{c:.1f} rad/s" for c in s["critical_speeds_rad_s"]) or "none in the run's speed range"))
+    lines.append("  critical speeds (Campbell): " + (
+        ", ".join(f"{c['speed']:.1f} rad/s ({c['whirl']})" for c in s["criticals"])
+        or "none in the run's speed range"))
     if s.get("peak_vs_critical") is not None:
         lines.append(f"  peak vs nearest critical {s['nearest_critical_rad_s']:.1f} rad/s: "
                      f"{s['peak_vs_critical']:+.2%}")

@@ -664,36 +664,6 @@ def unbalance_response(rotor: Rotor, unbalances, speeds) -> UnbalanceResponse:
     return UnbalanceResponse(speeds, out)
 
 
-def amplification(speeds: np.ndarray, amplitude: np.ndarray, critical: float) -> dict:
-    """API 684's amplification factor at a critical speed from a response
-    curve: the peak nearest ``critical``, its half-power points (amplitude
-    peak/√2, interpolated) N1 < Nc < N2, AF = Nc / (N2 − N1); and the
-    separation margin API 684 then requires (AF < 2.5: none; else
-    17 (1 − 1/(AF − 1.5)) %)."""
-    i = int(np.argmin(np.abs(speeds - critical)))
-    k = i                                   # climb to the peak nearest the critical speed
-    while True:
-        up = [j for j in (k - 1, k + 1) if 0 <= j < len(speeds) and amplitude[j] > amplitude[k]]
-        if not up:
-            break
-        k = max(up, key=lambda j: amplitude[j])
-    peak, nc = float(amplitude[k]), float(speeds[k])
-    half = peak / math.sqrt(2)
-    n1 = n2 = None
-    for j in range(k, 0, -1):
-        if amplitude[j - 1] <= half < amplitude[j] or amplitude[j - 1] < half <= amplitude[j]:
-            n1 = float(np.interp(half, [amplitude[j - 1], amplitude[j]], [speeds[j - 1], speeds[j]]))
-            break
-    for j in range(k, len(speeds) - 1):
-        if amplitude[j + 1] <= half < amplitude[j] or amplitude[j + 1] < half <= amplitude[j]:
-            n2 = float(np.interp(half, [amplitude[j + 1], amplitude[j]], [speeds[j + 1], speeds[j]]))
-            break
-    af = nc / (n2 - n1) if n1 is not None and n2 is not None and n2 > n1 else None
-    sm = None if af is None else (0.0 if af < 2.5 else 17.0 * (1 - 1 / (af - 1.5)))
-    return {"critical_speed": float(critical), "peak_speed": nc, "peak_amplitude": peak,
-            "half_power_speeds": [n1, n2], "amplification_factor": af, "separation_margin_required_percent": sm}
-
-
 def _major_axis(rotor: Rotor, unbalances, node: int, speed: float) -> float:
     q = np.linalg.solve(rotor.dynamic_stiffness(1j * speed, speed), unbalance_force(rotor, unbalances, speed))
     X, Y = q[4 * node], q[4 * node + 1]
@@ -716,7 +686,11 @@ def amplification_from_model(rotor: Rotor, unbalances, node: int, critical: floa
         grid = np.linspace(lo, hi, 61)
         vals = np.array([f(w) for w in grid])
         k = int(np.argmax(vals))
-        a, b = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+        if k in (0, len(grid) - 1):      # rising or falling through the window: no peak of this mode
+            return {"critical_speed": float(critical), "peak_speed": None, "peak_amplitude": None,
+                    "half_power_speeds": [None, None], "amplification_factor": None,
+                    "separation_margin_required_percent": None}
+        a, b = grid[k - 1], grid[k + 1]
         opt = minimize_scalar(lambda w: -f(w), bounds=(a, b), method="bounded",
                               options={"xatol": 1e-10 * critical})
         nc, peak = float(opt.x), float(-opt.fun)
