@@ -32,6 +32,11 @@ REPUBLISH_S = 0.5   # a waiting plant republishes its pending sample this often 
 PAUSED_S = 0.05     # wait after an advance that took nothing (paused, run.duration)
 
 
+def _topics(sim) -> str:
+    """The sync.inputs topics, for a waiting message."""
+    return ", ".join(getattr(sim, "params", {}).get("sync.inputs", ())) or "the sync.inputs topics"
+
+
 class _Pacing:
     """What every strategy has: a wait of its own (after an advance that
     took nothing, or to keep a lockstep run no faster than
@@ -40,6 +45,8 @@ class _Pacing:
 
     until = 0.0
     schedule = None     # real time: its scheduler.RealTime (late ticks, stalls)
+    waiting = ""        # what its clock waits for now, said on /diagnostics ('' when stepping)
+    holds = False       # Held: takes no steps (and anchors no clock)
 
     def owed(self, now: float) -> int:
         return 0
@@ -145,7 +152,9 @@ class ExternalClockPacing(_Pacing):
     def steps(self, now: float) -> int:
         ros = self.ros_now()
         if ros <= 0.0:
+            self.waiting = "waiting for /clock (use_sim_time: true and no clock received)"
             return 0                        # no /clock yet
+        self.waiting = ""
         sim = self.sim
         if not self.started:
             self.started = True
@@ -199,8 +208,12 @@ class LockstepPacing(_Pacing):
                 if now - self.last >= REPUBLISH_S:     # a controller that started late gets it
                     self.last = now
                     sim.republish_pending()
+                if now - self.since >= REPUBLISH_S:
+                    self.waiting = (f"waiting for an answer on {_topics(sim)} (lockstep) "
+                                    f"to the sample at {sim.run_step() * self.dt:.3f} s for {now - self.since:.1f} s")
                 return 0
             sim.count_sync_timeout()                 # go on with the held inputs
+        self.waiting = ""
         sim.wait_for_system()
         return self.period
 
@@ -229,6 +242,7 @@ class FollowPacing(_Pacing):
         self.sim, self.dt, self.chunk, self.rtf, self.idle_wait = sim, float(dt), int(chunk), rtf, idle_wait
         self.wall0 = self.last = 0.0
         self.run0 = 0
+        self.stuck = None            # since when the sources have kept it waiting (wall s)
 
     def start(self, now: float) -> None:
         self.sim.publish_sample()
@@ -243,8 +257,15 @@ class FollowPacing(_Pacing):
         if allowed > 0 and self.rtf > 0:
             allowed = min(allowed, int((now - self.wall0) * self.rtf / self.dt + 1e-9) - (k - self.run0))
         if allowed > 0:
+            self.waiting, self.stuck = "", None
             sim.wait_for_system()        # a change made while it waited acts from where it waited
             return min(allowed, self.chunk)
+        if limit is None or limit <= k:  # the sources are behind (not the real-time factor)
+            self.stuck = now if self.stuck is None else self.stuck
+            if now - self.stuck >= REPUBLISH_S:
+                what = "the first input" if limit is None else f"inputs past {k * self.dt:.3f} s"
+                self.waiting = (f"waiting for {what} on {_topics(sim)} (follow) "
+                                f"for {now - self.stuck:.1f} s")
         if now - self.last >= REPUBLISH_S:
             self.last = now
             sim.republish_pending()
@@ -264,6 +285,8 @@ class FollowPacing(_Pacing):
 class Held(_Pacing):
     """An inactive plant (lifecycle ``deactivate``): no steps until another
     pacing is handed over (which counts from then)."""
+
+    holds = True
 
     def start(self, now: float) -> None:
         pass

@@ -24,6 +24,7 @@ class RunClock:
         self.dt = float(dt)
         self.offset = float(offset)     # ROS time (s) of run time 0
         self.base_steps = 0             # run steps taken before the last reset
+        self.anchored = False           # anchor() called: offset is the run's
 
     # ---- conversions ------------------------------------------------------
     def run_step(self, steps_since_reset: int) -> int:
@@ -50,6 +51,7 @@ class RunClock:
     def anchor(self, ros_now: float, plant_t: float) -> None:
         """Make the plant's present (plant time ``plant_t``) the ROS time ``ros_now``."""
         self.offset = ros_now - self.run_time(plant_t)
+        self.anchored = True
 
     def reset(self, steps_since_reset: int) -> None:
         """The plant is reset after ``steps_since_reset`` steps: run steps go on from there."""

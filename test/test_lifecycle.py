@@ -78,3 +78,51 @@ def test_lifecycle_transitions_over_dds(install, tmp_path, ros):
         for f in files:
             open_run(str(f))                                    # both finished, the process still running
         ros.destroy_subscription(d.sub)
+
+
+# the lifecycle state machine: (state, transition) -> the state it leads to
+_VALID = {(State.PRIMARY_STATE_UNCONFIGURED, Transition.TRANSITION_CONFIGURE): State.PRIMARY_STATE_INACTIVE,
+          (State.PRIMARY_STATE_INACTIVE, Transition.TRANSITION_CLEANUP): State.PRIMARY_STATE_UNCONFIGURED,
+          (State.PRIMARY_STATE_INACTIVE, Transition.TRANSITION_ACTIVATE): State.PRIMARY_STATE_ACTIVE,
+          (State.PRIMARY_STATE_ACTIVE, Transition.TRANSITION_DEACTIVATE): State.PRIMARY_STATE_INACTIVE}
+
+
+def test_any_sequence_of_transitions_is_answered_and_never_ends_the_process(install, tmp_path, ros):
+    """Random sequences of configure/cleanup/activate/deactivate (three
+    seeds, 14 requests each, most of them invalid from the state they find):
+    each is answered, success exactly when the transition exists from the
+    present state, and the state is the state machine's; the process lives
+    on (rclpy 7.1.6 let the invalid ones end it, ros2/rclpy#1209).  Inputs
+    sent after configure and before the first activate are refused and
+    counted, and /diagnostics says "inactive"."""
+    import random
+    with running_node(install, tmp_path, ros, "end_displacement_rate:=100.0", ns=NS, exe="shaft_lifecycle_node",
+                      stop_signal=signal.SIGINT) as proc:
+        state = _state(ros)
+        assert state == State.PRIMARY_STATE_UNCONFIGURED
+        assert _change(ros, Transition.TRANSITION_ACTIVATE) is False            # the reported crash
+        assert _state(ros) == state and proc.poll() is None
+        assert _change(ros, Transition.TRANSITION_CONFIGURE)
+        d = Diag(ros, f"{NS}/shaft")
+        pub = ros.create_publisher(WrenchStamped, f"{NS}/force", 10)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0, 30)
+        for _ in range(3):
+            pub.publish(WrenchStamped())
+        assert spin_until(ros, lambda: d.values and "inactive" in d.message and int(d.values["inputs_rejected"]) >= 3
+                          and int(d.values["inputs_applied"]) == 0, 30), (d.message, d.values)
+        assert _change(ros, Transition.TRANSITION_ACTIVATE)     # the refused inputs do not act now
+        seen = []
+        assert spin_until(ros, lambda: d.values and "inactive" not in d.message and
+                          seen.append(int(d.values["inputs_applied"])) is None and len(seen) >= 20, 30)
+        assert set(seen) == {0}
+        state = State.PRIMARY_STATE_ACTIVE
+        for seed in (1, 2, 3):
+            rng = random.Random(seed)
+            for _ in range(14):
+                tr = rng.choice([Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_CLEANUP,
+                                 Transition.TRANSITION_ACTIVATE, Transition.TRANSITION_DEACTIVATE])
+                expected = _VALID.get((state, tr))
+                assert _change(ros, tr) is (expected is not None), (seed, state, tr)
+                state = expected if expected is not None else state
+                assert _state(ros) == state and proc.poll() is None, (seed, tr)
+        ros.destroy_subscription(d.sub)

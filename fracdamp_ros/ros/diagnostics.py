@@ -17,6 +17,11 @@ class Diagnostics:
         self.sim, self.fqn = sim, fqn
         self._t0, self._sim0, self._late = time.monotonic(), 0.0, 0
         self._start = time.monotonic()
+        # a new pacing (a clock switch, a lifecycle transition) brings a new
+        # schedule with its own counts: the run's counts are the ones before it
+        # plus its own, so that they only grow over a run
+        self._sched = None
+        self._before = {"late_ticks": 0, "late_wakes": 0, "stall_s": 0.0}
 
     def restart(self) -> None:
         """The run starts now (run-average real-time factor from here)."""
@@ -26,16 +31,25 @@ class Diagnostics:
         sim = self.sim
         with sim.lock:
             s = dict(sim.stats)
-            sched = sim.pacing.schedule if sim.pacing else None   # real time: its schedule counts the late ticks
-            s["late_ticks"] = sched.late_ticks if sched is not None else 0
-            s["late_wakes"] = sched.late_wakes if sched is not None else 0
-            s["stall_s"] = sched.stall_s if sched is not None else 0.0
+            sched = getattr(sim.pacing, "schedule", None)   # real time: its schedule counts the late ticks
+            if sched is not self._sched:
+                if self._sched is not None:
+                    b, old = self._before, self._sched
+                    b["late_ticks"] += old.late_ticks
+                    b["late_wakes"] += old.late_wakes
+                    b["stall_s"] = max(b["stall_s"], old.stall_s)
+                self._sched = sched
+            b = self._before
+            s["late_ticks"] = b["late_ticks"] + (sched.late_ticks if sched is not None else 0)
+            s["late_wakes"] = b["late_wakes"] + (sched.late_wakes if sched is not None else 0)
+            s["stall_s"] = max(b["stall_s"], sched.stall_s if sched is not None else 0.0)
             s["behind"] = sched is not None and sched.behind(time.monotonic())
             s["inputs"] = dict(sim.inputs.counts)
             s["history"] = sim.plant.history_info()
             s["t"] = sim.clock.run_time(sim.plant.t)      # simulated seconds since the start
             s["stamp_t"] = sim.stamp_now()
             s["paused"] = sim.paused_reason
+            s["waiting"] = getattr(sim.pacing, "waiting", "")
         return s
 
     def status(self, problems=()) -> tuple[float, DiagnosticStatus]:
@@ -48,6 +62,7 @@ class Diagnostics:
         warn = [f"{new_late} late ticks in the last second"] if new_late else []
         warn += [f"catching up after a stall (longest {s['stall_s']:.3f} s)"] if s["behind"] else []
         warn += [p for p in problems if p]
+        warn += [s["waiting"]] if s["waiting"] else []       # a clock that does not come, a source that died
         st = DiagnosticStatus(name=PREFIX + self.fqn, hardware_id=self.fqn)
         st.level = DiagnosticStatus.ERROR if s["paused"] else (DiagnosticStatus.WARN if warn else DiagnosticStatus.OK)
         st.message = s["paused"] or "; ".join(warn) or "running"

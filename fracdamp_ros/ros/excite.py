@@ -17,7 +17,10 @@ With ``use_sim_time`` it follows the plant's /clock: it starts at the
 first clock value it receives (0 included: a follow or lockstep plant
 waits at 0 for its inputs) and stays ``lead`` ahead of it, so a follow run
 records the same thing on any machine.  Exits 0 when done, and quietly on
-SIGINT or SIGTERM; a bad parameter exits 2 with a message.
+SIGINT or SIGTERM; a bad parameter exits 2 with a message.  Until a plant
+subscribes it says what it waits for and sleeps (no busy wait); with none
+after ``wait_timeout`` seconds it exits 2 saying so.  A progress line every
+2 s.
 """
 from __future__ import annotations
 
@@ -59,6 +62,8 @@ PARAMS = {
     "seed": (0, "random seed", (0, 2**31 - 1)),
     "file": ("", "CSV of t, value [, value] for signal file", None),
     "scale": (1.0, "factor on the file's values", (-1e9, 1e9)),
+    "wait_timeout": (60.0, "give up (exit 2) when no plant subscribes to the target topic within this (s)",
+                     (0.1, 1e7)),
     "bearings": ("", "target base: the plant's bearings, comma-separated (a,mid,b): base_excitation_joints, "
                  "each bearing moved alike (or by its column of a file); empty: base_excitation_stamped "
                  "(two bearings)", None),
@@ -147,11 +152,29 @@ class Excite(Node):
         m.header.stamp = stamp_msg(stamp_ns)
         return m
 
+    def waiting_for(self) -> str:
+        """What the start waits for ('' once started)."""
+        if self.t_start is not None:
+            return ""
+        if self.pub.get_subscription_count() == 0:
+            return f"a plant subscribed to {self.pub.topic_name}"
+        now = self._now()
+        if now is None or (not self.sim_time and now == 0):
+            return "/clock" if self.sim_time else "the ROS clock"
+        return ""
+
+    def next_due(self):
+        """Seconds of ROS time until the next sample is due to be sent (0: now), or None (sim time)."""
+        if self.t_start is None or self.sent >= self.tau.size or self.sim_time:
+            return None
+        stamp = self.t_start + int(round(self.tau[self.sent] * 1e9))
+        return max(0.0, (stamp - self.lead_ns - self._now()) * 1e-9)
+
     def step(self) -> bool:
         """Send every sample due within ``lead``; False when all are sent."""
         now = self._now()
         if self.t_start is None:
-            if now is None or (not self.sim_time and now == 0) or self.pub.get_subscription_count() == 0:
+            if self.waiting_for():
                 return True                  # no clock yet, or no plant yet
             # sim time: from the plant's clock itself (it waits for us); real time: lead ahead of now
             self.t_start = now if self.sim_time else now + self.lead_ns
@@ -165,6 +188,15 @@ class Excite(Node):
 
 
 def main(args=None):
+    import time
+    argv = list(sys.argv if args is None else args)
+    own = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if any(a in ("-h", "--help") for a in own):
+        print(__doc__.strip())
+        print("\nparameters:")
+        for name, (default, desc, _rng) in PARAMS.items():
+            print(f"  {name} (default {default!r}): {desc}")
+        return 0
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -173,10 +205,32 @@ def main(args=None):
     try:
         node = Excite()
         tty = sys.stdout.isatty()
+        log = node.get_logger()
+        t0 = last = time.monotonic()
+        said = ""
         while not stop.is_set() and rclpy.ok() and node.step():
-            rclpy.spin_once(node, timeout_sec=0.0005)
-            if tty and node.sent % 200 == 0:
-                print(f"\rexcite {node.params['signal']}: {node.sent}/{node.tau.size}", end="", flush=True)
+            waiting = node.waiting_for()
+            if waiting:
+                if waiting != said:
+                    said = waiting
+                    log.info(f"waiting for {waiting}")
+                if time.monotonic() - t0 > float(node.params["wait_timeout"]):
+                    print(f"excite: gave up waiting for {waiting} after wait_timeout = "
+                          f"{node.params['wait_timeout']:g} s; is the plant running, in this namespace and "
+                          "ROS_DOMAIN_ID?", file=sys.stderr)
+                    return 2
+                rclpy.spin_once(node, timeout_sec=0.05)          # no busy wait
+                continue
+            due = node.next_due()
+            # asleep until the next sample is due (real time) or a /clock arrives (sim time)
+            rclpy.spin_once(node, timeout_sec=0.01 if due is None else min(due, 0.01))
+            if time.monotonic() - last >= 2.0:
+                last = time.monotonic()
+                line = f"excite {node.params['signal']}: {node.sent}/{node.tau.size} samples sent"
+                if tty:
+                    print(f"\r{line}", end="", flush=True)
+                else:
+                    log.info(line)
         # the reliable writer delivers the last ones before we go
         delivered = not stop.is_set() and node.pub.wait_for_all_acked(Duration(seconds=5))
         if tty:

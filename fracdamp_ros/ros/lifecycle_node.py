@@ -2,10 +2,14 @@
 (lifecycle) node, named ``shaft`` like the plain one.
 
 * unconfigured at start, and silent: only its parameters and the lifecycle
-  services exist;
+  services exist; a transition that is not valid from the present state
+  (activate while unconfigured, configure twice) is answered
+  ``success: false`` and changes nothing;
 * ``configure`` builds the model and its topics, services and threads from
   the parameters (as ``shaft_node`` does at start); a configuration that
-  cannot be built fails the transition, with the reason in the log;
+  cannot be built fails the transition, with the reason in the log; until
+  the first ``activate`` inputs are refused and counted, and /diagnostics
+  says "inactive";
 * ``activate`` starts the clock, the stepping, the publishing and the
   recording; ``deactivate`` holds the clock (no steps; inputs refused and
   counted on /diagnostics, which then says so); ``activate`` again resumes,
@@ -20,12 +24,14 @@ import threading
 
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
+from .rclpy_private import guard_change_state
 from .shaft_node import Plant, declare, serve, validate_result
 
 
 class ShaftLifecycleNode(LifecycleNode):
     def __init__(self, **kwargs):
         super().__init__("shaft", automatically_declare_parameters_from_overrides=False, **kwargs)
+        guard_change_state(self)                 # a wrong transition is refused, never fatal
         self.params = declare(self)              # raises StartupError, as shaft_node does
         self.plant = None
         self.finished = threading.Event()
@@ -49,6 +55,7 @@ class ShaftLifecycleNode(LifecycleNode):
             self.get_logger().error(f"configure failed: {e}")
             return TransitionCallbackReturn.FAILURE
         self.finished = self.plant.finished
+        self.plant.hold()                               # inputs refused and counted until activate
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state):

@@ -6,6 +6,13 @@
   deserialiser builds an object of ~90 µs).  rclpy's public API offers
   waiting only through an executor (~0.9 ms of Python per wake-up) or
   ``wait_for_message`` (one subscription, a deserialised message).
+* A lifecycle node's change_state service (``ros.lifecycle_node``): rclpy
+  7.1.6 lets the ``RCLError`` of a transition that is not valid from the
+  present state (activate while unconfigured, configure twice) escape the
+  service callback and end the process (ros2/rclpy#1209, fixed upstream
+  after these wheels). :func:`guard_change_state` wraps the callback so
+  that such a request is answered ``success: false`` and the state stays,
+  as a C++ lifecycle node does.
 * A node's parameter overrides before they are declared (``ros.parameters``):
   to accept an integer where a double is meant in a parameter file (ROS's
   own declaration refuses it) and to name an unknown key before starting.
@@ -34,6 +41,23 @@ def parameter_overrides(node) -> dict:
     return node._parameter_overrides
 
 
+def guard_change_state(node) -> None:
+    """Answer an invalid transition request with success = false (see the module)."""
+    srv = node._service_change_state
+    inner = srv.callback
+
+    def change_state(req, resp):
+        try:
+            return inner(req, resp)
+        except _rclpy.RCLError as e:
+            node.get_logger().warning(f"change_state: transition {req.transition.id} "
+                                      f"{req.transition.label!r} refused: {e}")
+            resp.success = False
+            return resp
+
+    srv.callback = change_state
+
+
 def check() -> None:
     """Raise RuntimeError naming every private piece this module relies on that is gone."""
     from rclpy.node import Node
@@ -43,6 +67,12 @@ def check() -> None:
         ("WaitSet.get_ready_entities", hasattr(getattr(_rclpy, "WaitSet", None), "get_ready_entities")),
         ("Subscription handle take_message", hasattr(getattr(_rclpy, "Subscription", None), "take_message")),
         ("Node._parameter_overrides", "_parameter_overrides" in Node.__init__.__code__.co_names),
+        ("LifecycleNodeMixin._service_change_state", _lifecycle_service_named()),
     ) if not ok]
     if missing:
         raise RuntimeError(f"rclpy changed its private API that fracdamp_ros.ros.rclpy_private uses: {missing}")
+
+
+def _lifecycle_service_named() -> bool:
+    from rclpy.lifecycle.node import LifecycleNodeMixin
+    return "_service_change_state" in LifecycleNodeMixin.__init__.__code__.co_names

@@ -21,6 +21,8 @@ diagnostics), ``modes`` and ``system`` (``ros.modes``), ``mcap-writer``.
 from __future__ import annotations
 
 import json
+import os
+import re
 import signal
 import threading
 import time
@@ -102,8 +104,12 @@ class Plant:
         # steady clock: with use_sim_time and no /clock a ROS-time timer never fires
         self.timer = node.create_timer(1.0, self.publish_diagnostics, clock=RclClock(clock_type=ClockType.STEADY_TIME))
         self._recorder_wanted = bool(p["mcap.enabled"])
+        self._activated = False
         if p["seismic.start_on_launch"] and self.desc.has_initial_deflection:
             self.plant.seismic_start(float(p["seismic.end_displacement"]))
+        # the latched outputs published before the loop anchors the run are
+        # stamped with the ROS time now on the system clock (never the epoch)
+        self.sim.clock_source = self._clock_source(self.use_sim_time)
         self.computed.start()                     # poles, and the first modes before the clock starts
         self._thread = threading.Thread(target=self.sim.loop, name="sim", daemon=True)
         self.log.info(f"fracdamp_ros {__version__}: model={self.desc.name} dt={self.sim.dt:g}s rtf={self.rtf:g} "
@@ -121,6 +127,12 @@ class Plant:
             return time.time()
         return clock.now().nanoseconds * 1e-9
 
+    def _clock_source(self, use_sim_time: bool) -> str:
+        """Where the stamps' time comes from (see _set_pacing)."""
+        if use_sim_time and not self.out.has("/clock"):
+            return "external"
+        return "own" if self.params["sync.mode"] == "lockstep" or self.rtf != 1.0 else "system"
+
     def _set_pacing(self, use_sim_time: bool) -> None:
         """Pace the run for ``use_sim_time``: the stamps' time comes from the
         domain's /clock ("external", run time 0 = its first value), the
@@ -128,8 +140,7 @@ class Plant:
         or the system time at the start plus the simulated time ("system")."""
         p = self.params
         follow_clock = use_sim_time and not self.out.has("/clock")
-        source = "external" if follow_clock else (
-            "own" if p["sync.mode"] == "lockstep" or self.rtf != 1.0 else "system")
+        source = self._clock_source(use_sim_time)
         pacing = choose(self.sim, mode=p["sync.mode"], follow_clock=follow_clock, dt=self.sim.dt, rtf=self.rtf,
                         steps_per_pub=self.sim.steps_per_pub, steps_per_end=self.sim.steps_per_end,
                         sync_timeout=float(p["sync.timeout"]), ros_now=self._ros_now, warn=self.log.warning)
@@ -139,11 +150,22 @@ class Plant:
         """Start (or resume) the clock, the stepping, the publishing and the
         recording; a resumed run's clock counts from now."""
         if self._recorder_wanted and self.out.recorder is None:
-            self._start_recorder()
+            self._start_recorder()               # before the clock: no sample is taken unrecorded
         self.sim.accepting = True
         self._set_pacing(self.use_sim_time)
-        if not self._thread.is_alive():
+        if not self._activated:
+            self._activated = True
             self.diagnostics.restart()
+        if not self._thread.is_alive():
+            self._thread.start()
+
+    def hold(self) -> None:
+        """Configured, not yet active (lifecycle): the simulation thread runs
+        with the clock held, so that inputs are taken, refused and counted
+        (an input sent now never acts at the activation)."""
+        self.sim.accepting = False
+        self.sim.set_pacing(Held(), self.sim.clock_source)
+        if not self._thread.is_alive():
             self._thread.start()
 
     def deactivate(self) -> None:
@@ -292,6 +314,57 @@ class ShaftNode(Node):
 TEARDOWN_S = 20.0     # the longest a node's teardown may take once its recording is finished
 
 
+USAGE = {
+    "shaft_node": "the plant, started at once (free running, lockstep or follow; recording to MCAP)",
+    "shaft_lifecycle_node": "the plant as a managed node: unconfigured until `configure`, silent until `activate`",
+}
+
+
+def usage(name: str) -> str:
+    """What ``NAME --help`` prints: how it is started, and where its
+    parameters are described (the ROS way: ``ros2 param describe``)."""
+    return (f"usage: ros2 run fracdamp_ros {name} [--ros-args --params-file FILE -p NAME:=VALUE -r __ns:=/NS]\n\n"
+            f"{USAGE.get(name, '')}\n"
+            "Parameters: `ros2 param list /shaft` and `ros2 param describe /shaft NAME` once it runs;\n"
+            "the table with defaults and ranges is fracdamp_ros/params.py; shipped files:\n"
+            "share/fracdamp_ros/config/{shaft,oscillator,rotor}.yaml.  Topics and services: the README.")
+
+
+def params_file_problem(argv) -> str:
+    """A one-line reason why a ``--params-file`` of ``argv`` cannot be used
+    (missing, unreadable, not YAML, not a mapping of node sections), or ''.
+    rcl's own parse comes after, for what it alone knows."""
+    files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--params-file"]
+    for f in files:
+        if not os.path.isfile(f):
+            return f"parameter file {f}: no such file"
+        try:
+            import yaml
+        except ImportError:
+            return ""
+        try:
+            with open(f) as fh:
+                doc = yaml.safe_load(fh)
+        except OSError as e:
+            return f"parameter file {f}: {e.strerror}"
+        except yaml.YAMLError as e:
+            mark = getattr(e, "problem_mark", None)
+            where = f" (line {mark.line + 1})" if mark is not None else ""
+            return f"parameter file {f}: not valid YAML{where}: {getattr(e, 'problem', None) or e}"
+        if not isinstance(doc, dict):
+            return (f"parameter file {f}: expected a mapping of node sections (e.g. /**/shaft:), "
+                    f"got {type(doc).__name__}")
+    return ""
+
+
+def init_error_text(e: Exception) -> str:
+    """rcl's init error in one line: the file and rcl's reason, without its source locations."""
+    text = str(e).replace("failed to initialize rcl: ", "")
+    text = re.sub(r", at /[^,]*", "", text).strip()
+    m = re.match(r"Couldn't parse params file: '--params-file (.*?)'\. Error: (.*)", text)
+    return f"parameter file {m.group(1)}: {m.group(2)}" if m else text
+
+
 def serve(name: str, make, start, finish, args=None) -> int:
     """The process of a plant node: ``make()`` the node (StartupError: exit
     2 with the message), ``start(node)``, spin until a signal (SIGINT,
@@ -303,7 +376,20 @@ def serve(name: str, make, start, finish, args=None) -> int:
     # the default 5 ms switch interval the simulation thread, woken by its
     # tick or an input, could wait up to 5 ms for the writer to let it run.
     sys.setswitchinterval(1e-4)
-    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    argv = list(sys.argv if args is None else args)
+    own = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if any(a in ("-h", "--help") for a in own):
+        print(usage(name))
+        return 0
+    problem = params_file_problem(argv)
+    if problem:
+        print(f"{name}: {problem}", file=sys.stderr)
+        return 2
+    try:
+        rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    except Exception as e:          # rclpy's RCLError: arguments or a parameter file rcl cannot parse
+        print(f"{name}: {init_error_text(e)}", file=sys.stderr)
+        return 2
     node = executor = None
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):

@@ -91,7 +91,7 @@ class Simulation:
         self.joint_index = {name: j for j, name in enumerate(desc.joint_names)}
         self.stop, self.restart, self.finished = threading.Event(), threading.Event(), threading.Event()
         self.pacing = self._request = None
-        self.accepting = True          # False while inactive (lifecycle): inputs refused and counted
+        self.accepting = False         # True once active; before and while inactive: inputs refused, counted
         self.now_input = False         # an unstamped input ("now") arrived: step at once
         self._respond = False          # real time: publish the first step after such an input
         self._applied = []             # records of inputs that acted, for the next applied_inputs message
@@ -105,7 +105,13 @@ class Simulation:
         return self.clock.run_step(self.plant.n_steps)
 
     def stamp_now(self) -> float:
-        """The stamp of the plant's present (ROS time, s)."""
+        """The stamp of the plant's present (ROS time, s).  Before the loop
+        has anchored a run on the system clock (the latched poles and modes
+        published as the node starts), the ROS time now: never the epoch."""
+        if not self.clock.anchored:
+            req = self._request
+            if (req[1] if req is not None else self.clock_source) == "system":
+                return self.ros_now()
         return self.clock.stamp(self.plant.t)
 
     def anchor(self, ros_now: float) -> None:
@@ -208,7 +214,7 @@ class Simulation:
             req, self._request = self._request, None
         if req is not None:
             self.pacing, self.clock_source = req
-            if self.clock_source == "system":       # stamps from the instant the pacing starts
+            if self.clock_source == "system" and not self.pacing.holds:   # stamps from the instant it starts
                 self.anchor(self.ros_now())
             self.restart.clear()
             self.pacing.start(time.monotonic())

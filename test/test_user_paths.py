@@ -1,0 +1,71 @@
+"""What a user meets first, through the installed entry points as a
+separate process: `--help`, parameter files that rcl cannot parse, excite
+with no plant, and a free real-time recording whose every message is
+logged inside the run (never at the epoch)."""
+import subprocess
+
+import pytest
+from rosutil import _env, recorded, start_node
+
+pytestmark = pytest.mark.ros
+
+
+def _exe(install, name):
+    return str(install / "fracdamp_ros" / "lib" / "fracdamp_ros" / name)
+
+
+@pytest.mark.parametrize("name,word", [("shaft_node", "usage"), ("shaft_lifecycle_node", "usage"),
+                                       ("excite", "wait_timeout")])
+def test_every_executable_answers_help_and_does_not_start(install, name, word):
+    r = subprocess.run([_exe(install, name), "--help"], env=_env(install), capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and word in r.stdout, (r.stdout, r.stderr)
+    assert "recording to /" not in r.stdout + r.stderr and "model=" not in r.stderr     # it did not start
+
+
+@pytest.mark.parametrize("text,says", [("/**/shaft:\n  ros__parameters:\n    k: [1,\n", "not valid YAML (line"),
+                                       ("/**/shaft:\n  ros__parameters:\n    k:\n", "No value"),
+                                       ("- 1\n- 2\n", "expected a mapping"),
+                                       (None, "no such file")])
+def test_a_parameter_file_rcl_cannot_parse_is_one_line_and_exit_2(install, tmp_path, text, says):
+    f = tmp_path / "p.yaml"
+    if text is not None:
+        f.write_text(text)
+    r = subprocess.run([_exe(install, "shaft_node"), "--ros-args", "--params-file", str(f)], env=_env(install),
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    ours = [x for x in r.stderr.splitlines() if x.startswith("shaft_node:")]
+    assert len(ours) == 1 and str(f) in ours[0] and says in ours[0], r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_excite_with_no_plant_says_it_waits_and_gives_up(install, tmp_path):
+    r = subprocess.run([_exe(install, "excite"), "--ros-args", "-r", "__ns:=/nobody", "-p", "wait_timeout:=3.0"],
+                       env=_env(install), capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "waiting for a plant subscribed to /nobody/force" in r.stdout + r.stderr
+    assert "gave up waiting for a plant subscribed to /nobody/force after wait_timeout = 3 s" in r.stderr
+
+
+def test_a_free_real_time_recording_is_logged_inside_the_run(install, tmp_path):
+    """Real time on the system clock (the default run): the latched poles
+    and eigenmodes are logged at the run's start, not at 0 (a file that
+    began in 1970); every message of every channel lies within the run."""
+    from mcap.reader import make_reader
+    proc = start_node(install, tmp_path, "run.duration:=1.5", ns="/rt")
+    assert proc.wait(timeout=120) == 0, (tmp_path / "node_rt.log").read_text()
+    path = next(tmp_path.glob("*.mcap"))
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        stats = reader.get_summary().statistics
+        times = {}
+        for _schema, channel, message in reader.iter_messages():
+            times.setdefault(channel.topic, []).append(message.log_time * 1e-9)
+    ends = times["/rt/end_displacement"]
+    start, end = min(ends), max(ends)
+    assert 1.4 < end - start < 1.6
+    for topic in ("/rt/poles", "/rt/eigenmodes"):
+        assert topic in times and all(start - 1.0 <= t <= end for t in times[topic]), (topic, times.get(topic), start)
+    assert all(start - 1.0 <= t <= end + 1.0 for ts in times.values() for t in ts)
+    assert (stats.message_end_time - stats.message_start_time) * 1e-9 < 5.0
+    poles = recorded(path, "poles")
+    assert poles and abs(poles[0].ros_msg.layout.dim[0].size) >= 1       # decoded by an independent reader
