@@ -3,6 +3,7 @@
 # add -m slow for the long fault suite).  Extra arguments go to pytest.
 set -eo pipefail
 ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/.." && pwd)"
+export FRACDAMP_TEST=1             # the tests' packages too (requirements-test.txt)
 . "$ROOT/scripts/setup.sh"
 cd "$ROOT"
 echo "[test] ruff check (configuration: ruff.toml)"

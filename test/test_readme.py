@@ -124,8 +124,26 @@ def test_readme_walkthrough_run_record_analyse(scratch):
         r = _run_in(scratch, c)
         assert r.returncode == 0, f"{c}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
     out = shlex.split(analyze)[shlex.split(analyze).index("--out") + 1]
-    assert (scratch / out / "summary.json").exists()
     assert "end-displacement samples" in r.stdout
+    # the numbers, not only the exit codes: a run of its run.duration (a
+    # file timed from 1970 gave 1.8e9 s and empty windows), every window
+    # filled, each with a spectral peak
+    import json
+    run_s = float(re.search(r"run\.duration:=([0-9.]+)", run).group(1))
+    summary = json.loads((scratch / out / "summary.json").read_text())["runs"][0]
+    assert abs(summary["duration_s"] - run_s) < 0.1, summary["duration_s"]
+    assert summary["windows"] and all(w["samples"] > 100 and w["peaks"] for w in summary["windows"])
+    assert 0 < summary["settling_time_s"] < run_s
+    # refusals change nothing: a second file that is not a run, windows past
+    # the run or backwards, and identify given two files
+    (scratch / "not.mcap").write_text("not an mcap file")
+    for bad, word in (("fracdamp analyze runs/latest.mcap not.mcap --out refused1", "not.mcap"),
+                      ("fracdamp analyze runs/latest.mcap --out refused2 --windows 100:200", "beyond the run"),
+                      ("fracdamp analyze runs/latest.mcap --out refused3 --windows 5:1", "0 <= A < B"),
+                      ("fracdamp identify runs/latest.mcap runs/latest.mcap", "identify fits one run, got 2")):
+        r = _run_in(scratch, bad)
+        assert r.returncode == 2 and word in r.stderr, (bad, r.stderr[-1000:])
+    assert not any((scratch / f"refused{i}").exists() for i in (1, 2, 3))
 
 
 @pytest.mark.ros

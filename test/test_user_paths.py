@@ -69,3 +69,25 @@ def test_a_free_real_time_recording_is_logged_inside_the_run(install, tmp_path):
     assert (stats.message_end_time - stats.message_start_time) * 1e-9 < 5.0
     poles = recorded(path, "poles")
     assert poles and abs(poles[0].ros_msg.layout.dim[0].size) >= 1       # decoded by an independent reader
+
+
+def test_sourcing_setup_changes_no_shell_option_and_the_venv_imports_the_package(tmp_path):
+    """`. scripts/setup.sh` in an interactive shell: no `set -e` left behind
+    (the README's failing example must not close the terminal), ROS_DISTRO
+    set for ros2cli; and the venv's Python imports the package without
+    sourcing anything."""
+    import os
+    import sys
+    from conftest import ROOT
+    script = ('. scripts/setup.sh >/dev/null 2>&1; echo "rc=$?"; set -o | grep -E "^(errexit|pipefail)"; '
+              'fracdamp poles --alpha 1.5 >/dev/null 2>&1; echo "after=$?"; echo "distro=$ROS_DISTRO"')
+    r = subprocess.run(["bash", "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    out = r.stdout
+    assert "rc=0" in out and "after=2" in out and "distro=jazzy" in out, (out, r.stderr)
+    assert all(line.split()[-1] == "off" for line in out.splitlines() if line.startswith(("errexit", "pipefail")))
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
+    venv_python = os.path.join(ROOT, ".venv", "bin", "python")
+    exe = venv_python if os.path.exists(venv_python) else sys.executable
+    r = subprocess.run([exe, "-c", "import fracdamp_ros.core.rotor, fracdamp_ros; print(fracdamp_ros.__file__)"],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr

@@ -486,8 +486,15 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf
     first run has been read)."""
     from .rotor_run import analyze_rotor_run, plot_rotor_run
     results, files = [], []
+    for p in paths:              # every file is checked before anything is written
+        run = open_run(p)
+        if windows and run.params.get("model") != "rotor":
+            D = (run.end_ns - run.start_ns) * 1e-9
+            out = [f"{a:g}:{b:g}" for a, b in windows if b > D + 1e-9]
+            if out:
+                raise ValueError(f"{p}: --windows {','.join(out)} beyond the run's {D:.3f} s")
     for p in paths:
-        stem = os.path.splitext(os.path.basename(p))[0]
+        stem = os.path.splitext(os.path.basename(os.path.realpath(p)))[0]     # latest.mcap: its run's name
         if open_run(p).params.get("model") == "rotor":       # orbits, 1x order, critical speeds
             if frf or windows:
                 print(f"{p}: a rotor run: --frf and --windows apply to shaft runs, not used", file=sys.stderr)

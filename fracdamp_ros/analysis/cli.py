@@ -3,10 +3,18 @@ from __future__ import annotations
 
 
 def _windows(text):
+    """A:B[,C:D...]: seconds from the run's start, 0 <= A < B."""
+    import argparse
+    import math
     out = []
     for part in text.split(","):
-        a, b = part.split(":")
-        out.append((float(a), float(b)))
+        try:
+            a, b = (float(x) for x in part.split(":"))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{part!r}: expected A:B (seconds from the run's start)") from None
+        if not (math.isfinite(a) and math.isfinite(b) and 0 <= a < b):
+            raise argparse.ArgumentTypeError(f"{part!r}: expected 0 <= A < B")
+        out.append((a, b))
     return out
 
 
@@ -52,6 +60,11 @@ def cmd_identify(a):
     from .reader import NotAFracdampRun
     if a.symmetric and a.per_bearing:
         raise ValueError("--symmetric and --per-bearing exclude each other")
+    if len(a.run) != 1:
+        raise ValueError(f"identify fits one run, got {len(a.run)} files ({', '.join(a.run[:3])}"
+                         f"{', ...' if len(a.run) > 3 else ''}): name one (the node's log says 'recording to "
+                         f"FILE'; runs/latest.mcap is the newest run)")
+    a.run = a.run[0]
     try:
         fixed = dict(_fix(t) for t in a.fix)
         band = None
@@ -66,7 +79,7 @@ def cmd_identify(a):
     res = identify(data, symmetric=a.symmetric, per_bearing=a.per_bearing, fixed=fixed, band=band)
     out_dir = a.out or os.path.dirname(os.path.abspath(a.run))
     os.makedirs(out_dir, exist_ok=True)
-    stem = os.path.splitext(os.path.basename(a.run))[0]
+    stem = os.path.splitext(os.path.basename(os.path.realpath(a.run)))[0]
     res["plot"] = plot_fit(res, data, os.path.join(out_dir, f"{stem}_identify.png"))
     if a.json:
         return public(res)
@@ -98,7 +111,8 @@ def register(sub):
     p.set_defaults(func=cmd_analyze)
     p = sub.add_parser("identify", help="fit the bearings' k, c, alpha from a recorded run "
                                          "(applied_inputs and end_displacement)")
-    p.add_argument("run", help="MCAP file of an excited run (e.g. by `excite`)")
+    p.add_argument("run", nargs="+", help="MCAP file of one excited run (e.g. by `excite`; runs/latest.mcap: "
+                                          "the newest)")
     p.add_argument("--symmetric", action="store_true", help="one set (k, c, alpha) for every bearing")
     p.add_argument("--per-bearing", action="store_true",
                    help="fit each bearing even where the run cannot tell them apart")

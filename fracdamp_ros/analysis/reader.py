@@ -83,6 +83,23 @@ class RunFile:
         self.topics = {c.topic: c for c in self.summary.channels.values()}
         self.counts = {self.summary.channels[cid].topic: n
                        for cid, n in st.channel_message_counts.items()}
+        if self.start_ns < EPOCH_NS < self.end_ns:
+            # a free real-time run recorded before 0.2: its latched poles and
+            # modes were logged at time 0 (1970) beside system times; the run
+            # starts at its first sample, not there
+            first = self._first_log_time(("end_displacement", "probes", "shaft_state", "bearing_forces"))
+            if first is not None:
+                self.start_ns = first
+
+    def _first_log_time(self, roles):
+        """The earliest log time (ns) after EPOCH_NS among ``roles``' channels, or None."""
+        topics = [t for t in (self.topic(r) for r in roles) if t is not None]
+        if not topics:
+            return None
+        with open(self.path, "rb") as f:
+            for _schema, _channel, message in make_reader(f).iter_messages(topics=topics, start_time=EPOCH_NS):
+                return message.log_time
+        return None
 
     missing = ()            # a single file: no piece missing, no gap
     gaps = ()
@@ -123,6 +140,9 @@ class RunFile:
                 if progress is not None and n % 2000 == 0:
                     progress.update(int(progress.total * n / max(total, 1)))
                 yield wanted[channel.topic], message.log_time * 1e-9, ros_msg
+
+
+EPOCH_NS = 10 ** 18          # 2001-09-09: a log time before it is not a system time
 
 
 class PiecedRun:
@@ -187,6 +207,7 @@ def open_run(path: str):
     """A recorded run from any one of its files: a :class:`RunFile`, or, for
     a piece of a split run, a :class:`PiecedRun` of every piece with the
     same ``run_id`` in the same directory."""
+    path = os.path.realpath(path)      # runs/latest.mcap: the newest run's first file
     run = RunFile(path)
     run_id = run.params.get("run_id")
     if not run_id or "piece" not in run.params:

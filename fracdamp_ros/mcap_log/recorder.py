@@ -108,6 +108,8 @@ class Recorder:
         self._f, self._w = f, w
         self._channels, self._schemas = {}, {}
         self.paths.append(path)
+        if piece == 0:
+            _point_latest(path)
 
     def _finish_piece(self):
         self._w.finish()
@@ -308,4 +310,22 @@ class _Disabled:
         return f"MCAP recording could not start: {self.why}"
 
     def close(self):
+        pass
+
+
+LATEST = "latest.mcap"
+
+
+def _point_latest(path: str) -> None:
+    """``latest.mcap`` beside ``path``, a relative symbolic link to it (the
+    newest run's first file: the one to analyse, wherever earlier runs lie).
+    Replaced atomically; where links cannot be made, nothing."""
+    folder = os.path.dirname(os.path.abspath(path))
+    tmp = os.path.join(folder, f".{LATEST}.{os.getpid()}")
+    try:
+        if os.path.lexists(tmp):
+            os.remove(tmp)
+        os.symlink(os.path.basename(path), tmp)
+        os.replace(tmp, os.path.join(folder, LATEST))
+    except OSError:
         pass
