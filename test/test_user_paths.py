@@ -78,6 +78,7 @@ def test_sourcing_setup_changes_no_shell_option_and_the_venv_imports_the_package
     sourcing anything."""
     import os
     import sys
+
     from conftest import ROOT
     script = ('. scripts/setup.sh >/dev/null 2>&1; echo "rc=$?"; set -o | grep -E "^(errexit|pipefail)"; '
               'fracdamp poles --alpha 1.5 >/dev/null 2>&1; echo "after=$?"; echo "distro=$ROS_DISTRO"')
