@@ -76,3 +76,50 @@ def test_joint_efforts_act_as_the_same_force_and_moment(install, tmp_path, ros):
             if st.hardware_id == f"{ns}/shaft":
                 last = {kv.key: kv.value for kv in st.values}
     assert int(last["inputs_rejected"]) == 5, last
+
+
+def test_ros2_control_topic_interfaces_drive_the_plant_and_read_joint_states(install, tmp_path, ros):
+    """What the two topic-based ros2_control hardware interfaces publish,
+    over DDS: PickNik's (every interface of every joint, 0.0 where it
+    commands nothing: the message the plant used to refuse) for 60 steps,
+    then ros-controls' (only effort, the interface these joints have) for
+    60: the recording equals the library's run of the same forces, nothing
+    is rejected, and the state comes back on joint_states with the names
+    the commands use."""
+    ns = "/ctl"
+    n = 120
+    force = np.linspace(0.0, 30.0, n)
+    with running_node(install, tmp_path, ros, "sync.mode:=follow", "sync.inputs:=[joint_commands]",
+                      "end_displacement_rate:=1000.0", "real_time_factor:=0.0", "run.duration:=0.12", ns=ns) as proc:
+        ends, states = [], []
+        ros.create_subscription(PointStamped, f"{ns}/end_displacement", lambda m: ends.append(m), RELIABLE)
+        ros.create_subscription(JointState, f"{ns}/joint_states", lambda m: states.append(m), RELIABLE)
+        pub = ros.create_publisher(JointState, f"{ns}/joint_commands", RELIABLE)
+        assert spin_until(ros, lambda: pub.get_subscription_count() > 0 and ends, 30), "no match (hang?)"
+        for k in range(n + 1):
+            f = force[k] if k < n else 0.0
+            m = _joints(k * 1e-3, ["w_30", "theta_30"], [f, 1.0])
+            if k < 60:
+                m.position, m.velocity = [0.0, 0.0], [0.0, 0.0]
+            pub.publish(m)
+        assert spin_until(ros, lambda: proc.poll() is not None, 120), "the plant did not reach run.duration (hang?)"
+        spin_until(ros, lambda: False, 0.5)
+    mcap = next(tmp_path.glob("*.mcap"))
+    plant = ShaftPlant(ShaftGeometry(), Bearing(1e4, 50.0, 1.0), dt=1e-3, substeps=DEFAULT_SUBSTEPS)
+    ref = [plant.end_displacement]
+    for k in range(n):
+        plant.set_force(30, force[k], 1.0)
+        ref.append(plant.advance(1).end_displacement[-1])
+    got = np.array([m.ros_msg.point.y for m in recorded(mcap, "end_displacement")])
+    assert got.size == n + 1
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-8 * np.max(np.abs(ref)))
+    rec_states = recorded(mcap, "joint_states")
+    assert rec_states and "w_30" in rec_states[-1].ros_msg.name and "theta_30" in rec_states[-1].ros_msg.name
+    assert states and list(states[-1].name) == list(rec_states[-1].ros_msg.name)
+    from mcap_ros2.reader import read_ros2_messages
+    last = {}
+    for m in read_ros2_messages(str(mcap), topics=["/diagnostics"]):
+        for st in m.ros_msg.status:
+            if st.hardware_id == f"{ns}/shaft":
+                last = {kv.key: kv.value for kv in st.values}
+    assert int(last["inputs_rejected"]) == 0, last

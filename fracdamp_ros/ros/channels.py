@@ -87,44 +87,88 @@ def _check_force(ctx, fields):
     return ("force", f.node), (f.force, f.moment), ctx.stamp_run(stamp)
 
 
+def _per_joint(values, names, has, what):
+    """``values`` as one entry per name (NaN: nothing asked).  Full length:
+    as they are (ros-controls' joint_state_topic_hardware_interface: NaN
+    where a joint has no such command interface; PickNik's
+    topic_based_ros2_control of 2022-23: 0.0 there).  Shorter (PickNik's
+    current write(): only the interfaces a joint defines, in joint order):
+    the k-th value belongs to the k-th named joint that has this
+    interface here."""
+    nan = float("nan")
+    if len(values) == len(names):
+        return [float(v) for v in values]
+    owners = [i for i, n in enumerate(names) if has(n)]
+    if len(values) > len(owners):
+        raise InputRejected(f"joint_commands: {len(values)} {what} values for {len(names)} names, "
+                            f"of which {len(owners)} take a {what}")
+    out = [nan] * len(names)
+    for i, v in zip(owners, values):
+        out[i] = float(v)
+    return out
+
+
+def _asks(v: float) -> bool:
+    """A value that asks for something: not NaN and not 0.0 (the filler of
+    the interfaces a joint does not have)."""
+    return v == v and v != 0.0
+
+
 def _check_joints(ctx, fields):
-    """effort[i] on name[i]: a force (N) on a displacement joint (``w_<n>``,
-    ``x_<n>``), a moment (N m) on a rotation (``theta_<n>``, ``rx_<n>``), a
-    motor torque on a rotor's ``spin``; velocity[i] on a joint that takes
-    one (``spin``: the speed command, rad/s), NaN or no velocities for the
-    others.  The joints not named keep their loads.  A message without a
-    command per name, with an unknown or repeated name, or a non-finite or
-    too large value is rejected."""
-    stamp, _frame, names, _pos, velocity, effort = fields
+    """The command side of a topic-based ros2_control hardware interface,
+    in either package's convention (see ``_per_joint``): effort[i] on
+    name[i] a force (N) on a displacement joint (``w_<n>``, ``x_<n>``), a
+    moment (N m) on a rotation (``theta_<n>``, ``rx_<n>``), a motor torque
+    on a rotor's ``spin``; velocity[i] a speed command (rad/s) on a joint
+    that takes one (``spin``).  A value on an interface a joint does not
+    have is refused only when it asks for something (not 0.0, not NaN);
+    position is such an interface for every joint.  ``spin`` with both: the
+    one that is not 0/NaN acts (both 0: a speed command of 0; both
+    non-zero: refused).  The joints not named keep their loads.  A message
+    with an unknown or repeated name, nothing asked, or a non-finite or too
+    large value is rejected."""
+    stamp, _frame, names, position, velocity, effort = fields
     desc, p = ctx.desc, ctx.params
     if not names or len(set(names)) != len(names):
         raise InputRejected("joint_commands names no joint, or one twice")
-    if len(effort) not in (0, len(names)) or len(velocity) not in (0, len(names)) or not (effort or velocity):
-        raise InputRejected(f"joint_commands needs one effort or velocity per name ({len(names)} names, "
-                            f"{len(effort)} efforts, {len(velocity)} velocities)")
     index, velocity_max = ctx.joint_index, dict(desc.velocity_joints)
+    for name in names:
+        if name not in index:
+            raise InputRejected(f"unknown joint {name!r} (joints: {desc.joint_names[0]} .. {desc.joint_names[-1]})")
+    eff = _per_joint(effort, names, lambda n: True, "effort")
+    vel = _per_joint(velocity, names, lambda n: n in velocity_max, "velocity")
+    pos = _per_joint(position, names, lambda n: False, "position")
     idx, kinds, vals = [], [], []
     for i, name in enumerate(names):
-        j = index.get(name)
-        if j is None:
-            raise InputRejected(f"unknown joint {name!r} (joints: {desc.joint_names[0]} .. {desc.joint_names[-1]})")
-        speed = velocity[i] if velocity else float("nan")
-        if name in velocity_max and speed == speed:       # a speed command (not NaN)
-            idx.append(j)
-            kinds.append("velocity")
-            limit = velocity_max[name]
-            vals.append(check_command(f"{name} speed", speed, limit))
-            if vals[-1] < 0:
-                raise InputRejected(f"{name} speed {speed:g} is negative (the drive turns one way: 0 .. {limit:g})")
-            continue
-        if speed == speed:
+        j = index[name]
+        if _asks(pos[i]):
+            raise InputRejected(f"joint {name} takes no position command")
+        speed, torque = vel[i], eff[i]
+        if name in velocity_max:
+            use_speed = speed == speed and not _asks(torque)
+            if _asks(speed) and _asks(torque):
+                raise InputRejected(f"{name}: a speed ({speed:g}) and a torque ({torque:g}) at once")
+            if use_speed:
+                limit = velocity_max[name]
+                v = check_command(f"{name} speed", speed, limit)
+                if v < 0:
+                    raise InputRejected(f"{name} speed {speed:g} is negative (the drive turns one way: 0 .. {limit:g})")
+                idx.append(j)
+                kinds.append("velocity")
+                vals.append(v)
+                continue
+        elif _asks(speed):
             raise InputRejected(f"joint {name} takes no velocity command (only {list(velocity_max)})")
-        if not effort:
-            raise InputRejected(f"joint {name} needs an effort")
+        if torque != torque:
+            if not effort and not velocity:
+                raise InputRejected(f"joint_commands needs one effort or velocity per name ({len(names)} names)")
+            continue                                # nothing asked of this joint
         limit = p["limits.max_force"] if desc.joint_loads[j] == "force" else p["limits.max_moment"]
         idx.append(j)
         kinds.append("effort")
-        vals.append(check_effort(name, effort[i], limit))
+        vals.append(check_effort(name, torque, limit))
+    if not idx:
+        raise InputRejected(f"joint_commands asks nothing of {list(names)} (every value NaN)")
     return ("joints", tuple(idx), tuple(kinds)), tuple(vals), ctx.stamp_run(stamp)
 
 
@@ -262,6 +306,9 @@ OUTPUTS = (
     OutputTopic("end_displacement", PointStamped, "sample", "sample", "end_displacement",
                 Builders.end_displacement),
     OutputTopic("shaft_state", JointState, "sample", "tick", "state", Builders.shaft_state),
+    # the same state under robot_state_publisher's and ros2_control's name (remap it:
+    # -r joint_states:=/robot_joint_states for topic_based_ros2_control's default)
+    OutputTopic("joint_states", JointState, "sample", "tick", "state", Builders.shaft_state),
     OutputTopic("bearing_forces", Float64MultiArray, "sample", "tick", "bearing_forces", Builders.bearing_forces),
     OutputTopic("modal", Float64MultiArray, "sample", "tick", "modal", Builders.modal),
     OutputTopic("eigenmodes", Float64MultiArray, "latched", "change", "modes", Builders.eigenmodes),

@@ -371,8 +371,10 @@ class Simulation:
         """One publish tick at stamp t: bearing forces, the state, the modal
         quantities and (every MARKER_PERIOD of wall time) the markers."""
         out = self.out
-        items = [(t, "bearing_forces", out.make("bearing_forces", t, forces)),
-                 (t, "shaft_state", out.make("shaft_state", t, u, v))]
+        state = out.make("shaft_state", t, u, v)
+        items = [(t, "bearing_forces", out.make("bearing_forces", t, forces)), (t, "shaft_state", state)]
+        if out.has("joint_states"):
+            items.append((t, "joint_states", state))      # one message, both names
         if self.modes is not None and out.has("modal"):
             items.append((t, "modal", out.make("modal", t, self.modes, *self.plant.modal(u, v))))
         if out.has("markers"):
