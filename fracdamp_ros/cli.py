@@ -23,13 +23,49 @@ import numpy as np
 from .core.choices import EXCITATIONS, FORMS, GL_FORMS, HISTORIES, SCHEMES, check_number
 
 
-def _finite(name):
+def _finite(name, param: str | None = None):
+    """A finite number for ``--name``; with ``param`` (a node parameter),
+    within that parameter's range: one set of limits for the node and the
+    command line (a length of 1500 m, mm typed as m, is refused by both)."""
     def conv(text):
         try:
-            return check_number(f"--{name}", text)
+            v = check_number(f"--{name}", text)
         except ValueError as e:
             raise argparse.ArgumentTypeError(str(e)) from None
+        if param is not None:
+            from .params import PARAMS
+            lo, hi = PARAMS[param].range
+            if not lo <= v <= hi:
+                raise argparse.ArgumentTypeError(f"--{name} must be within [{lo:g}, {hi:g}] "
+                                                 f"(the node's {param}), got {text}")
+        return v
     return conv
+
+
+def _count(name, param: str):
+    """An integer for ``--name`` within node parameter ``param``'s range."""
+    def conv(text):
+        from .params import PARAMS
+        lo, hi = PARAMS[param].range
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--{name} must be an integer, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"--{name} must be within [{lo}, {hi}] (the node's {param}), got {v}")
+        return v
+    return conv
+
+
+class Parser(argparse.ArgumentParser):
+    """No abbreviated options (``--mod`` is not ``--modes``), and negative
+    numbers in any notation are values (``--k -1e4``), not options."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+        import re
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf$|^-nan$")
 
 
 def _add_osc(p, need_c=True):
@@ -99,14 +135,15 @@ def cmd_critical(a):
 def geometry_args(p):
     """The shaft's geometry and the end bearings' k, c, α: the flags of
     `modes`, `simulate`, `campbell` and `unbalance`."""
-    p.add_argument("--length", type=_finite("length"), default=1.0, help="m")
-    p.add_argument("--diameter", type=_finite("diameter"), default=0.04, help="m")
-    p.add_argument("--youngs-modulus", type=_finite("youngs-modulus"), default=210e9, help="Pa")
-    p.add_argument("--density", type=_finite("density"), default=7900.0, help="kg/m^3")
-    p.add_argument("--elements", type=int, default=60)
-    p.add_argument("--k", type=_finite("k"), default=1e4, help="both end bearings: k (N/m)")
-    p.add_argument("--c", type=_finite("c"), default=50.0, help="both end bearings: c (N s^α/m)")
-    p.add_argument("--alpha", type=_finite("alpha"), default=1.0, help="both end bearings: α")
+    p.add_argument("--length", type=_finite("length", "shaft.length"), default=1.0, help="m")
+    p.add_argument("--diameter", type=_finite("diameter", "shaft.diameter"), default=0.04, help="m")
+    p.add_argument("--youngs-modulus", type=_finite("youngs-modulus", "shaft.youngs_modulus"), default=210e9,
+                   help="Pa")
+    p.add_argument("--density", type=_finite("density", "shaft.density"), default=7900.0, help="kg/m^3")
+    p.add_argument("--elements", type=_count("elements", "shaft.elements"), default=60)
+    p.add_argument("--k", type=_finite("k", "bearing_left.k"), default=1e4, help="both end bearings: k (N/m)")
+    p.add_argument("--c", type=_finite("c", "bearing_left.c"), default=50.0, help="both end bearings: c (N s^α/m)")
+    p.add_argument("--alpha", type=_finite("alpha", "bearing_left.alpha"), default=1.0, help="both end bearings: α")
 
 
 def _shaft_args(p, bearing_type=None):
@@ -239,6 +276,9 @@ def cmd_sweep(a):
             doc = yaml.safe_load(f) or {}
         if not isinstance(doc, dict) or not isinstance(doc.get("axes", {}), dict):
             raise ValueError(f"{a.spec}: expected a mapping with 'axes' (variable: a:b:n[:log])")
+        unknown = sorted(set(doc) - {"axes", *sweep.SPEC_OPTIONS})
+        if unknown:
+            raise ValueError(f"{a.spec}: unknown key(s) {unknown}; known: axes, {', '.join(sweep.SPEC_OPTIONS)}")
         opts = {k: doc[k] for k in sweep.SPEC_OPTIONS if k in doc}
         spec = sweep.make_spec(doc.get("axes", {}), **opts)
     else:
@@ -247,6 +287,12 @@ def cmd_sweep(a):
                                response=not a.no_response, critical=a.critical, t_end=a.t_end,
                                steps=a.steps, substeps=a.substeps, elements=a.elements)
     sweep.check_request(spec, a.where, a.plot)       # before anything is written into --out
+    if a.workers is not None and a.workers < 0:
+        raise ValueError(f"--workers must be >= 0 (0: in this process), got {a.workers}")
+    if a.batch < 1:
+        raise ValueError(f"--batch must be at least 1, got {a.batch}")
+    if a.scheduler:
+        sweep.reach(a.scheduler)                     # a scheduler that does not answer: nothing written
     res = sweep.run_sweep(spec, a.out, workers=a.workers, scheduler=a.scheduler, batch=a.batch,
                           progress=None if not a.quiet else False)
     rows = res["rows"]
@@ -303,7 +349,7 @@ def _sweep_args(p):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="fracdamp", description=__doc__.split("\n\n")[0])
+    ap = Parser(prog="fracdamp", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
 
     p = sub.add_parser("poles", help="poles of m s^2 + c s^alpha + k")
@@ -380,7 +426,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     try:
         out = a.func(a)
-    except (ValueError, ArithmeticError, OSError) as e:
+    except (ValueError, ArithmeticError, OSError, argparse.ArgumentTypeError) as e:
         print(f"fracdamp {a.cmd}: error: {e}", file=sys.stderr)
         return 2
     if out is None:

@@ -82,9 +82,45 @@ def make_spec(axes: dict, *, samples: int = 0, seed: int = 0, modes: int = 3, re
             raise ValueError(f"--{name} sets both bearings: give it or --left-/--right-{name}, not both")
     if not 1 <= int(modes) <= 50:
         raise ValueError(f"modes must be in [1, 50], got {modes}")
-    return {"axes": {k: str(v) for k, v in axes.items()}, "samples": int(samples), "seed": int(seed),
+    spec = {"axes": {k: str(v) for k, v in axes.items()}, "samples": int(samples), "seed": int(seed),
             "modes": int(modes), "response": bool(response), "critical": bool(critical),
             "t_end": float(t_end), "steps": int(steps), "substeps": int(substeps), "elements": int(elements)}
+    validate(spec)
+    return spec
+
+
+def validate(spec: dict) -> None:
+    """ValueError for anything of ``spec`` that a point would refuse, before
+    anything is written or started: every axis parsed, every value of it
+    within the plant's limits (the node's parameter ranges), the counts
+    positive."""
+    from .core.fractional import check_alpha
+    from .core.newmark import MAX_SUBSTEPS
+    from .params import PARAMS
+    if spec["samples"] < 0:
+        raise ValueError(f"samples must be >= 0 (0: the grid), got {spec['samples']}")
+    if spec["steps"] < 1:
+        raise ValueError(f"steps must be at least 1, got {spec['steps']}")
+    if not (math.isfinite(spec["t_end"]) and spec["t_end"] > 0):
+        raise ValueError(f"t_end must be a positive number of seconds, got {spec['t_end']}")
+    if not 1 <= spec["substeps"] <= MAX_SUBSTEPS:
+        raise ValueError(f"substeps must be in [1, {MAX_SUBSTEPS}], got {spec['substeps']}")
+    lo, hi = PARAMS["shaft.elements"].range
+    if not lo <= spec["elements"] <= hi:
+        raise ValueError(f"elements must be in [{lo}, {hi}] (the node's shaft.elements), got {spec['elements']}")
+    ranges = {"length": PARAMS["shaft.length"].range, "diameter": PARAMS["shaft.diameter"].range,
+              "k": PARAMS["bearing_left.k"].range, "c": PARAMS["bearing_left.c"].range}
+    for name, text in spec["axes"].items():
+        values = parse_axis(text)
+        q = name.split("_")[-1] if name.startswith(("left_", "right_")) else name
+        for v in (values[0], values[-1]) if spec["samples"] else values:
+            if not math.isfinite(v):
+                raise ValueError(f"--{name.replace('_', '-')} {text}: {v} is not finite")
+            if q == "alpha":
+                check_alpha(float(v), f"--{name.replace('_', '-')}")
+            elif not ranges[q][0] <= v <= ranges[q][1]:
+                raise ValueError(f"--{name.replace('_', '-')} {text}: {v:g} is outside [{ranges[q][0]:g}, "
+                                 f"{ranges[q][1]:g}]")
 
 
 def points(spec: dict) -> list[dict]:
@@ -236,6 +272,16 @@ def run_sweep(spec: dict, out_dir: str, *, workers: int | None = None, scheduler
     return {"rows": [done[k] for k in sorted(done)], "computed": n}
 
 
+def reach(scheduler: str, timeout: float = 10.0) -> None:
+    """ValueError unless a Dask scheduler answers at ``scheduler``."""
+    from distributed import Client
+    try:
+        with _quiet_distributed():
+            Client(scheduler, timeout=f"{timeout}s").close()
+    except (OSError, TimeoutError) as e:
+        raise ValueError(f"--scheduler {scheduler}: no Dask scheduler answers there ({type(e).__name__})") from None
+
+
 def _execute(batches, spec, workers, scheduler):
     """Yield the rows of each batch as it finishes: in this process
     (``workers=0``), on a local cluster, or on ``scheduler``."""
@@ -261,9 +307,26 @@ def _execute(batches, spec, workers, scheduler):
             for fut in as_completed(futures):
                 yield fut.result()
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            with _quiet_distributed():       # its teardown logs closed comms as tracebacks: not ours to show
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+
+
+class _quiet_distributed:
+    """distributed's loggers at CRITICAL for the block, then as they were."""
+
+    def __enter__(self):
+        import logging
+        self.loggers = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
+        self.levels = [lg.level for lg in self.loggers]
+        for lg in self.loggers:
+            lg.setLevel(logging.CRITICAL)
+
+    def __exit__(self, *exc):
+        for lg, lv in zip(self.loggers, self.levels):
+            lg.setLevel(lv)
+        return False
 
 
 # --------------------------------------------------------------- selection

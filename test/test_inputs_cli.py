@@ -147,6 +147,11 @@ def test_cli_three_bearings_modes_and_simulate_match_the_library():
     sim = json.loads(_cli("simulate", *args, "--steps", "200", "--t-end", "0.2", "--json").stdout)
     p = ShaftPlant(ShaftGeometry(), dt=1e-3, substeps=DEFAULT_SUBSTEPS, bearings=three)
     p.seismic_start(3e-3)
-    np.testing.assert_allclose(sim["w_end"][1:], p.advance(200).end_displacement, rtol=1e-9, atol=1e-15)
+    ref_w = p.advance(200).end_displacement
+    # the CLI is another process: its BLAS may sum in another order (another
+    # thread count), which moves a response by rounding of the propagator's
+    # products, ~1e-7 relative where it crosses zero: so the tolerance is
+    # absolute, 1e-8 of the response's peak, with 1e-9 relative beside it
+    np.testing.assert_allclose(sim["w_end"][1:], ref_w, rtol=1e-9, atol=1e-8 * np.abs(ref_w).max())
     bad = _cli("modes", "--bearing", "0:1e4:50")
     assert bad.returncode == 2 and "NODE:K:C:ALPHA" in bad.stderr

@@ -144,8 +144,12 @@ def test_sigterm_finishes_the_mcap_file(ros, plant):
         topics = {c.topic for c in summary.channels.values()}
         assert {"/rig/end_displacement", "/rig/force", "/rig/shaft_state", "/diagnostics",
                 "/rig/eigenmodes", "/parameter_events"} <= topics
-        for schema, _, message in reader.iter_messages():
-            ts.deserialize_cdr(message.data, schema.name)
+        events = []
+        for schema, channel, message in reader.iter_messages():
+            m = ts.deserialize_cdr(message.data, schema.name)
+            if channel.topic == "/parameter_events":
+                events.append(m)
+    assert events and all(e.node == "/rig/shaft" for e in events), [e.node for e in events]   # the full name
 
 
 def test_sim_time_mode_publishes_its_own_clock(install, tmp_path, ros):

@@ -137,10 +137,10 @@ def test_readme_walkthrough_run_record_analyse(scratch):
     # refusals change nothing: a second file that is not a run, windows past
     # the run or backwards, and identify given two files
     (scratch / "not.mcap").write_text("not an mcap file")
-    for bad, word in (("fracdamp analyze runs/latest.mcap not.mcap --out refused1", "not.mcap"),
-                      ("fracdamp analyze runs/latest.mcap --out refused2 --windows 100:200", "beyond the run"),
-                      ("fracdamp analyze runs/latest.mcap --out refused3 --windows 5:1", "0 <= A < B"),
-                      ("fracdamp identify runs/latest.mcap runs/latest.mcap", "identify fits one run, got 2")):
+    for bad, word in (("fracdamp analyze runs/latest not.mcap --out refused1", "not.mcap"),
+                      ("fracdamp analyze runs/latest --out refused2 --windows 100:200", "beyond the run"),
+                      ("fracdamp analyze runs/latest --out refused3 --windows 5:1", "0 <= A < B"),
+                      ("fracdamp identify runs/latest runs/latest", "identify fits one run, got 2")):
         r = _run_in(scratch, bad)
         assert r.returncode == 2 and word in r.stderr, (bad, r.stderr[-1000:])
     assert not any((scratch / f"refused{i}").exists() for i in (1, 2, 3))

@@ -250,6 +250,11 @@ def test_torque_speed_parameter_and_bad_commands(install, tmp_path, ros):
         from std_srvs.srv import Trigger
         eig = json.loads(call(ros, Trigger, f"{ns}/compute_eigenmodes").message)
         em_speed = eig["speed"]           # the modes of the present speed (within rotor.modes_speed_step)
+        assert eig["search"]["complete"]              # every pole below its band (the argument principle)
+        # the oscillator's poles are not the rotor's: no poles topic, no compute_poles
+        services = {name for name, _types in ros.get_service_names_and_types()}
+        assert f"{ns}/compute_eigenmodes" in services and f"{ns}/compute_poles" not in services
+        assert not ros.get_publishers_info_by_topic(f"{ns}/poles")
         res = call(ros, SetParameters, f"{ns}/shaft/set_parameters",
                    SetParameters.Request(parameters=[Parameter("rotor.speed", value=100.0).to_parameter_msg()]))
         assert res.results[0].successful, res.results[0].reason

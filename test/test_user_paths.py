@@ -56,7 +56,9 @@ def test_a_free_real_time_recording_is_logged_inside_the_run(install, tmp_path):
     path = next(tmp_path.glob("*.mcap"))
     with open(path, "rb") as f:
         reader = make_reader(f)
-        stats = reader.get_summary().statistics
+        summary = reader.get_summary()
+        stats = summary.statistics
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         times = {}
         for _schema, channel, message in reader.iter_messages():
             times.setdefault(channel.topic, []).append(message.log_time * 1e-9)
@@ -67,6 +69,13 @@ def test_a_free_real_time_recording_is_logged_inside_the_run(install, tmp_path):
         assert topic in times and all(start - 1.0 <= t <= end for t in times[topic]), (topic, times.get(topic), start)
     assert all(start - 1.0 <= t <= end + 1.0 for ts in times.values() for t in ts)
     assert (stats.message_end_time - stats.message_start_time) * 1e-9 < 5.0
+    # rosbag2's own record (what `ros2 bag info` reads from an MCAP file): its counts are the file's
+    import yaml
+    bag = yaml.safe_load(meta["rosbag2"]["serialized_metadata"])
+    assert bag["storage_identifier"] == "mcap" and bag["message_count"] == stats.message_count
+    counts = {summary.channels[c].topic: n for c, n in stats.channel_message_counts.items()}
+    assert {t["topic_metadata"]["name"]: t["message_count"] for t in bag["topics_with_message_count"]} == counts
+    assert bag["starting_time"]["nanoseconds_since_epoch"] == stats.message_start_time
     poles = recorded(path, "poles")
     assert poles and abs(poles[0].ros_msg.layout.dim[0].size) >= 1       # decoded by an independent reader
 

@@ -494,7 +494,7 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf
             if out:
                 raise ValueError(f"{p}: --windows {','.join(out)} beyond the run's {D:.3f} s")
     for p in paths:
-        stem = os.path.splitext(os.path.basename(os.path.realpath(p)))[0]     # latest.mcap: its run's name
+        stem = os.path.splitext(os.path.basename(os.path.realpath(p)))[0]     # latest: its run's name
         if open_run(p).params.get("model") == "rotor":       # orbits, 1x order, critical speeds
             if frf or windows:
                 print(f"{p}: a rotor run: --frf and --windows apply to shaft runs, not used", file=sys.stderr)

@@ -63,7 +63,7 @@ def cmd_identify(a):
     if len(a.run) != 1:
         raise ValueError(f"identify fits one run, got {len(a.run)} files ({', '.join(a.run[:3])}"
                          f"{', ...' if len(a.run) > 3 else ''}): name one (the node's log says 'recording to "
-                         f"FILE'; runs/latest.mcap is the newest run)")
+                         f"FILE'; runs/latest is the newest run)")
     a.run = a.run[0]
     try:
         fixed = dict(_fix(t) for t in a.fix)
@@ -111,7 +111,7 @@ def register(sub):
     p.set_defaults(func=cmd_analyze)
     p = sub.add_parser("identify", help="fit the bearings' k, c, alpha from a recorded run "
                                          "(applied_inputs and end_displacement)")
-    p.add_argument("run", nargs="+", help="MCAP file of one excited run (e.g. by `excite`; runs/latest.mcap: "
+    p.add_argument("run", nargs="+", help="MCAP file of one excited run (e.g. by `excite`; runs/latest: "
                                           "the newest)")
     p.add_argument("--symmetric", action="store_true", help="one set (k, c, alpha) for every bearing")
     p.add_argument("--per-bearing", action="store_true",

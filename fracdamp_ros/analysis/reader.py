@@ -207,7 +207,7 @@ def open_run(path: str):
     """A recorded run from any one of its files: a :class:`RunFile`, or, for
     a piece of a split run, a :class:`PiecedRun` of every piece with the
     same ``run_id`` in the same directory."""
-    path = os.path.realpath(path)      # runs/latest.mcap: the newest run's first file
+    path = os.path.realpath(path)      # runs/latest: the newest run's first file
     run = RunFile(path)
     run_id = run.params.get("run_id")
     if not run_id or "piece" not in run.params:

@@ -107,20 +107,51 @@ class Recorder:
         w.add_metadata("fracdamp_run", {**self._meta, "piece": str(piece)} if self.split else self._meta)
         self._f, self._w = f, w
         self._channels, self._schemas = {}, {}
+        self._bag = {}                  # channel id -> [topic, type, qos, messages]: its rosbag2 metadata
+        self._span = (2 ** 63, -1)
         self.paths.append(path)
         if piece == 0:
             _point_latest(path)
 
+    def _add(self, ch, log_time, data, publish_time):
+        self._w.add_message(ch, log_time=log_time, data=data, publish_time=publish_time)
+        self._bag[ch][3] += 1
+        self._span = (min(self._span[0], log_time), max(self._span[1], log_time))
+
     def _finish_piece(self):
+        self._w.add_metadata("rosbag2", {"serialized_metadata": self._rosbag2_metadata()})
         self._w.finish()
         self._f.close()
+
+    def _rosbag2_metadata(self) -> str:
+        """The piece as rosbag2's MCAP storage plugin describes its file (its
+        ``rosbag2`` metadata record, ``serialized_metadata``: the bag's
+        metadata.yaml without its root key), so that ``ros2 bag info`` and
+        ``ros2 bag play`` take the file as one of theirs."""
+        import yaml
+        t0, t1 = self._span if self._span[0] <= self._span[1] else (0, 0)
+        count = sum(v[3] for v in self._bag.values())
+        name = os.path.basename(self.paths[-1])
+        info = {
+            "version": 8, "storage_identifier": "mcap", "relative_file_paths": [name],
+            "duration": {"nanoseconds": int(t1 - t0)}, "starting_time": {"nanoseconds_since_epoch": int(t0)},
+            "message_count": int(count),
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": topic, "type": tname, "serialization_format": "cdr",
+                                    "offered_qos_profiles": qos, "type_description_hash": ""},
+                 "message_count": int(n)} for topic, tname, qos, n in self._bag.values()],
+            "compression_format": "", "compression_mode": "",
+            "files": [{"path": name, "starting_time": {"nanoseconds_since_epoch": int(t0)},
+                       "duration": {"nanoseconds": int(t1 - t0)}, "message_count": int(count)}],
+            "custom_data": {"recorded_by": f"fracdamp_ros {self._version}"}, "ros_distro": "jazzy"}
+        return yaml.safe_dump(info, default_flow_style=False, sort_keys=False).strip()
 
     def _roll(self, t_ns):
         """Finish this piece, start the next, repeat the latched channels."""
         self._finish_piece()
         self._open_piece()
         for topic, (msg_type, data) in self._last_latched.items():
-            self._w.add_message(self._channel(topic, msg_type), log_time=t_ns, data=data, publish_time=t_ns)
+            self._add(self._channel(topic, msg_type), t_ns, data, t_ns)
 
     def set_origin(self, t_ns: int) -> None:
         """The log time of the run's t = 0 (any thread, before its first
@@ -139,6 +170,8 @@ class Recorder:
                 return True
         return bool(self.max_size_bytes) and self._f.tell() >= self.max_size_bytes
 
+    node_name = "/shaft"     # the recording node's full name (for_node sets it)
+
     @classmethod
     def for_node(cls, node, directory: str, params: dict, version: str, latched_topics=(),
                  max_duration_s: float = 0.0, max_size_bytes: int = 0):
@@ -150,9 +183,11 @@ class Recorder:
             path = os.path.join(directory, f"fracdamp_{stamp}_{os.getpid()}-{k}.mcap")
         try:
             os.makedirs(directory, exist_ok=True)
-            return cls(path, params, version, namespace=node.get_namespace(),
-                       latched_topics=latched_topics, max_duration_s=max_duration_s,
-                       max_size_bytes=max_size_bytes)
+            rec = cls(path, params, version, namespace=node.get_namespace(),
+                      latched_topics=latched_topics, max_duration_s=max_duration_s,
+                      max_size_bytes=max_size_bytes)
+            rec.node_name = node.get_fully_qualified_name()     # /parameter_events name the node as ROS does
+            return rec
         except OSError as e:
             node.get_logger().error(f"MCAP logging disabled: cannot write {path}: {e}")
             return _Disabled(f"failed: {e}")
@@ -185,7 +220,7 @@ class Recorder:
     def log_parameters(self, changed: dict, log_time_ns: int) -> None:
         from rcl_interfaces.msg import ParameterEvent
         from rclpy.parameter import Parameter
-        ev = ParameterEvent(node="shaft")
+        ev = ParameterEvent(node=self.node_name)
         ev.stamp.sec, ev.stamp.nanosec = divmod(int(log_time_ns), 1_000_000_000)
         ev.changed_parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in changed.items()]
         self.write("/parameter_events", ev, log_time_ns)
@@ -221,6 +256,7 @@ class Recorder:
             qos = qos_yaml(durability=1 if latched else 2, depth=1 if latched else 10)
             ch = self._w.register_channel(full, "cdr", sid, {"offered_qos_profiles": qos})
             self._channels[topic] = ch
+            self._bag[ch] = [full, tname, qos, 0]
         return ch
 
     def _run(self):
@@ -263,7 +299,7 @@ class Recorder:
             if self.split and self._due(t):
                 self._roll(t)
             msg_type, data = (msg.type, msg.data) if isinstance(msg, Raw) else (type(msg), exact_cdr(msg))
-            self._w.add_message(self._channel(topic, msg_type), log_time=t, data=data, publish_time=pub_t)
+            self._add(self._channel(topic, msg_type), t, data, pub_t)
             if self._full_topic(topic) in self.latched:
                 self._last_latched[topic] = (msg_type, data)
             self.written += 1
@@ -313,11 +349,11 @@ class _Disabled:
         pass
 
 
-LATEST = "latest.mcap"
+LATEST = "latest"      # no .mcap: a glob of the runs does not read the newest twice
 
 
 def _point_latest(path: str) -> None:
-    """``latest.mcap`` beside ``path``, a relative symbolic link to it (the
+    """``latest`` beside ``path``, a relative symbolic link to it (the
     newest run's first file: the one to analyse, wherever earlier runs lie).
     Replaced atomically; where links cannot be made, nothing."""
     folder = os.path.dirname(os.path.abspath(path))

@@ -312,7 +312,7 @@ OUTPUTS = (
     OutputTopic("bearing_forces", Float64MultiArray, "sample", "tick", "bearing_forces", Builders.bearing_forces),
     OutputTopic("modal", Float64MultiArray, "sample", "tick", "modal", Builders.modal),
     OutputTopic("eigenmodes", Float64MultiArray, "latched", "change", "modes", Builders.eigenmodes),
-    OutputTopic("poles", Float64MultiArray, "latched", "change", None, Builders.poles),
+    OutputTopic("poles", Float64MultiArray, "latched", "change", "poles", Builders.poles),
     OutputTopic("markers", MarkerArray, "sample", "tick", "markers", Builders.markers),
     OutputTopic("probes", JointState, "sample", "sample", "probes", Builders.probes),
     OutputTopic("/diagnostics", DiagnosticArray, "sample", "1 Hz", None, Builders.diagnostics),

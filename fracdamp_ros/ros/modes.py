@@ -114,6 +114,8 @@ class Computations:
             return None
 
     def publish_poles(self) -> None:
+        if not self.sim.out.has("poles"):      # a model without the oscillator's poles (the rotor)
+            return
         doc = self.poles_doc()
         if doc is not None:
             t = self.sim.stamp_now()

@@ -97,9 +97,11 @@ class Plant:
                 self.sim.input_names[row.role] = self.inbox.subscribe(
                     row.type, row.role, INPUT_QOS, taker(self.sim, row), lost_counter(self.sim, row.role))
         self.computed = Computations(node, self.sim)
-        self.services = [node.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS) for name, cb in (
-            ("compute_poles", self.computed.srv_poles), ("compute_eigenmodes", self.computed.srv_eigen),
-            ("reset", self._srv_reset), ("set_initial_deflection", self._srv_deflection))]
+        services = [("compute_eigenmodes", self.computed.srv_eigen), ("reset", self._srv_reset),
+                    ("set_initial_deflection", self._srv_deflection)]
+        if self.desc.has_output("poles"):            # the oscillator.* parameters' poles
+            services.insert(0, ("compute_poles", self.computed.srv_poles))
+        self.services = [node.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS) for name, cb in services]
         self.diagnostics = Diagnostics(self.sim, node.get_fully_qualified_name())
         # steady clock: with use_sim_time and no /clock a ROS-time timer never fires
         self.timer = node.create_timer(1.0, self.publish_diagnostics, clock=RclClock(clock_type=ClockType.STEADY_TIME))
