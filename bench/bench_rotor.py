@@ -9,9 +9,9 @@ ROSS cannot take).  Writes bench/results_rotor.json.
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import os
+import statistics
 import sys
 import time
 import warnings
@@ -20,12 +20,26 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from bench_peers import _median_time as median_time  # noqa: E402  (bench/ is on the path: the script's folder)
+from installed import provenance  # noqa: E402
 
 from fracdamp_ros.core.rotor import Disk, Rotor, RotorBearing, campbell, unbalance_response  # noqa: E402
 from fracdamp_ros.core.shaft import ShaftGeometry  # noqa: E402
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results_rotor.json")
 E, RHO, L, D = 211e9, 7810.0, 1.5, 0.05
+
+
+def _median_fresh(make, run, repeats):
+    """Median wall time of ``run(make())`` with a fresh object each repeat,
+    the object's making not timed: ROSS caches ``run_modal`` on its rotor
+    (methodtools.lru_cache), so repeats on one object time cache hits."""
+    ts = []
+    for _ in range(repeats):
+        obj = make()
+        t = time.perf_counter()
+        run(obj)
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts)
 
 
 def main():
@@ -37,34 +51,56 @@ def main():
     disks = [(ne // 3, 10.0, 0.05, 0.1), (2 * ne // 3, 15.0, 0.08, 0.16)]
     geom = ShaftGeometry(length=L, diameter=D, youngs_modulus=E, density=RHO, elements=ne)
     viscous = RotorBearing(kxx=1e6, cxx=500.0, kyy=1.5e6, cyy=700.0)
-    ours = Rotor(geom, [(0, viscous), (ne, viscous)], [(n, Disk(m, i, p)) for n, m, i, p in disks])
     frac = RotorBearing(kxx=1e6, cxx=3000.0, alpha_x=0.5, kyy=1.5e6, cyy=4000.0, alpha_y=0.5)
-    ours_frac = Rotor(geom, [(0, frac), (ne, frac)], [(n, Disk(m, i, p)) for n, m, i, p in disks])
+
+    def ours_with(b):
+        return lambda: Rotor(geom, [(0, b), (ne, b)], [(n, Disk(m, i, p)) for n, m, i, p in disks])
+
     speeds50 = np.linspace(0.0, 1500.0, 50)
     speeds200 = np.linspace(10.0, 600.0, 200)
-    t_campbell = median_time(lambda: campbell(ours, speeds50, 8), a.repeats)
-    t_campbell_frac = median_time(lambda: campbell(ours_frac, speeds50, 8), a.repeats)
+    camp = {}
+
+    def campbell_of(r):
+        camp["last"] = campbell(r, speeds50, 8)
+
+    t_campbell = _median_fresh(ours_with(viscous), campbell_of, a.repeats)
+    residual_viscous = max(m.residual for ms in camp["last"].modes for m in ms.modes)
+    complete_viscous = camp["last"].complete
+    t_campbell_frac = _median_fresh(ours_with(frac), campbell_of, a.repeats)
+    residual_frac = max(m.residual for ms in camp["last"].modes for m in ms.modes)
+    complete_frac = camp["last"].complete
+    ours = ours_with(viscous)()
     t_unb = median_time(lambda: unbalance_response(ours, [(disks[0][0], 1e-3, 0.0)], speeds200), a.repeats)
-    res = {"date": datetime.date.today().isoformat(), "elements": ne, "repeats": a.repeats,
+    res = {**provenance(), "elements": ne, "repeats": a.repeats,
            "ours": {"campbell_50_s": t_campbell, "campbell_50_fractional_s": t_campbell_frac,
-                    "unbalance_200_s": t_unb}}
+                    "unbalance_200_s": t_unb,
+                    "campbell_every_pole": {"viscous": {"complete": complete_viscous,
+                                                        "max_residual": residual_viscous},
+                                            "fractional": {"complete": complete_frac,
+                                                           "max_residual": residual_frac}}}}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         t = time.perf_counter()
         import ross as rs
         res["ross_import_s"] = time.perf_counter() - t
     mat = rs.Material(name="steel_bench", rho=RHO, E=E, Poisson=0.3)
-    rr = rs.Rotor([rs.ShaftElement(L / ne, idl=0.0, odl=D, material=mat, shear_effects=False,
-                                   rotary_inertia=True, gyroscopic=True) for _ in range(ne)],
-                  [rs.DiskElement(n=n, m=m, Id=i, Ip=p) for n, m, i, p in disks],
-                  [rs.BearingElement(n=n, kxx=1e6, cxx=500.0, kyy=1.5e6, cyy=700.0) for n in (0, ne)])
-    # ROSS's Campbell: run_campbell over the speeds (its own loop over run_modal)
-    t_r_campbell = median_time(lambda: rr.run_campbell(speeds50, frequencies=16), a.repeats)
-    t_r_unb = median_time(lambda: rr.run_unbalance_response(disks[0][0], 1e-3, 0.0, frequency=speeds200),
-                          a.repeats)
-    res["ross"] = {"campbell_50_s": t_r_campbell, "unbalance_200_s": t_r_unb}
-    res["ratios"] = {"campbell": t_r_campbell / t_campbell, "unbalance": t_r_unb / t_unb}
+
+    def ross_rotor():
+        return rs.Rotor([rs.ShaftElement(L / ne, idl=0.0, odl=D, material=mat, shear_effects=False,
+                                         rotary_inertia=True, gyroscopic=True) for _ in range(ne)],
+                        [rs.DiskElement(n=n, m=m, Id=i, Ip=p) for n, m, i, p in disks],
+                        [rs.BearingElement(n=n, kxx=1e6, cxx=500.0, kyy=1.5e6, cyy=700.0) for n in (0, ne)])
+    # ROSS's Campbell: run_campbell over the speeds (its own loop over run_modal), a fresh rotor each repeat
+    t_r_campbell = _median_fresh(ross_rotor, lambda rr: rr.run_campbell(speeds50, frequencies=16), a.repeats)
+    t_r_unb = _median_fresh(ross_rotor, lambda rr: rr.run_unbalance_response(disks[0][0], 1e-3, 0.0,
+                                                                             frequency=speeds200), a.repeats)
+    res["ross"] = {"campbell_50_s": t_r_campbell, "unbalance_200_s": t_r_unb,
+                   "note": "fresh rotor objects each repeat (run_modal is cached on the object)"}
+    res["ratios"] = {"campbell_ross_over_ours": t_r_campbell / t_campbell,
+                     "campbell_fractional_over_viscous": t_campbell_frac / t_campbell,
+                     "unbalance_ross_over_ours": t_r_unb / t_unb}
     # agreement on this rotor, for the record
+    rr = ross_rotor()
     got = unbalance_response(ours, [(disks[0][0], 1e-3, 0.0)], speeds200).response[:, 4 * disks[0][0]]
     ref = rr.run_unbalance_response(disks[0][0], 1e-3, 0.0, frequency=speeds200).forced_resp[6 * disks[0][0]]
     res["unbalance_max_rel_diff"] = float(np.max(np.abs(np.abs(got) / np.abs(ref) - 1)))

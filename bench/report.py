@@ -204,14 +204,21 @@ def render() -> str:
                   f"parameter {min(d['per_parameter'].values()):.0%})" for lv, d in cov["levels"].items()) + ".", ""]
     if rot:
         o, r, q = rot["ours"], rot["ross"], rot["ratios"]
+        ev = o.get("campbell_every_pole", {})
+        rq = q.get("campbell_ross_over_ours", q.get("campbell"))
+        speed = f"ours {rq:.1f}× faster" if rq >= 1 else f"ROSS {1 / rq:.1f}× faster"
         L += [f"Rotor against ROSS 2.3.0 (`bench/bench_rotor.py`, {rot['date']}, {rot['elements']} elements, two "
-              f"disks, viscous anisotropic bearings, medians of {rot['repeats']}): Campbell diagram over 50 speeds, "
-              f"8 lateral modes each: ours {o['campbell_50_s']:.2f} s (true poles by Newton, each with its "
-              f"residual), ROSS {r['campbell_50_s']:.2f} s (ARPACK): ROSS {1 / q['campbell']:.1f}× faster; with "
-              f"fractional bearings (α = ½, which ROSS cannot take) ours {o['campbell_50_fractional_s']:.2f} s. "
-              f"Unbalance response over 200 speeds: ours {o['unbalance_200_s'] * 1e3:.0f} ms, ROSS "
-              f"{r['unbalance_200_s'] * 1e3:.0f} ms ({q['unbalance']:.1f}× ours faster), the two within "
-              f"{rot['unbalance_max_rel_diff']:.0e} relative; `import ross` {rot['ross_import_s']:.1f} s.", ""]
+              f"disks, viscous anisotropic bearings, medians of {rot['repeats']}, a fresh rotor object each "
+              f"repeat: ROSS caches run_modal on it): Campbell diagram over 50 speeds, 8 lateral modes each: ours "
+              f"{o['campbell_50_s']:.2f} s (every pole below the band, proven by the argument principle: "
+              f"{'complete' if ev.get('viscous', {}).get('complete', True) else 'NOT complete'}, largest residual "
+              f"{ev.get('viscous', {}).get('max_residual', float('nan')):.0e}), ROSS {r['campbell_50_s']:.2f} s "
+              f"(ARPACK): {speed}; with fractional bearings (α = ½, which ROSS cannot take) ours "
+              f"{o['campbell_50_fractional_s']:.2f} s ({q.get('campbell_fractional_over_viscous', float('nan')):.2f}× "
+              f"our viscous). Unbalance response over 200 speeds: ours {o['unbalance_200_s'] * 1e3:.0f} ms, ROSS "
+              f"{r['unbalance_200_s'] * 1e3:.0f} ms ({q.get('unbalance_ross_over_ours', q.get('unbalance')):.1f}× "
+              f"ours faster), the two within {rot['unbalance_max_rel_diff']:.0e} relative; `import ross` "
+              f"{rot['ross_import_s']:.1f} s.", ""]
     if ident:
         L += render_identify(ident)
     if bc:

@@ -266,3 +266,30 @@ def test_a_missing_piece_is_reported_and_nothing_is_computed_across_it(tmp_path)
     r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "replay", str(pieces[1]), "--rate", "50",
                         "--quiet"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "warning: piece 2 missing" in r.stderr, r.stderr
+
+
+def test_a_run_missing_its_last_pieces_is_not_reported_whole(tmp_path):
+    """Pieces 3 and 4 (the last ones) of a run split every second deleted:
+    no piece left carries the run's end record, so analyze reports the run
+    truncated (its duration that of the pieces left, the missing ones named)
+    instead of a whole run of 2.999 s; identify refuses it."""
+    from fracdamp_ros.analysis.identify import load_run
+    rec = Recorder(str(tmp_path / "cut.mcap"), {"model": "shaft", "run.duration": 4.0, "mcap.max_duration": 1.0},
+                   "test", max_duration_s=1.0)
+    rec.set_origin(0)
+    for i in range(4001):
+        m = PointStamped()
+        m.point.y = 1e-3 * math.sin(2 * math.pi * 7.3 * i / 1000)
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)
+        rec.write("end_displacement", m, i * 1_000_000)
+    rec.close()
+    pieces = sorted(tmp_path.glob("cut_*.mcap"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    assert len(pieces) == 5
+    whole = analyze([str(pieces[0])], str(tmp_path / "whole"), progress=False)["runs"][0]
+    assert not whole["gap"] and whole["missing_pieces"] == []          # all there: the end record says so
+    pieces[3].unlink()
+    pieces[4].unlink()
+    s = analyze([str(pieces[0])], str(tmp_path / "out"), progress=False)["runs"][0]
+    assert s["missing_pieces"] == [3, 4] and "the run's end record" in s["gap"], s["gap"]
+    with pytest.raises(ValueError, match="missing"):
+        load_run(str(pieces[0]))

@@ -6,6 +6,7 @@ the schemas in the file, so no ROS installation is needed to analyse a run.
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 
@@ -179,14 +180,29 @@ class PiecedRun:
                 continue
             after = next(index[j] for j in range(k + 1, max(index) + 1) if j in index)
             self.gaps.append((before, after.start_ns))
+        # the last pieces lost: a recorder that writes an end record wrote none in any piece we have
+        end_record = first.params.get("end_record")
+        self.truncated = bool(end_record) and not any(end_record in p.metadata for p in self.pieces)
+        if self.truncated:
+            duration = float(first.params.get("run.duration") or 0.0)
+            step = float(first.params.get("mcap.max_duration") or 0.0)
+            last = max(index)
+            # pieces [k, k + 1) × step of run time, the sample at run.duration itself included
+            expected = max(last + 2, math.floor(duration / step + 1e-9) + 1) if duration > 0 and step > 0 else last + 2
+            self.missing += list(range(last + 1, expected))
+            self.gaps.append((self.end_ns, None))
 
     def gap_text(self) -> str:
         """'' if the run is whole, else which pieces and times are missing."""
         if not self.missing:
             return ""
-        spans = ", ".join(f"{a * 1e-9:.3f}-{b * 1e-9:.3f} s" for a, b in self.gaps)
+        spans = ", ".join(f"{a * 1e-9:.3f}-{b * 1e-9:.3f} s" if b is not None else
+                          f"from {a * 1e-9:.3f} s to the run's end" for a, b in self.gaps)
         which = ", ".join(map(str, self.missing))
-        return f"piece{'s' if len(self.missing) > 1 else ''} {which} missing ({spans} not recorded)"
+        text = f"piece{'s' if len(self.missing) > 1 else ''} {which} missing ({spans} not recorded)"
+        if self.truncated:
+            text += "; the last piece, which carries the run's end record, is not here"
+        return text
 
     topic = RunFile.topic
 

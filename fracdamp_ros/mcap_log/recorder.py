@@ -83,6 +83,7 @@ class Recorder:
         self._meta["format_version"] = str(FORMAT_VERSION)
         self._meta["run_id"] = self.run_id
         self._meta["started_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat()
+        self._meta["end_record"] = END_METADATA     # the last piece says it is the last
         self._q = queue.Queue(maxsize=queue_size)
         self._last_latched = {}      # topic -> (msg, data) of its newest message
         self._piece_start_ns = None
@@ -315,6 +316,9 @@ class Recorder:
         self._thread.join(timeout=30.0)
         try:
             if not self.error:
+                # the run's end, in its last piece: a split run without it has lost its last pieces
+                self._w.add_metadata(END_METADATA, {"last_piece": str(len(self.paths) - 1),
+                                                    "end_ns": str(max(self._span[1], 0))})
                 self._finish_piece()
             else:
                 self._f.close()
@@ -348,6 +352,8 @@ class _Disabled:
     def close(self):
         pass
 
+
+END_METADATA = "fracdamp_run_end"
 
 LATEST = "latest"      # no .mcap: a glob of the runs does not read the newest twice
 

@@ -359,6 +359,20 @@ def params_file_problem(argv) -> str:
     return ""
 
 
+def one_blas_thread():
+    """One BLAS thread for the whole plant process, where it steps and
+    builds (a rotor's speed bands, a bearing change's maps, the modes).
+    Multithreaded OpenBLAS on the simulation thread stalled a rotor's
+    150 -> 250 rad/s ramp for 18-32 s (1.5 s with one thread): its threads
+    spin-wait for work and take the cores from the loop and the executor.
+    threadpoolctl when installed (a runtime requirement); else nothing."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return None
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def init_error_text(e: Exception) -> str:
     """rcl's init error in one line: the file and rcl's reason, without its source locations."""
     text = str(e).replace("failed to initialize rcl: ", "")
@@ -387,6 +401,7 @@ def serve(name: str, make, start, finish, args=None) -> int:
     if problem:
         print(f"{name}: {problem}", file=sys.stderr)
         return 2
+    blas = one_blas_thread()      # noqa: F841  (held for the process's life)
     try:
         rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     except Exception as e:          # rclpy's RCLError: arguments or a parameter file rcl cannot parse
