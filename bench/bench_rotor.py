@@ -91,11 +91,20 @@ def main():
                         [rs.DiskElement(n=n, m=m, Id=i, Ip=p) for n, m, i, p in disks],
                         [rs.BearingElement(n=n, kxx=1e6, cxx=500.0, kyy=1.5e6, cyy=700.0) for n in (0, ne)])
     # ROSS's Campbell: run_campbell over the speeds (its own loop over run_modal), a fresh rotor each repeat
-    t_r_campbell = _median_fresh(ross_rotor, lambda rr: rr.run_campbell(speeds50, frequencies=16), a.repeats)
-    t_r_unb = _median_fresh(ross_rotor, lambda rr: rr.run_unbalance_response(disks[0][0], 1e-3, 0.0,
-                                                                             frequency=speeds200), a.repeats)
+    from threadpoolctl import threadpool_limits
+    ross_times = {}
+    for threads in (None, 1):            # BLAS as it comes, and on one thread (ours runs on one)
+        with threadpool_limits(limits=threads, user_api="blas"):
+            ross_times[threads] = (
+                _median_fresh(ross_rotor, lambda rr: rr.run_campbell(speeds50, frequencies=16), a.repeats),
+                _median_fresh(ross_rotor, lambda rr: rr.run_unbalance_response(disks[0][0], 1e-3, 0.0,
+                                                                               frequency=speeds200), a.repeats))
+    t_r_campbell = min(t[0] for t in ross_times.values())          # ROSS at its best
+    t_r_unb = min(t[1] for t in ross_times.values())
     res["ross"] = {"campbell_50_s": t_r_campbell, "unbalance_200_s": t_r_unb,
-                   "note": "fresh rotor objects each repeat (run_modal is cached on the object)"}
+                   "campbell_50_s_default_blas": ross_times[None][0], "campbell_50_s_one_blas_thread": ross_times[1][0],
+                   "note": "fresh rotor objects each repeat (run_modal is cached on the object); the faster of "
+                           "default BLAS threads and one"}
     res["ratios"] = {"campbell_ross_over_ours": t_r_campbell / t_campbell,
                      "campbell_fractional_over_viscous": t_campbell_frac / t_campbell,
                      "unbalance_ross_over_ours": t_r_unb / t_unb}

@@ -75,7 +75,7 @@ class Inbox:
         sub = self._node.create_subscription(msg_type, topic, _never, qos, callback_group=self.group, raw=True,
                                              event_callbacks=events)
         self._subs.append((sub, handler))
-        self._events += list(sub.event_handlers)      # served here too: no executor runs this group
+        self._events += rclpy_private.subscription_events(sub)   # served here too: no executor runs this group
         self._ws = None
         return sub.topic_name
 
@@ -93,8 +93,7 @@ class Inbox:
         it must not outlive the subscriptions it refers to, which the node
         destroys (rclpy's executors make a wait set per wait for this)."""
         if self._ws is not None:
-            self._ws.clear_entities()
-            self._ws.destroy_when_not_in_use()
+            rclpy_private.release_wait_set(self._ws)
             self._ws = None
 
     def wake(self) -> None:
@@ -107,24 +106,13 @@ class Inbox:
         if self._ws is None:
             self._ws = rclpy_private.wait_set(len(self._subs), 1, self._node.context, len(self._events))
         ws = self._ws
-        ws.clear_entities()
-        for sub, _h in self._subs:
-            ws.add_subscription(sub.handle)
-        ws.add_guard_condition(self._guard.handle)
-        for ev in self._events:
-            ev.add_to_wait_set(ws)
+        rclpy_private.fill_wait_set(ws, [sub for sub, _h in self._subs], self._guard, self._events)
         ws.wait(max(0, int(timeout_s * 1e9)))        # releases the interpreter while it waits
-        for ev in self._events:                      # (the Waitable interface, as an executor serves it)
-            if ev.is_ready(ws):
-                data = ev.take_data()
-                if data is not None:
-                    ev.callback(data)
-        ready = ws.get_ready_entities("subscription")
+        rclpy_private.serve_events(ws, self._events)
+        handlers = {id(sub): h for sub, h in self._subs}
         taken = 0
-        if ready:
-            for sub, handler in self._subs:
-                if sub.handle.pointer in ready:
-                    taken += self._drain(sub, handler)
+        for sub in rclpy_private.ready_subscriptions(ws, [sub for sub, _h in self._subs]):
+            taken += self._drain(sub, handlers[id(sub)])
         return taken
 
     def _drain(self, sub, handler) -> int:
