@@ -29,9 +29,16 @@ def main():
     node.create_subscription(PointStamped, "end_displacement",
                              lambda m: samples.append(m.point.y), 100)
     force = node.create_publisher(WrenchStamped, "force", 10)
-    end = time.monotonic() + 10
-    while force.get_subscription_count() == 0 and time.monotonic() < end:
+    # discovery takes a moment: wait until the plant takes our forces and
+    # its end displacement reaches us (both directions matched), 30 s at most
+    end = time.monotonic() + 30
+    print("waiting for the plant (force subscriber, end_displacement samples) ...")
+    while (force.get_subscription_count() == 0 or not samples) and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.1)
+    if force.get_subscription_count() == 0 or not samples:
+        raise SystemExit("no plant answered within 30 s: is shaft_node running in this namespace and "
+                         "ROS_DOMAIN_ID?")
+    samples.clear()
     msg = WrenchStamped()
     msg.header.frame_id = "node_30"          # mid-span of the 60-element shaft
     msg.wrench.force.y = 100.0               # N, held until the next message
@@ -41,7 +48,10 @@ def main():
         rclpy.spin_once(node, timeout_sec=0.01)
     msg.wrench.force.y = 0.0
     force.publish(msg)
-    print(f"end displacement during the pulse: max {max(samples) * 1e3:.4f} mm")
+    if samples:
+        print(f"end displacement during the pulse: max {max(samples) * 1e3:.4f} mm ({len(samples)} samples)")
+    else:
+        print("no end displacement sample arrived during the pulse")
 
     setp = node.create_client(SetParameters, "shaft/set_parameters")
     req = SetParameters.Request()

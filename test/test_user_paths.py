@@ -101,3 +101,20 @@ def test_sourcing_setup_changes_no_shell_option_and_the_venv_imports_the_package
     r = subprocess.run([exe, "-c", "import fracdamp_ros.core.rotor, fracdamp_ros; print(fracdamp_ros.__file__)"],
                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+
+
+def test_the_drive_plant_example_on_its_first_run(install, tmp_path, ros):
+    """examples/drive_plant.py beside a plant just started: it waits for both
+    directions of discovery (it used to take max() of no samples), then
+    drives the pulse, changes a bearing and reads the modes."""
+    import os
+    import sys
+
+    from conftest import ROOT
+    from rosutil import running_node
+    with running_node(install, tmp_path, ros, "mcap.enabled:=false", ns="/drive"):
+        r = subprocess.run([sys.executable, os.path.join(ROOT, "examples", "drive_plant.py"), "--ros-args",
+                            "-r", "__ns:=/drive"], env=_env(install), capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "end displacement during the pulse: max" in r.stdout and "mode 1:" in r.stdout, r.stdout
+    assert "parameter change: [(True" in r.stdout, r.stdout
