@@ -216,10 +216,11 @@ def render() -> str:
               f"(ARPACK, at its best: {r.get('campbell_50_s_one_blas_thread', float('nan')):.2f} s on one BLAS "
               f"thread, {r.get('campbell_50_s_default_blas', float('nan')):.2f} s on the default threads): "
               f"{speed}; with fractional bearings (α = ½, which ROSS cannot take) ours "
-              f"{o['campbell_50_fractional_s']:.2f} s ({q.get('campbell_fractional_over_viscous', float('nan')):.2f}× "
-              f"our viscous). Unbalance response over 200 speeds: ours {o['unbalance_200_s'] * 1e3:.0f} ms, ROSS "
-              f"{r['unbalance_200_s'] * 1e3:.0f} ms on a fresh rotor "
-              f"({q.get('unbalance_ross_over_ours', q.get('unbalance')):.1f}× ours faster), the two within {rot['unbalance_max_rel_diff']:.0e} relative; `import ross` "
+              f"{o['campbell_50_fractional_s']:.2f} s "
+              f"({q.get('campbell_fractional_over_viscous', float('nan')):.2f}× our viscous). Unbalance response "
+              f"over 200 speeds: ours {o['unbalance_200_s'] * 1e3:.0f} ms, ROSS {r['unbalance_200_s'] * 1e3:.0f} ms "
+              f"on a fresh rotor ({q.get('unbalance_ross_over_ours', q.get('unbalance')):.1f}× ours faster), the "
+              f"two within {rot['unbalance_max_rel_diff']:.0e} relative; `import ross` "
               f"{rot['ross_import_s']:.1f} s.", ""]
     if ident:
         L += render_identify(ident)
