@@ -17,6 +17,7 @@ run until stopped).  The same law offline: fracdamp_ros.core.plant.closed_loop
 (see velocity_feedback_law below).
 """
 import sys
+import time
 
 from geometry_msgs.msg import PointStamped, WrenchStamped
 import rclpy
@@ -80,9 +81,13 @@ class VelocityFeedback(Node):
 def main(args=None):
     rclpy.init(args=args)
     node = VelocityFeedback()
+    last, said = time.monotonic(), -1
     try:
         while rclpy.ok() and (node.limit == 0 or node.answered < node.limit):
             rclpy.spin_once(node, timeout_sec=0.1)
+            if time.monotonic() - last >= 2.0 and node.answered != said:    # progress every 2 s
+                last, said = time.monotonic(), node.answered
+                node.get_logger().info(f"{node.answered} samples answered")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -286,4 +286,5 @@ def test_launch_file_installed_and_loads(install):
 
     from launch import LaunchContext
     desc = PythonLaunchDescriptionSource(str(path)).get_launch_description(LaunchContext())
-    assert {a.name for a in desc.get_launch_arguments()} == {"namespace", "params_file", "count"}
+    assert {a.name for a in desc.get_launch_arguments()} == {"namespace", "model", "params_file", "use_sim_time",
+                                                            "log_level", "count"}

@@ -35,6 +35,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import json
 import math
+import sys
 import time
 
 import numpy as np
@@ -382,8 +383,16 @@ def _fit(problem: Problem, par: Parametrisation, start: dict, rough: bool = Fals
     theta0 = np.clip(par.theta(start), np.array(lo) + 1e-9, np.array(hi) - 1e-9)
     par.start = start
 
+    seen = {"n": 0, "at": time.monotonic()}
+
     def fun(theta):
-        return problem.residual(par.bearings(theta)[0])
+        r = problem.residual(par.bearings(theta)[0])
+        seen["n"] += 1
+        if time.monotonic() - seen["at"] >= 2.0:          # a line of progress every 2 s, on stderr
+            seen["at"] = time.monotonic()
+            print(f"identify: {'start search' if rough else 'fit'}, {seen['n']} model evaluations, "
+                  f"cost {0.5 * float(r @ r):.4g}", file=sys.stderr, flush=True)
+        return r
 
     res = least_squares(fun, theta0, jac=lambda th: problem.jacobian(par, th), bounds=(lo, hi),
                         x_scale="jac", **(dict(xtol=1e-4, ftol=1e-5, gtol=1e-8, max_nfev=30) if rough else
