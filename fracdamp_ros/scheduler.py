@@ -99,10 +99,12 @@ class Answers:
     stamped within its period [t_n, t_n + period) (a thousandth of a step
     of slack for the rounding of stamps to nanoseconds).  A zero stamp
     ("now") answers sample 0 only.  A message
-    answers at most one sample, and only the pending one: one stamped ahead
-    acts at its own step and releases nothing (a single message stamped 5 s
-    ahead cannot open the loop for 5 s), one stamped before acts at once,
-    late.  The timeout counts only once some answer was seen (discovery
+    answers at most one sample: the one whose period holds its stamp.  One
+    stamped ahead of the pending sample (a source such as ``excite`` that
+    sends ahead) acts at its own step and answers its own sample when that
+    one is pending (a single message stamped 5 s ahead cannot open the loop
+    for 5 s, only release the sample at 5 s); one stamped before acts at
+    once, late.  The timeout counts only once some answer was seen (discovery
     does not trip it)."""
 
     def __init__(self, topics, dt: float, period: float | None = None):
@@ -112,11 +114,25 @@ class Answers:
         self.t_n = 0.0
         self.got = set()
         self.seen = False
+        self.early = {t: set() for t in self.topics}     # per topic: indices of samples answered ahead
+
+    MAX_EARLY = 100_000          # samples answered ahead that are kept, per topic (oldest dropped first)
+
+    def _index(self, s: float) -> int:
+        """The sample whose period [t_k, t_k + period) holds stamp s."""
+        return int(math.floor((s + 1e-3 * self.dt) / self.period))
 
     def expect(self, t_n: float) -> None:
-        """Sample t_n (run time, s) is published and waits for its answers."""
+        """Sample t_n (run time, s) is published and waits for its answers
+        (those that came ahead of it count)."""
         if t_n != self.t_n:
             self.t_n, self.got = float(t_n), set()
+            k = self._index(t_n)
+            for topic, ahead in self.early.items():
+                if k in ahead:
+                    self.got.add(topic)
+                for old in [i for i in ahead if i <= k]:
+                    ahead.discard(old)
 
     def answer(self, topic: str, stamp: float | None) -> bool:
         """A message on ``topic`` stamped ``stamp`` (run time; None: "now");
@@ -129,6 +145,11 @@ class Answers:
         if self.t_n - slack <= s < self.t_n + self.period - slack:
             self.got.add(topic)
             return True
+        if s >= self.t_n + self.period - slack:      # ahead: its own sample's answer, once that one is pending
+            ahead = self.early[topic]
+            if len(ahead) >= self.MAX_EARLY:
+                ahead.discard(min(ahead))
+            ahead.add(self._index(s))
         return False
 
     def answered(self) -> bool:

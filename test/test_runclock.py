@@ -155,12 +155,13 @@ def test_lockstep_holds_each_sample_until_answered_and_counts_timeouts():
     p.start(0.0)
     assert sim.samples == 1 and p.steps(0.0) == 0
     assert p.steps(0.6) == 0 and sim.republished == 1   # the pending sample again for a late peer
-    sim.answers.answer("force", 0.015)                 # stamped in the next period: releases nothing
+    sim.answers.answer("force", 0.015)                 # stamped in the next period: releases nothing now ...
     assert p.steps(0.7) == 0
     sim.answers.answer("force", 0.0)
     assert turn(p, sim, 0.7) == 10 and sim.k == 10
-    assert p.steps(0.8) == 0                           # sample 1 waits for its own answer
-    assert p.steps(1.9) == 10 and sim.timeouts == 1    # 1 s after a first answer: go on with the held inputs
+    assert turn(p, sim, 0.8) == 10 and sim.k == 20     # ... and answers sample 1 once that one is pending
+    assert p.steps(0.9) == 0                           # sample 2 waits for its own answer
+    assert p.steps(2.0) == 10 and sim.timeouts == 1    # 1 s after it: go on with the held inputs
 
 
 def test_lockstep_is_kept_no_faster_than_the_real_time_factor():

@@ -81,12 +81,18 @@ def test_lockstep_answers_release_only_the_pending_sample():
     assert a.answered()
     a.expect(0.004)
     for t in (0.004, 0.006, 0.008):                                    # one message per sample at most:
-        a.answer("force", t)                                           # the later ones were not pending
-        a.answer("base_excitation_stamped", t)
+        a.answer("force", t)                                           # the later ones answer theirs,
+        a.answer("base_excitation_stamped", t)                         # once each is pending
     assert a.answered()
     a.expect(0.006)
-    assert not a.answered()                                            # the 6 ms answers came too early
+    assert a.answered()                                                # sent ahead (excite's lead): they count
+    a.expect(0.008)
+    assert a.answered()
+    a.expect(0.010)
+    assert not a.answered()                                            # none came for 10 ms
     assert not a.answer("not_a_sync_topic", 0.006)
+    a.expect(5.0)                                                      # the message stamped 5 s ahead,
+    assert "force" in a.got and not a.answered()                       # its own sample's answer only
     assert a.timed_out(1.5, 1.0) and not a.timed_out(0.5, 1.0) and not a.timed_out(1e9, 0.0)
 
 
