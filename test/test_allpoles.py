@@ -52,7 +52,16 @@ def reference_poles(rotor: Rotor, speed: float, q: int, omega_top: float) -> np.
     """Every pole with 0 < Im s < omega_top on the principal sheet: the roots
     of the full polynomial in r = s^{1/q} (a scaled companion pencil), then
     Newton on log det D, deflated so that two close poles stay two."""
-    M, C, K, frac = _coefficients(rotor, speed)
+    s_all = companion_poles(*_coefficients(rotor, speed), q)
+    s_all = s_all[(s_all.imag > 0) & (s_all.imag < 1.2 * omega_top)]
+    out = _polish(lambda s: _D(rotor, speed, s), s_all)
+    return np.sort_complex(out[(out.imag > 0) & (out.imag < omega_top)])
+
+
+def companion_poles(M, C, K, frac, q: int) -> np.ndarray:
+    """Every root s on the principal sheet of s² M + s C + K + Σ c s^{p/q} E,
+    from the scaled companion pencil in r = s^{1/q} (scipy's generalised
+    eig: no basis, no start values), unpolished."""
     N = M.shape[0]
     w0 = math.sqrt(np.trace(K) / np.trace(M)) ** (1.0 / q)      # r = w0 ρ: the coefficients balanced
     A = [np.zeros((N, N)) for _ in range(2 * q + 1)]
@@ -71,11 +80,7 @@ def reference_poles(rotor: Rotor, speed: float, q: int, omega_top: float) -> np.
     B[-N:, -N:] = A[2 * q]
     rho = linalg.eigvals(L, B)
     rho = rho[np.isfinite(rho)]
-    r = rho[np.abs(np.angle(rho)) < math.pi / q * (1 - 1e-9)] * w0
-    s_all = r ** q
-    s_all = s_all[(s_all.imag > 0) & (s_all.imag < 1.2 * omega_top)]
-    out = _polish(lambda s: _D(rotor, speed, s), s_all)
-    return np.sort_complex(out[(out.imag > 0) & (out.imag < omega_top)])
+    return (rho[np.abs(np.angle(rho)) < math.pi / q * (1 - 1e-9)] * w0) ** q
 
 
 def _polish(DdD, starts) -> np.ndarray:
@@ -299,23 +304,7 @@ def test_the_planar_shaft_reports_every_true_pole_with_its_modes():
     res = complex_modes(sh, 4)
     assert res.poles_search["complete"] and res.poles_search["count"] == len(res.poles)
     sysm = sh.system()
-    N = sysm.N
-    q = 2
-    w0 = math.sqrt(np.trace(sysm.K) / np.trace(sysm.M)) ** (1 / q)
-    A = [np.zeros((N, N)) for _ in range(2 * q + 1)]
-    A[0] += sysm.K
-    A[2 * q] += sysm.M * w0 ** (2 * q)
-    for d, c, a in sysm.frac:
-        A[round(a * q)][d, d] += c * w0 ** round(a * q)
-    n = 2 * q * N
-    L, B = np.zeros((n, n)), np.eye(n)
-    L[:-N, N:] = np.eye(n - N)
-    for k in range(2 * q):
-        L[-N:, k * N:(k + 1) * N] = -A[k]
-    B[-N:, -N:] = A[2 * q]
-    rho = linalg.eigvals(L, B)
-    r = rho[np.isfinite(rho)] * w0
-    s_ref = (r[np.abs(np.angle(r)) < math.pi / 2 * (1 - 1e-9)]) ** 2
+    s_ref = companion_poles(sysm.M, np.zeros_like(sysm.M), sysm.K, sysm.frac, 2)
     s_ref = s_ref[(s_ref.imag > res.poles_search["omega_min"]) & (s_ref.imag < res.poles_search["omega_top"])]
     s_ref = _polish(lambda s: (sysm.D(s), sysm.dD(s)), s_ref)
     _match(res.poles, s_ref, 1e-8)
