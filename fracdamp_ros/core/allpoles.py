@@ -342,6 +342,7 @@ class PoleSet:
     basis_size: int             # the companion's basis (N: the whole model)
     rational: tuple             # (q, [p_j], exact)
     real_poles: list = field(default_factory=list)   # s > 0 (non-oscillatory, unstable)
+    above: list = field(default_factory=list)        # the poles found above the region: (s, v), lowest first
 
     @property
     def complete(self) -> bool:
@@ -421,8 +422,43 @@ def _search(sys, T, q, ps, exact, n, omega_max, omega_min):
     sigma = max(2.0 * top, 1.5 * max((abs(p.real) for p in inside), default=0.0))
     count = count_zeros(sys, top, sigma, wmin, hints=poles + low)
     keep = [i for i, p in enumerate(poles) if p.imag < top]
+    above = [(poles[i], vecs[i]) for i in range(len(poles)) if poles[i].imag >= top]
     return PoleSet([poles[i] for i in keep], [vecs[i] for i in keep], top, sigma, wmin, count, len(inside),
-                   T.shape[1], (q, list(ps), exact), real)
+                   T.shape[1], (q, list(ps), exact), real, above)
+
+
+def follow_poles(sys: FractionalSystem, n: int, starts) -> PoleSet | None:
+    """The ``n`` lowest poles of ``sys`` continued by Newton from ``starts``
+    ((s, v) of a nearby system: the same rotor at a nearby speed, at least
+    n + 1 of them), proven complete by the same count as :func:`all_poles`;
+    None when the count disagrees or Newton loses one (then search afresh)."""
+    poles, vecs = [], []
+    for s0, v0 in starts:
+        got = newton(sys, s0, v0)
+        if got is None:
+            return None
+        s1, v1 = got
+        v1 = v1 / np.linalg.norm(v1)
+        if any(abs(s1 - s2) <= 1e-8 * abs(s1) and abs(np.vdot(v2, v1)) > 0.99 for s2, v2 in zip(poles, vecs)):
+            return None                      # two starts, one pole: the set is not what it was
+        poles.append(complex(s1))
+        vecs.append(v1)
+    order = np.argsort([p.imag for p in poles])
+    poles, vecs = [poles[i] for i in order], [vecs[i] for i in order]
+    ims = np.array([p.imag for p in poles])
+    if len(ims) <= n:
+        return None
+    top = _gap_above(ims, n)
+    wmin = 1e-6 * top
+    inside = [p for p in poles if wmin < p.imag < top]
+    sigma = max(2.0 * top, 1.5 * max((abs(p.real) for p in inside), default=0.0))
+    count = count_zeros(sys, top, sigma, wmin, hints=poles)
+    if count != len(inside):
+        return None
+    keep = [i for i, p in enumerate(poles) if p.imag < top]
+    above = [(poles[i], vecs[i]) for i in range(len(poles)) if poles[i].imag >= top]
+    return PoleSet([poles[i] for i in keep], [vecs[i] for i in keep], top, sigma, wmin, count, len(inside),
+                   0, rational_orders(sys.alphas), [], above)
 
 
 def _gap_above(ims: np.ndarray, n: int) -> float:

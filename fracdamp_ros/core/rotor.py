@@ -35,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import linalg
 
-from .allpoles import FractionalSystem, ModalBasis, all_poles, count_zeros, newton
+from .allpoles import FractionalSystem, ModalBasis, all_poles, count_zeros, follow_poles, newton
 from .choices import check_number
 from .fractional import check_alpha
 from .shaft import ShaftGeometry, beam_element
@@ -303,6 +303,7 @@ class RotorModes:
     omega_min: float = 0.0
     real_poles: list = field(default_factory=list)    # s > 0: non-oscillatory, unstable
     vectors: list = field(default_factory=list, repr=False)   # unit vectors of the modes (tracking)
+    above: list = field(default_factory=list, repr=False)     # (s, v) of the next poles up: a start nearby
 
     @property
     def omega(self) -> np.ndarray:
@@ -460,14 +461,23 @@ def rotor_modes(rotor: Rotor, speed: float, n: int = 8, *, shapes: bool = False,
     count by the argument principle as the check; a repeated pole, as the
     two planes give at Ω = 0, counts as many times as it is repeated), each
     with its residual σ_min/σ_max, log decrement, whirl and forward
-    content.  ``start`` (the modes at a nearby speed) is accepted for the
-    callers that follow a run-up; the search needs no start."""
+    content.  ``start``: the modes at a nearby speed (a run-up): each
+    continued by Newton from there, the count by the argument principle
+    the same proof; the full search when that does not hold."""
     with _serial():
-        return _rotor_modes(rotor, speed, n, shapes)
+        return _rotor_modes(rotor, speed, n, shapes, start)
 
 
-def _rotor_modes(rotor: Rotor, speed: float, n: int, shapes: bool) -> RotorModes:
-    found = all_poles(rotor.system(speed), n=n, basis=rotor.pole_basis)
+def _rotor_modes(rotor: Rotor, speed: float, n: int, shapes: bool, start: RotorModes | None = None) -> RotorModes:
+    system = rotor.system(speed)
+    found = None
+    if start is not None and len(start.vectors) >= n and start.speed != speed:
+        # a nearby speed: Newton from its poles (and the next one above), the
+        # same count as the proof; the full search only if that fails
+        seeds = [(m.pole, v) for m, v in zip(start.modes[:n], start.vectors[:n])] + list(start.above[:2])
+        found = follow_poles(system, n, seeds)
+    if found is None:
+        found = all_poles(system, n=n, basis=rotor.pole_basis)
     poles, vecs = found.poles, found.vectors
     if speed == 0:
         vecs = _planes(vecs, poles)
@@ -479,8 +489,9 @@ def _rotor_modes(rotor: Rotor, speed: float, n: int, shapes: bool) -> RotorModes
         import warnings
         warnings.warn(f"rotor modes at {speed:g} rad/s: the argument principle counts {found.count} poles with "
                       f"Im s < {found.omega_top:.6g} and {found.found} were found", RuntimeWarning, stacklevel=3)
+    above = [(s, v) for s, v in zip(poles[n:], vecs[n:])] + list(found.above)
     return RotorModes(float(speed), out, found.complete, found.count, found.omega_top, found.sigma,
-                      found.omega_min, list(found.real_poles), list(vecs[:n]))
+                      found.omega_min, list(found.real_poles), list(vecs[:n]), above[:2])
 
 
 def count_poles(rotor: Rotor, speed: float, omega_max: float, sigma: float | None = None,
