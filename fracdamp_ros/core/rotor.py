@@ -402,11 +402,11 @@ def _normalised(v: np.ndarray) -> np.ndarray:
     return v / ref * (abs(ref) / size[k])
 
 
-def _residual(D: np.ndarray, iters: int = 40) -> float:
+def _residual(D: np.ndarray) -> float:
     """σ_min/σ_max of D, from above (a conservative residual): σ_min by
     inverse iteration with D's LU (D is near singular at a pole: a few steps
-    converge), σ_max by power iteration on DᴴD (from below).  A full SVD
-    cost 9 ms per pole at N = 100, most of a Campbell diagram."""
+    converge), σ_max from below by ‖D‖_F/√N.  A full SVD cost 9 ms per pole
+    at N = 100, most of a Campbell diagram."""
     lu = linalg.lu_factor(D, check_finite=False)
     rng = np.random.default_rng(0)
     x = rng.standard_normal(D.shape[0]) + 1j * rng.standard_normal(D.shape[0])
@@ -415,16 +415,8 @@ def _residual(D: np.ndarray, iters: int = 40) -> float:
         x = linalg.lu_solve(lu, x, check_finite=False)
         x /= np.linalg.norm(x)
     smin = np.linalg.norm(D @ x)
-    y = rng.standard_normal(D.shape[0]) + 0j
-    smax = 0.0
-    for _ in range(iters):
-        y = D.conj().T @ (D @ y)
-        nrm = np.linalg.norm(y)
-        y /= nrm
-        if abs(math.sqrt(nrm) - smax) <= 1e-3 * smax:
-            smax = math.sqrt(nrm)
-            break
-        smax = math.sqrt(nrm)
+    # σ_max from below, at no cost: ‖D‖_F / √N ≤ σ_max (the residual then errs high by at most √N)
+    smax = np.linalg.norm(D) / math.sqrt(D.shape[0])
     return float(smin / smax)
 
 
@@ -602,7 +594,9 @@ def campbell(rotor: Rotor, speeds, n: int = 8, *, order: float = 1.0) -> Campbel
     lines (tracked by MAC and pole)."""
     speeds = np.asarray(speeds, float)
     with _serial():
-        modes = [_rotor_modes(rotor, w, n, False) for w in speeds]
+        modes = []
+        for w in speeds:              # each speed continued from the one before, the count its proof
+            modes.append(_rotor_modes(rotor, w, n, False, modes[-1] if modes else None))
         m = min((len(ms.modes) for ms in modes), default=0)
         om = np.array([[ms.modes[j].omega for j in range(m)] for ms in modes]).reshape(len(speeds), m)
         crit = []
