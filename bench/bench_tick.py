@@ -83,7 +83,7 @@ def node_run(seconds: float) -> dict:
         setattr(cls, name, wrapper)
 
     timed(simulation.Simulation, "_step", "tick")
-    timed(plant_mod._Plant, "advance", "advance")
+    timed(plant_mod.PlantBase, "advance", "advance")
     timed(simulation.Simulation, "_publish_steps", "publish")
     timed(inbox.Inbox, "wait", "wait")
     out = {}

@@ -4,36 +4,17 @@ can be fuzzed without ROS.  The node declares exactly these.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
-import re
-from typing import NamedTuple
 
-from .core.choices import FORMS, HISTORIES, MODELS, SYNC_MODES, SYNC_TOPICS
+from .core.choices import FORMS, HISTORIES, SYNC_MODES, SYNC_TOPICS
 from .core.newmark import DEFAULT_SUBSTEPS, MAX_SUBSTEPS
-from .core.oscillator import OscillatorParams
-from .core.shaft import Bearing, ShaftGeometry
+from .models import MODELS, Param, check_names  # noqa: F401  (check_names: the models' list parameters)
+from .models.planar import DEFAULT_BEARINGS, RIGHT_END, PlantConfig, bearing_node, bearing_params, check_bearing_names  # noqa: F401
 
-
-class Param(NamedTuple):
-    default: object          # its type is the parameter's type (an int is accepted for a float)
-    description: str
-    range: tuple | None      # (low, high), inclusive
-    read_only: bool          # fixed once the node runs
-
-
-PARAMS = {
-    "model": ("shaft", f"plant: one of {MODELS} (FE shaft, the 1-DOF oscillator, or the spinning rotor)",
-              None, True),
-    "shaft.length": (1.0, "shaft length L (m)", (1e-3, 100.0), True),
-    "shaft.diameter": (0.04, "shaft diameter d (m); the paper's frequencies need 0.04", (1e-4, 10.0), True),
-    "shaft.youngs_modulus": (210e9, "Young's modulus E (Pa)", (1e6, 1e13), True),
-    "shaft.density": (7900.0, "density rho (kg/m^3)", (1.0, 1e5), True),
-    "shaft.elements": (60, "number of Euler-Bernoulli elements", (1, 400), True),
-    "oscillator.m": (1.0, "oscillator mass m (kg)", (1e-9, 1e9), True),
-    "oscillator.c": (1.0, "oscillator damper c (N s^alpha/m)", (0.0, 1e9), False),
-    "oscillator.k": (1.0, "oscillator stiffness k (N/m)", (0.0, 1e12), False),
-    "oscillator.alpha": (0.5, "oscillator fractional order alpha", (0.0, 1.0), False),
+# The parameters of every model (the model adds its own: ``ModelSpec.parameters``).
+COMMON = {
+    "model": ("shaft", "plant: shaft (FE shaft), oscillator (1-DOF), rotor (spinning), or a model an "
+              "installed package registers (fracdamp_ros.models entry points)", None, True),
     "time_step": (1e-3, "integration step dt (s)", (1e-6, 0.1), True),
     "real_time_factor": (1.0, "1 = wall clock; 0 = as fast as possible, publishing /clock", (0.0, 100.0), True),
     "publish_rate": (100.0, "rate of state topics (Hz)", (0.1, 1000.0), True),
@@ -71,86 +52,30 @@ PARAMS = {
     "clock.publish": (True, "with real_time_factor 0: publish /clock (one clock source per domain); "
                       "false with use_sim_time: follow an external /clock", None, True),
 }
-# The node's bearings, by name: ``bearings`` lists them left to right, and
-# each has bearing_<name>.{position,k,c,alpha}.  The default is the paper's
-# two end bearings, left and right.
-DEFAULT_BEARINGS = ("left", "right")
-RIGHT_END = -1.0                          # a position meaning "the right end", whatever the length
-_NAME = re.compile(r"[a-z][a-z0-9_]{0,30}")
-PARAMS["bearings"] = (list(DEFAULT_BEARINGS), "the bearings' names, left to right; each has "
-                      "bearing_<name>.{position,k,c,alpha}", None, True)
-
-
-def bearing_params(name: str) -> dict:
-    """The four parameters of bearing ``name`` (position default: 0 for
-    ``left``, the right end for any other)."""
-    pos = 0.0 if name == "left" else RIGHT_END
-    return {f"bearing_{name}.position": (pos, f"{name} bearing position from the left end (m), snapped to the "
-                                         f"nearest node; {RIGHT_END:g} = the right end", (RIGHT_END, 100.0), True),
-            f"bearing_{name}.k": (1e4, f"{name} bearing stiffness k (N/m)", (0.0, 1e12), False),
-            f"bearing_{name}.c": (50.0, f"{name} bearing damper c (N s^alpha/m)", (0.0, 1e9), False),
-            f"bearing_{name}.alpha": (1.0, f"{name} bearing fractional order alpha", (0.0, 1.0), False)}
-
-
-for _side in DEFAULT_BEARINGS:
-    PARAMS.update(bearing_params(_side))
-PARAMS = {name: Param(*spec) for name, spec in PARAMS.items()}
-CHOICES = {"model": MODELS, "history": HISTORIES, "form": FORMS, "sync.mode": SYNC_MODES}
-
-
-def check_names(param: str, names, allow_empty: bool = False) -> tuple:
-    """A list of names (``bearings``, ``disks``, ...): distinct, lower case
-    (letters, digits, _); at least one unless ``allow_empty``."""
-    if (not isinstance(names, (list, tuple)) or not (names or allow_empty)
-            or not all(isinstance(n, str) for n in names)):
-        raise ValueError(f"parameter {param} must list {'' if allow_empty else 'at least one '}name(s), got {names!r}")
-    bad = [n for n in names if not _NAME.fullmatch(n)]
-    if bad or len(set(names)) != len(names):
-        raise ValueError(f"parameter {param}: names must be distinct, lower case, letters, digits and _ "
-                         f"(got {list(names)})")
-    return tuple(names)
-
-
-def check_bearing_names(names) -> tuple:
-    """``bearings``: distinct lower-case names (letters, digits, _), at least one."""
-    return check_names("bearings", names)
-
-
-# The rotor's own defaults (model: rotor): a 1 ms step of a rotor at its
-# running speed needs finer substeps (core.rotor_time), and 12 elements
-# describe its first modes (the planar shaft's 60 are the paper's).
-ROTOR_DEFAULTS = {"substeps": 128, "shaft.elements": 12}
+COMMON = {name: Param(*spec) for name, spec in COMMON.items()}
+CHOICES = {"history": HISTORIES, "form": FORMS, "sync.mode": SYNC_MODES}   # the model: MODELS
 
 
 def layout(values: dict) -> dict:
-    """The parameters that decide which others exist (the model and the
-    named lists), from ``values`` (missing: the defaults)."""
-    out = {"model": values.get("model", "shaft"), "bearings": values.get("bearings", DEFAULT_BEARINGS)}
-    if out["model"] == "rotor":
-        from .rotor_params import LISTS
-        out.update({k: values.get(k, []) for k in LISTS})
-    return out
+    """The parameters that decide which others exist (the model and its
+    list parameters: ``bearings``, a rotor's ``disks``, ...), from
+    ``values`` (missing: the defaults)."""
+    spec = MODELS[values.get("model", "shaft")]
+    own = spec.parameters() if spec.lists else {}
+    return {"model": spec.name, **{k: values.get(k, own[k][0]) for k in spec.lists}}
 
 
-def table(bearings=DEFAULT_BEARINGS, model="shaft", disks=(), unbalances=(), probes=()) -> dict:
-    """Every parameter of a plant of ``model`` with these bearings (and, for
-    the rotor, disks, unbalances and probes): name -> Param."""
-    out = {k: v for k, v in PARAMS.items() if not k.startswith("bearing_")}
-    for name in check_bearing_names(bearings):
-        out.update({k: Param(*v) for k, v in bearing_params(name).items()})
-    if model != "rotor":
-        return out
-    from .rotor_params import LISTS, ROTOR_PARAMS, item_params, rotor_bearing_params
-    for k, v in ROTOR_DEFAULTS.items():
+def table(model: str = "shaft", **lists) -> dict:
+    """Every parameter of a plant of ``model`` with these named items (the
+    bearings, and for the rotor its disks, unbalances and probes): name -> Param."""
+    spec = MODELS[model]
+    out = {**COMMON, **{k: Param(*v) for k, v in spec.parameters(**lists).items()}}
+    for k, v in spec.defaults.items():
         out[k] = out[k]._replace(default=v)
-    for name in bearings:       # a spinning rotor's bearings are fixed while it runs
-        out.update({k: v._replace(read_only=True) for k, v in out.items() if k.startswith(f"bearing_{name}.")})
-        out.update({k: Param(*v) for k, v in rotor_bearing_params(name).items()})
-    out.update({k: Param(*v) for k, v in ROTOR_PARAMS.items()})
-    for kind, names in zip(LISTS, (disks, unbalances, probes)):
-        for name in check_names(kind, names, allow_empty=True):
-            out.update({k: Param(*v) for k, v in item_params(kind, name).items()})
     return out
+
+
+PARAMS = table()          # the default model's (the shaft's), as the node declares them without a file
 
 
 def _kind(v):
@@ -197,106 +122,25 @@ def validate_changes(current: dict, changes: dict, *, running: bool = True) -> N
         plant_config(values)     # the same objects the plant is built from
     except ValueError as e:
         raise ValueError(f"invalid combination: {e}") from None
-    if values["model"] == "rotor" and values["sync.mode"] != "free" and values["sync.inputs"] != ["joint_commands"]:
-        raise ValueError("a rotor takes its inputs on joint_commands: sync.inputs must be [joint_commands]")
-    if values["model"] == "shaft" and values["force.node"] > values["shaft.elements"]:
-        raise ValueError(f"force.node {values['force.node']} exceeds the last node {values['shaft.elements']}")
+    check = MODELS[values["model"]].check
+    if check is not None:
+        check(values)
     n_per_pub = 1.0 / (values["publish_rate"] * values["time_step"])
     if n_per_pub < 0.999:
         raise ValueError(f"publish_rate {values['publish_rate']:g} Hz is faster than one step per "
                          f"time_step {values['time_step']:g} s")
 
 
-@dataclass(frozen=True)
-class PlantConfig:
-    """What a plant is built from, turned from the parameters once: the
-    validation of a change and the node build the same objects."""
-
-    model: str
-    geometry: ShaftGeometry
-    bearings: tuple            # ((node, Bearing), ...) in node order
-    oscillator: OscillatorParams
-    dt: float
-    substeps: int
-    history: str
-    form: str
-    n_modal: int
-    max_energy: float
-    bearing_names: tuple = DEFAULT_BEARINGS
-    bearing_snaps: tuple = ()   # (name, position asked (m), node, node's x (m)) per bearing
-    rotor: object = None        # model rotor: a rotor_params.RotorConfig
-
-    def snap_notes(self) -> list:
-        """Where a bearing's position was moved to its nearest node (the shaft's), as log lines."""
-        if self.model == "oscillator":
-            return []
-        return [f"{name}: position {pos:g} m snapped to node {node} ({x:g} m)"
-                for name, pos, node, x in self.bearing_snaps if pos != RIGHT_END and abs(pos - x) > 1e-12]
-
-    @property
-    def stepped_substeps(self) -> int:
-        """The substeps the integrator really takes (``form: paper_literal``
-        is the paper's scheme at its own step: 1), what a model of the run
-        as it stepped must use."""
-        return 1 if self.form == "paper_literal" else self.substeps
+def plant_config(values: dict):
+    """Parameters (every key of the table) → the model's configuration
+    (``ModelSpec.config``: a ``PlantConfig`` for the built-in models);
+    ValueError if they do not make a plant."""
+    return MODELS[values["model"]].config(values)
 
 
-def plant_config(values: dict) -> PlantConfig:
-    """Parameters (every key of the table) → PlantConfig; ValueError if they
-    do not make a plant.  Files recorded before ``bearings`` have the two
-    end bearings and no positions: the defaults."""
-    geom = ShaftGeometry(values["shaft.length"], values["shaft.diameter"], values["shaft.youngs_modulus"],
-                         values["shaft.density"], values["shaft.elements"])
-    names = check_bearing_names(values.get("bearings", DEFAULT_BEARINGS))
-    bearings, snaps = [], []
-    for name in names:
-        pos = values.get(f"bearing_{name}.position", 0.0 if name == "left" else RIGHT_END)
-        node = bearing_node(pos, geom)
-        bearings.append((node, Bearing(values[f"bearing_{name}.k"], values[f"bearing_{name}.c"],
-                                       values[f"bearing_{name}.alpha"])))
-        snaps.append((f"bearing {name}", float(pos), node, float(geom.nodes_x[node])))
-    nodes = [n for n, _ in bearings]
-    if any(b <= a for a, b in zip(nodes, nodes[1:])):
-        at = ", ".join(f"{n} at node {k}" for n, k in zip(names, nodes))
-        raise ValueError(f"bearings must be listed left to right, each at a node of its own ({at})")
-    osc = OscillatorParams(*(values[f"oscillator.{q}"] for q in ("m", "c", "k", "alpha")))
-    rotor = None
-    if values["model"] == "rotor":
-        from .rotor_params import rotor_config
-
-        def node_of(pos, what):
-            node = bearing_node(pos, geom, what)
-            snaps.append((what, float(pos), node, float(geom.nodes_x[node])))
-            return node
-        rotor = rotor_config(values, geom, list(zip(names, nodes)), node_of)
-    return PlantConfig(values["model"], geom, tuple(bearings), osc, float(values["time_step"]),
-                       int(values["substeps"]), values["history"], values["form"],
-                       int(values["modal.modes"]), float(values["limits.max_energy"]), names, tuple(snaps), rotor)
-
-
-def bearing_node(position: float, geom: ShaftGeometry, what: str = "bearing") -> int:
-    """The node nearest to ``position`` (m from the left end; RIGHT_END: the last node)."""
-    if position == RIGHT_END:
-        return geom.elements
-    if not 0.0 <= position <= geom.length:
-        raise ValueError(f"{what} position {position:g} m is not on the shaft (0 .. {geom.length:g} m)")
-    return int(round(position / geom.length * geom.elements))
-
-
-def build_plant(cfg: PlantConfig):
-    """The plant of a configuration (the oscillator has no literal form:
-    it runs Caputo for ``paper_literal``)."""
-    from .core.plant import OscillatorPlant, ShaftPlant
-    if cfg.model == "rotor":
-        from .rotor_params import build_rotor_plant
-        return build_rotor_plant(cfg)
-    if cfg.model == "oscillator":
-        o = cfg.oscillator
-        return OscillatorPlant(o.m, o.c, o.k, o.alpha, dt=cfg.dt, history=cfg.history,
-                               form="caputo" if cfg.form == "paper_literal" else cfg.form,
-                               max_energy=cfg.max_energy, substeps=cfg.substeps)
-    return ShaftPlant(cfg.geometry, dt=cfg.dt, history=cfg.history, form=cfg.form, n_modal=cfg.n_modal,
-                      max_energy=cfg.max_energy, substeps=cfg.substeps, bearings=list(cfg.bearings))
+def build_plant(cfg, model: str | None = None):
+    """The plant of a configuration (of ``model``; default ``cfg.model``)."""
+    return MODELS[model or cfg.model].build(cfg)
 
 
 def file_values(path: str) -> dict:
@@ -319,5 +163,6 @@ def file_values(path: str) -> dict:
                        for k, v in flat.items()}}
 
 
-def defaults(bearings=DEFAULT_BEARINGS, **layout_) -> dict:
-    return {k: v[0] for k, v in table(bearings, **layout_).items()}
+def defaults(model: str = "shaft", **lists) -> dict:
+    """Every parameter's default for ``model`` with these named items."""
+    return {k: v[0] for k, v in table(model, **lists).items()}

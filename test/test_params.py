@@ -52,7 +52,7 @@ def test_rotor_parameters_by_name_and_per_direction():
     per-direction values default to k, c, alpha; each bad value refused
     with its parameter named."""
     from fracdamp_ros.params import plant_config, table
-    t = table(("left", "right"), model="rotor", disks=["d"], unbalances=["u"], probes=["px"])
+    t = table("rotor", bearings=["left", "right"], disks=["d"], unbalances=["u"], probes=["px"])
     assert t["substeps"].default == 128 and t["shaft.elements"].default == 12
     assert {"disk_d.m", "unbalance_u.magnitude", "probe_px.angle", "bearing_left.kyy", "rotor.speed"} <= set(t)
     assert t["bearing_left.k"].read_only and not t["rotor.speed"].read_only

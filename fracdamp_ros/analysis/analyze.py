@@ -484,26 +484,30 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf
     with ``frf``, also the frequency response from the recorded force.  A
     file it refuses leaves nothing behind (the folder is made only once the
     first run has been read)."""
-    from .rotor_run import analyze_rotor_run, plot_rotor_run
+    from ..models import MODELS
     results, files = [], []
     for p in paths:              # every file is checked before anything is written
         run = open_run(p)
-        if windows and run.params.get("model") != "rotor":
+        own = MODELS[run.params.get("model", "shaft")].analyze     # a model it cannot find is named here
+        if windows and own == "planar":
             D = (run.end_ns - run.start_ns) * 1e-9
             out = [f"{a:g}:{b:g}" for a, b in windows if b > D + 1e-9]
             if out:
                 raise ValueError(f"{p}: --windows {','.join(out)} beyond the run's {D:.3f} s")
     for p in paths:
         stem = os.path.splitext(os.path.basename(os.path.realpath(p)))[0]     # latest: its run's name
-        if open_run(p).params.get("model") == "rotor":       # orbits, 1x order, critical speeds
+        model = open_run(p).params.get("model", "shaft")
+        own = MODELS[model].analyze
+        if own != "planar":           # the model's own reading (a rotor's orbits, 1x order, critical speeds)
             if frf or windows:
-                print(f"{p}: a rotor run: --frf and --windows apply to shaft runs, not used", file=sys.stderr)
-            res = analyze_rotor_run(p)
+                print(f"{p}: a {model} run: --frf and --windows apply to planar runs, not used", file=sys.stderr)
+            res = own.summarize(p)
             os.makedirs(out_dir, exist_ok=True)
-            files += plot_rotor_run(res, out_dir, stem)
+            files += own.plot(res, out_dir, stem)
             results.append(res)
             continue
         res = analyze_run(p, windows, progress=progress)
+        res["summary"]["model"] = model
         os.makedirs(out_dir, exist_ok=True)
         files += _plot_run(res, out_dir, stem)
         if frf:
@@ -512,14 +516,14 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf
             res["summary"]["frf"] = frf_summary(fr)
             files.append(plot_frf(fr, os.path.join(out_dir, f"{stem}_frf.png")))
         results.append(res)
-    shafts = [r for r in results if r["summary"].get("model") != "rotor"]
-    if len(shafts) > 1:
-        files.append(_plot_comparison(shafts, out_dir))
+    planar = [r for r in results if MODELS[r["summary"]["model"]].analyze == "planar"]
+    if len(planar) > 1:
+        files.append(_plot_comparison(planar, out_dir))
     summaries = [r["summary"] for r in results]
     with open(os.path.join(out_dir, "summary.json"), "w") as f:
         json.dump({"runs": summaries, "figures": files}, f, indent=1, default=float)
-    from .rotor_run import summary_text
-    text = "\n\n".join(summary_text(s) if s.get("model") == "rotor" else summary_table(s) for s in summaries)
+    text = "\n\n".join(summary_table(s) if MODELS[s["model"]].analyze == "planar" else
+                        MODELS[s["model"]].analyze.text(s) for s in summaries)
     with open(os.path.join(out_dir, "summary.txt"), "w") as f:
         f.write(text + "\n")
     return {"runs": summaries, "figures": files, "text": text}

@@ -78,15 +78,17 @@ class RunData:
 
 def load_run(path: str) -> RunData:
     """The inputs that acted and the recorded end displacement of a run."""
-    from ..params import DEFAULT_BEARINGS, defaults, plant_config
+    from ..params import MODELS, defaults, layout, plant_config
     from .reader import open_run
     run = open_run(path)
     if run.gap_text():
         raise ValueError(f"{path}: {run.gap_text()}: the fit needs every input and output from the start")
-    params = {**defaults(run.params.get("bearings", DEFAULT_BEARINGS)), **run.params}
+    model = run.params.get("model", "shaft")
+    if not MODELS[model].identify:
+        fits = [name for name in MODELS if MODELS[name].identify]
+        raise ValueError(f"{path}: identification needs a run of {' or '.join(fits)} (model = {model})")
+    params = {**defaults(**layout(run.params)), **run.params}
     cfg = plant_config(params)
-    if cfg.model != "shaft":
-        raise ValueError(f"{path}: identification needs a shaft run (model = {cfg.model})")
     if params.get("seismic.start_on_launch"):
         raise ValueError(f"{path}: the run starts from a static deflection, not from rest")
     dt = cfg.dt

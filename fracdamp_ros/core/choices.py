@@ -1,4 +1,5 @@
-"""Every choice the package offers, defined once, and the shared validators.
+"""Every choice the package offers, defined once, and the shared validators
+(the models are a registry of their own: ``fracdamp_ros.models.MODELS``).
 
 The parameter table (``fracdamp_ros.params``), the command line and the
 error messages all read these tuples (as scipy's ``METHODS`` feeds its
@@ -11,7 +12,6 @@ import math
 GL_FORMS = ("caputo", "riemann_liouville")            # the GL derivative of a sampled signal
 FORMS = GL_FORMS + ("paper_literal",)                 # the integrator's history: + eq. (22) as printed
 HISTORIES = ("soe", "full")                           # bounded sum of exponentials | exact, growing
-MODELS = ("shaft", "oscillator", "rotor")             # the node's plant
 SCHEMES = ("newmark", "euler")                        # 1-DOF responses: implicit | the paper's explicit
 EXCITATIONS = ("ic", "impulse", "step", "force")      # 1-DOF responses
 # the node: against its clock | in step with a controller | behind an open-loop source's stamps

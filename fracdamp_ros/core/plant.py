@@ -38,21 +38,41 @@ class Advance(NamedTuple):
     orbits: np.ndarray | None = None  # (n, 2P) x, y (m) of each probe's node
 
 
+class Drawing(NamedTuple):
+    """The geometry a plant's markers draw (m): the nodes' x along the
+    frame, the shaft's diameter and the bearings' x; a spinning model adds
+    its disks ((x, Disk), ...) and probes ((name, x), ...) and is drawn in
+    3-D (``spinning``)."""
+
+    x: np.ndarray
+    diameter: float
+    bearing_x: np.ndarray
+    disks: tuple = ()
+    probes: tuple = ()
+    spinning: bool = False
+
+
 class Description(NamedTuple):
     """What a plant is, as a program driving it needs to know (the ROS node
     builds its topics, recording, services and markers from this and knows
-    nothing else of the model).
+    nothing else of the model: ``models.contract``).  Built with named fields.
 
+    ``name``: the model; ``frame``: the frame_id of its messages;
+    ``end_x``: the x (m) of its end displacement's point.
     ``inputs``: what the plant can be given, each (name, what it sets,
     size): ``base`` (a displacement under each bearing, m, in
-    ``bearing_names`` order) and ``force`` (a force, N, and moment, N m, at
-    one of ``n_nodes`` nodes).  ``outputs``: the quantities it gives, each
-    (name, unit, shape).  ``joint_names``: the state's coordinates in
-    order.  ``markers``: the geometry to draw (node x, diameter, bearing x;
-    m) or None.  ``has_modes``: complex eigenmodes and modal quantities;
-    ``has_initial_deflection``: the static-deflection start;
+    ``bearing_names`` order), ``base_at`` (under some of them, by name),
+    ``force`` (a force, N, and moment, N m, at one of ``n_nodes`` nodes),
+    ``joints`` (commands on the state's coordinates, by joint name).
+    ``outputs``: the quantities it gives, each (name, unit, shape):
+    ``end_displacement``, ``bearing_forces``, ``state``, and optionally
+    ``poles`` (the model's ``ModelSpec.poles``), ``modal``, ``markers``,
+    ``probes``.  ``joint_names``: the state's coordinates in order.
+    ``markers``: the :class:`Drawing` or None.  ``has_modes``: complex
+    eigenmodes; ``has_initial_deflection``: the static-deflection start;
     ``live_params``: the parameters (by prefix) a running plant takes
-    through :meth:`prepare_change` / :meth:`apply_change`;
+    through ``prepare_change`` / ``apply_change``; ``joint_loads``: per
+    joint, "force" (N), "moment" (N m) or "torque", what an effort on it is;
     ``velocity_joints``: (joint, its largest velocity command) for the
     joints a velocity command drives (a rotor's spin, 0 .. its drive's top
     speed); ``force_labels``: the columns of bearing_forces (default the
@@ -67,11 +87,11 @@ class Description(NamedTuple):
     bearing_names: tuple
     inputs: tuple
     outputs: tuple
-    markers: tuple | None
-    has_modes: bool
-    has_initial_deflection: bool
-    live_params: tuple = ()         # prefixes of the parameters whose change rebuilds the plant
-    joint_loads: tuple = ()         # per joint: "force" (N) or "moment" (N m), what an effort on it is
+    markers: Drawing | None = None
+    has_modes: bool = False
+    has_initial_deflection: bool = False
+    live_params: tuple = ()
+    joint_loads: tuple = ()
     velocity_joints: tuple = ()
     force_labels: tuple = ()
     probe_names: tuple = ()
@@ -97,15 +117,19 @@ def _io(n_nodes, bearing_names, n_state, n_modal=0):
     return inputs, tuple(outputs)
 
 
-class _Plant:
-    """What the node needs of a plant: inputs, stepping, state, outputs.
+class PlantBase:
+    """A plant stepped by one ``NewmarkGL``, keeping rules 2–5 of the plant
+    contract (``fracdamp_ros.models.contract``).
 
-    Subclasses set ``integrator`` (through :meth:`_set_integrator`), ``force``,
-    ``base`` and ``end_dof``.
+    Subclasses set ``end_dof``, hold ``force`` (one entry per coordinate)
+    and ``base`` (one per bearing), install their integrator in ``reset``
+    through :meth:`_set_integrator`, and write ``describe``; the setters of
+    ``force`` and ``base`` default to the coordinates themselves.
     """
 
     integrator: NewmarkGL
     end_dof: int
+    bearing_names: tuple = ()     # the names ``describe`` gives its bearings (the node's)
 
     def __init__(self, dt, history, form, max_energy, substeps=1):
         self.dt, self.history, self.form = float(dt), history, form
@@ -127,6 +151,39 @@ class _Plant:
     @max_energy.setter
     def max_energy(self, value: float) -> None:
         self._max_energy = self.integrator.max_energy = float(value)
+
+    # -- inputs (rule 3; validated by the caller) -----------------------------
+    def set_force(self, node: int, force: float, moment: float = 0.0) -> None:
+        """A force (N) on coordinate ``node``, held until changed; a model
+        whose nodes also turn overrides this to put ``moment`` on the rotation."""
+        f = self.force.copy()
+        f[node] = force
+        self.force = f
+
+    def set_base(self, *y: float) -> None:
+        """Base displacement under each bearing (m), in bearing order."""
+        if len(y) != len(self.base):
+            raise ValueError(f"set_base needs {len(self.base)} values, got {len(y)}")
+        self.base = np.array(y, dtype=float)
+
+    def seismic_start(self, end_displacement: float = 3e-3) -> np.ndarray:
+        raise NotImplementedError(f"{type(self).__name__} has no static-deflection start")
+
+    # -- live parameters and modes (rules 6 and 7): none unless a model has them
+    def prepare_change(self, cfg):
+        raise NotImplementedError(f"{type(self).__name__} takes no live parameters")
+
+    def apply_change(self, prepared) -> None:
+        raise NotImplementedError(f"{type(self).__name__} takes no live parameters")
+
+    def modes_system(self, cfg=None):
+        return None
+
+    def modes_point(self):
+        return None
+
+    def modes_outdated(self, point) -> bool:
+        return False
 
     def set_base_at(self, bearings, values) -> None:
         """The base under some bearings (indices in bearing order, m), the others kept."""
@@ -183,7 +240,7 @@ class _Plant:
         return self.integrator.history_info()
 
 
-class ShaftPlant(_Plant):
+class ShaftPlant(PlantBase):
     """The FE shaft on fractional bearings, stepped by Newmark–GL: the
     paper's two end bearings (``left``, ``right``), or ``bearings``, a list
     of (node, Bearing).  ``substeps`` defaults to the node's and the CLI's
@@ -221,12 +278,6 @@ class ShaftPlant(_Plant):
         f = self.force.copy()
         f[dw], f[dth] = force, moment
         self.force = f
-
-    def set_base(self, *y: float) -> None:
-        """Base displacement under each bearing (m), in bearing order."""
-        if len(y) != len(self.shaft.bearings):
-            raise ValueError(f"set_base needs {len(self.shaft.bearings)} values, got {len(y)}")
-        self.base = np.array(y, dtype=float)
 
     # -- parameters --------------------------------------------------------
     def set_bearing(self, j: int, **changes) -> None:
@@ -323,14 +374,16 @@ class ShaftPlant(_Plant):
 
     def describe(self, bearing_names=None) -> Description:
         """The shaft as the node sees it (``bearing_names`` in bearing order;
-        default b0, b1, ...)."""
+        default the plant's, else b0, b1, ...)."""
         g, sh = self.shaft.geom, self.shaft
-        names = tuple(bearing_names or (f"b{j}" for j in range(len(sh.bearings))))
+        names = tuple(bearing_names or self.bearing_names or (f"b{j}" for j in range(len(sh.bearings))))
         inputs, outputs = _io(g.elements + 1, names, sh.N, self.n_modal)
         joints = tuple(f"{q}_{i}" for i in range(g.elements + 1) for q in ("w", "theta"))
-        return Description("shaft", "shaft", float(g.length), joints, g.elements + 1, names, inputs, outputs,
-                           (g.nodes_x, float(g.diameter), g.nodes_x[sh.bearing_nodes]), True, True, ("bearing_",),
-                           ("force", "moment") * (g.elements + 1))
+        return Description(name="shaft", frame="shaft", end_x=float(g.length), joint_names=joints,
+                           n_nodes=g.elements + 1, bearing_names=names, inputs=inputs, outputs=outputs,
+                           markers=Drawing(g.nodes_x, float(g.diameter), g.nodes_x[sh.bearing_nodes]),
+                           has_modes=True, has_initial_deflection=True, live_params=("bearing_",),
+                           joint_loads=("force", "moment") * (g.elements + 1))
 
     # -- state ---------------------------------------------------------------
     def modal(self, u=None, v=None):
@@ -347,7 +400,7 @@ class ShaftPlant(_Plant):
         return q, qd, 0.5 * (qd**2 + lam0[:self.n_modal] * q**2)
 
 
-class OscillatorPlant(_Plant):
+class OscillatorPlant(PlantBase):
     """The 1-DOF oscillator m x'' + c D^α x + k x = F as a plant; its
     'end displacement' is x, its 'bearing force' k x + c D^α x."""
 
@@ -364,10 +417,11 @@ class OscillatorPlant(_Plant):
     def describe(self, bearing_names=None) -> Description:
         """The oscillator as the node sees it: one node, one 'bearing' (its
         spring and damper), no modes to draw."""
-        names = tuple(bearing_names or ("oscillator",))[:1]
+        names = tuple(bearing_names or self.bearing_names or ("oscillator",))[:1]
         inputs, outputs = _io(1, names, 1)
-        return Description("oscillator", "shaft", 0.0, ("x",), 1, names, inputs, outputs, None, False, False,
-                           ("oscillator.",), ("force",))
+        return Description(name="oscillator", frame="shaft", end_x=0.0, joint_names=("x",), n_nodes=1,
+                           bearing_names=names, inputs=inputs, outputs=outputs, live_params=("oscillator.",),
+                           joint_loads=("force",))
 
     def reset(self, x0: float = 0.0) -> None:
         p = self.params
@@ -389,9 +443,6 @@ class OscillatorPlant(_Plant):
 
     def apply_change(self, p) -> None:
         self.set_params(c=p.c, k=p.k, alpha=p.alpha)
-
-    def modes_system(self, cfg=None):
-        return None                     # no complex modes (its poles are closed-form: oscillator.poles)
 
     def set_params(self, **changes) -> None:
         from .oscillator import OscillatorParams
@@ -421,7 +472,7 @@ def run_seismic_case(case: int, *, elements: int = 60, diameter: float = 0.04, t
     return t, w
 
 
-def closed_loop(plant: _Plant, law, samples: int, steps_per_sample: int = 1, delay: int = 0):
+def closed_loop(plant: PlantBase, law, samples: int, steps_per_sample: int = 1, delay: int = 0):
     """The plant under a discrete-time control law, as the node's lockstep
     mode runs it with a controller.
 

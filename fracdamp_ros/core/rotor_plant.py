@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .plant import Advance, Description
+from .plant import Advance, Description, Drawing
 from .rotor import Rotor, RotorModes, rotor_modes
 from .rotor_time import ROTOR_SUBSTEPS, LiveSpeed, RotorPlant
 
@@ -198,10 +198,12 @@ class RotorNodePlant:
                    ("state", "m, rad; m/s, rad/s", (2, len(joints))), ("markers", "m", (r.n_nodes,)),
                    ("probes", "m; rad", (len(self.probes) + 1,)))
         x = g.nodes_x
-        markers = dict(x=x, diameter=float(g.diameter), bearing_x=x[[n for n, _ in r.bearings]],
-                       disks=[(float(x[n]), d) for n, d in r.disks], probes=[(p.name, float(x[p.node]))
-                                                                            for p in self.probes])
-        return Description("rotor", "rotor", float(g.length), joints, r.n_nodes, names, inputs, outputs, markers,
-                           True, False, ("rotor.",), loads, velocity_joints=(("spin", self.spin.max_speed),),
+        drawing = Drawing(x, float(g.diameter), x[[n for n, _ in r.bearings]],
+                          disks=tuple((float(x[n]), d) for n, d in r.disks),
+                          probes=tuple((p.name, float(x[p.node])) for p in self.probes), spinning=True)
+        return Description(name="rotor", frame="rotor", end_x=float(g.length), joint_names=joints,
+                           n_nodes=r.n_nodes, bearing_names=names, inputs=inputs, outputs=outputs,
+                           markers=drawing, has_modes=True, live_params=("rotor.",), joint_loads=loads,
+                           velocity_joints=(("spin", self.spin.max_speed),),
                            force_labels=tuple(f"{n}_{q}" for n in names for q in ("x", "y")),
                            probe_names=tuple(p.name for p in self.probes) + ("keyphasor",), modes_follow=True)

@@ -239,7 +239,7 @@ class Builders:
         self.desc = desc
         self._joints = messages.JointStates(desc.joint_names, desc.frame)
         self._probes = messages.JointStates(desc.probe_names, desc.frame) if desc.probe_names else None
-        self._markers = messages.markers_for(desc.markers, desc.frame) if desc.markers else None
+        self._markers = messages.markers_for(desc.markers, desc.frame) if desc.markers is not None else None
         self._force_label = "bearing:" + ",".join(desc.force_labels or desc.bearing_names)
 
     def end_displacement(self, t, w):

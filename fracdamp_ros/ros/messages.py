@@ -379,9 +379,9 @@ def magnification(peak: float, target: float) -> float:
     return min(target / max(peak, 1e-6), 100.0) if peak > 0 else 1.0
 
 
-def markers_for(spec, frame_id: str):
-    """The markers builder of a description's drawing: a planar shaft
-    (nodes' x, diameter, bearings' x), or a rotor (a dict adding disks and probes)."""
-    if isinstance(spec, dict):
-        return RotorMarkers(**spec, frame_id=frame_id)
-    return ShaftMarkers(*spec, frame_id)
+def markers_for(drawing, frame_id: str):
+    """The markers builder of a description's ``Drawing``: a planar shaft's
+    deflected line, or a spinning rotor in 3-D with its disks and probes."""
+    if drawing.spinning:
+        return RotorMarkers(drawing.x, drawing.diameter, drawing.bearing_x, drawing.disks, drawing.probes, frame_id)
+    return ShaftMarkers(drawing.x, drawing.diameter, drawing.bearing_x, frame_id)

@@ -9,8 +9,9 @@ to the newest):
 * ``system``: a change of the live parameters (bearings, the oscillator's
   c, k, α) built off the simulation thread (the composed propagator takes
   ~0.1 s) and swapped in under the simulation's lock at a step boundary;
-* the poles of the ``oscillator.*`` parameters (closed form, at once):
-  ``poles`` and ``compute_poles``.
+* the model's poles (``ModelSpec.poles``; the shaft's and the
+  oscillator's: of the ``oscillator.*`` parameters, closed form, at once):
+  ``poles`` and ``compute_poles``, published again when a change moves them.
 
 ``error`` (the last modes error, '' if none) is written on the modes
 thread and read by the diagnostics: a str assignment, handed over whole.
@@ -20,7 +21,7 @@ from __future__ import annotations
 import time
 
 from ..background import LatestJob
-from ..core.oscillator import poles
+from ..models import MODELS
 from ..params import plant_config
 from .channels import to_json
 
@@ -49,6 +50,7 @@ class Computations:
     def __init__(self, node, sim):
         self.node, self.sim, self.log = node, sim, node.get_logger()
         self.error = ""
+        self._poles_sent = None          # the last poles document published (executor thread only)
         # the guard condition wakes the executor when modes are in, so that
         # waiting compute_eigenmodes requests resume at once
         self._modes_in = node.create_guard_condition(lambda: None)
@@ -80,8 +82,7 @@ class Computations:
                 # solved once that system is in: one build at a time beside the
                 # loop (a build and a solve at once took both cores from it)
                 self.modes.submit(gen)
-        if any(k.startswith("oscillator.") for k in changed):
-            self.publish_poles()
+        self.publish_poles(changed_only=True)
 
     def publish_latched(self) -> None:
         """The poles and the newest modes again (a recording started after
@@ -108,15 +109,19 @@ class Computations:
     # ---------------------------------------------------------------- poles
     def poles_doc(self):
         try:
-            return poles(plant_config(self.sim.params).oscillator).as_dict()
+            return MODELS[self.sim.params["model"]].poles(plant_config(self.sim.params))
         except (ValueError, ArithmeticError) as e:
             self.log.error(f"poles: {e}")
             return None
 
-    def publish_poles(self) -> None:
-        if not self.sim.out.has("poles"):      # a model without the oscillator's poles (the rotor)
+    def publish_poles(self, changed_only: bool = False) -> None:
+        """The poles, latched (``changed_only``: when they differ from the last published)."""
+        if not self.sim.out.has("poles"):      # a model without a poles output (the rotor)
             return
         doc = self.poles_doc()
+        if changed_only and doc == self._poles_sent:
+            return
+        self._poles_sent = doc
         if doc is not None:
             t = self.sim.stamp_now()
             self.sim.out.emit([(t, "poles", self.sim.out.make("poles", t, doc))])

@@ -37,8 +37,9 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from .. import __version__
+from ..models import MODELS
 from ..pacing import Held, choose
-from ..params import build_plant, plant_config, validate_changes
+from ..params import validate_changes
 from . import parameters
 from .channels import INPUT_QOS, INPUTS
 from .diagnostics import Diagnostics
@@ -76,10 +77,11 @@ class Plant:
         self.node, self.params, self.log = node, params, node.get_logger()
         p = params
         self.rtf = float(p["real_time_factor"])
-        cfg = plant_config(p)
-        self.plant = build_plant(cfg)
-        self.desc = self.plant.describe(cfg.bearing_names)
-        for note in cfg.snap_notes():
+        self.model = MODELS[p["model"]]
+        cfg = self.model.config(p)
+        self.plant = self.model.build(cfg)
+        self.desc = self.plant.describe()
+        for note in self.model.notes(cfg):
             self.log.info(note)
         self.use_sim_time = bool(node.get_parameter("use_sim_time").value)
         # /clock of its own (lockstep, or a real_time_factor other than 1) unless
@@ -99,7 +101,7 @@ class Plant:
         self.computed = Computations(node, self.sim)
         services = [("compute_eigenmodes", self.computed.srv_eigen), ("reset", self._srv_reset),
                     ("set_initial_deflection", self._srv_deflection)]
-        if self.desc.has_output("poles"):            # the oscillator.* parameters' poles
+        if self.desc.has_output("poles"):            # the model's poles (ModelSpec.poles)
             services.insert(0, ("compute_poles", self.computed.srv_poles))
         self.services = [node.create_service(Trigger, name, cb, qos_profile=SERVICE_QOS) for name, cb in services]
         self.diagnostics = Diagnostics(self.sim, node.get_fully_qualified_name())
@@ -115,7 +117,7 @@ class Plant:
         self.computed.start()                     # poles, and the first modes before the clock starts
         self._thread = threading.Thread(target=self.sim.loop, name="sim", daemon=True)
         self.log.info(f"fracdamp_ros {__version__}: model={self.desc.name} dt={self.sim.dt:g}s rtf={self.rtf:g} "
-                      f"substeps={self.plant.integrator.substeps} history={p['history']} form={p['form']}")
+                      f"substeps={self.plant.substeps} history={p['history']} form={p['form']}")
 
     @property
     def finished(self):

@@ -1,0 +1,59 @@
+"""``model: rotor``: the spinning rotor (Rayleigh beam elements with
+gyroscopics, rigid disks, per-direction fractional bearings, unbalances,
+probes and a speed drive) as a plant."""
+from __future__ import annotations
+
+from . import ModelSpec, Param, RunAnalysis, check_names
+from .planar import DEFAULT_BEARINGS, planar_config, planar_parameters
+
+# The rotor's own defaults: a 1 ms step of a rotor at its running speed
+# needs finer substeps (core.rotor_time), and 12 elements describe its
+# first modes (the planar shaft's 60 are the paper's).
+ROTOR_DEFAULTS = {"substeps": 128, "shaft.elements": 12}
+
+
+def parameters(bearings=DEFAULT_BEARINGS, disks=(), unbalances=(), probes=()) -> dict:
+    from ..rotor_params import LISTS, ROTOR_PARAMS, item_params, rotor_bearing_params
+    out = planar_parameters(bearings)
+    for name in bearings:       # a spinning rotor's bearings are fixed while it runs
+        out.update({k: Param(*v)._replace(read_only=True) for k, v in out.items()
+                    if k.startswith(f"bearing_{name}.")})
+        out.update(rotor_bearing_params(name))
+    out.update(ROTOR_PARAMS)
+    for kind, names in zip(LISTS, (disks, unbalances, probes)):
+        for name in check_names(kind, names, allow_empty=True):
+            out.update(item_params(kind, name))
+    return out
+
+
+def config(values: dict):
+    from ..rotor_params import rotor_config
+    return planar_config(values, rotor_config)
+
+
+def build(cfg):
+    from ..rotor_params import build_rotor_plant
+    return build_rotor_plant(cfg)
+
+
+def check(values: dict) -> None:
+    if values["sync.mode"] != "free" and values["sync.inputs"] != ["joint_commands"]:
+        raise ValueError("a rotor takes its inputs on joint_commands: sync.inputs must be [joint_commands]")
+
+
+def _analysis() -> RunAnalysis:
+    from ..analysis.rotor_run import analyze_rotor_run, plot_rotor_run, summary_text
+    return RunAnalysis(analyze_rotor_run, plot_rotor_run, summary_text)
+
+
+class _LazyAnalysis:
+    """The rotor's run analysis, imported (matplotlib and all) when first used."""
+
+    def __getattr__(self, name):
+        return getattr(_analysis(), name)
+
+
+SPEC = ModelSpec(name="rotor", summary="the spinning rotor: gyroscopics, disks, unbalance, probes",
+                 parameters=parameters, config=config, build=build,
+                 lists=("bearings", "disks", "unbalances", "probes"), defaults=ROTOR_DEFAULTS, check=check,
+                 notes=lambda cfg: cfg.snap_notes(), analyze=_LazyAnalysis())
