@@ -21,8 +21,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from fracdamp_ros import __version__  # noqa: E402
 from fracdamp_ros.core.eigen import complex_modes  # noqa: E402
 from fracdamp_ros.core.fractional import gl_coefficients  # noqa: E402
-from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
+from fracdamp_ros.models.shaft import ShaftPlant  # noqa: E402
 
 BEARING = Bearing(1e4, 1000.0, 0.6)
 REPEATS = 7

@@ -28,8 +28,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from fracdamp_ros.analysis.identify import RunData, identify  # noqa: E402
-from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
+from fracdamp_ros.models.shaft import ShaftPlant  # noqa: E402
 from fracdamp_ros.signals import samples  # noqa: E402
 
 SEEDS = (1, 2, 3)

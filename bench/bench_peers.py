@@ -23,8 +23,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from fracdamp_ros.core.eigen import complex_modes  # noqa: E402
 from fracdamp_ros.core.oscillator import OscillatorParams, exact_response, response  # noqa: E402
-from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
+from fracdamp_ros.models.shaft import ShaftPlant  # noqa: E402
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results_peers.json")
 

@@ -22,8 +22,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from bench_peers import _median_time as median_time  # noqa: E402  (bench/ is on the path: the script's folder)
 from installed import provenance  # noqa: E402
 
-from fracdamp_ros.core.rotor import Disk, Rotor, RotorBearing, campbell, unbalance_response  # noqa: E402
 from fracdamp_ros.core.shaft import ShaftGeometry  # noqa: E402
+from fracdamp_ros.models.rotor.physics import Disk, Rotor, RotorBearing, campbell, unbalance_response  # noqa: E402
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results_rotor.json")
 E, RHO, L, D = 211e9, 7810.0, 1.5, 0.05

@@ -1,4 +1,4 @@
-"""The rotor in time (core.rotor_time), measured in one run against
+"""The rotor in time (models.rotor.stepping), measured in one run against
 baselines of the same run (medians of ``--repeats``):
 
 * the rotor's bulk step (10 000 steps in one call) and single step (one
@@ -27,10 +27,10 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "bench"))
 from bench_peers import _median_time as _median  # noqa: E402  (the benches' one median timer)
 
-from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
-from fracdamp_ros.core.rotor import Disk, Rotor, RotorBearing  # noqa: E402
-from fracdamp_ros.core.rotor_time import ROTOR_SUBSTEPS, RotorPlant, SpeedProfile  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, ShaftGeometry  # noqa: E402
+from fracdamp_ros.models.rotor.physics import Disk, Rotor, RotorBearing  # noqa: E402
+from fracdamp_ros.models.rotor.stepping import ROTOR_SUBSTEPS, RotorPlant, SpeedProfile  # noqa: E402
+from fracdamp_ros.models.shaft import ShaftPlant  # noqa: E402
 
 
 def per_step(elements, substeps, repeats, n_bulk=10_000, n_single=1000):

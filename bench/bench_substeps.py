@@ -23,8 +23,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from fracdamp_ros.core.exact import shaft_exact_response  # noqa: E402
 from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS  # noqa: E402
-from fracdamp_ros.core.plant import SEISMIC_CASES, ShaftPlant, run_seismic_case  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
+from fracdamp_ros.models.shaft import SEISMIC_CASES, ShaftPlant, run_seismic_case  # noqa: E402
 
 SUBSTEPS = (1, 8, 16, 32, 64, 128)
 REPEATS = 5

@@ -20,60 +20,16 @@ import sys
 
 import numpy as np
 
-from .core.choices import EXCITATIONS, FORMS, GL_FORMS, HISTORIES, SCHEMES, check_number
-
-
-def _finite(name, param: str | None = None):
-    """A finite number for ``--name``; with ``param`` (a node parameter),
-    within that parameter's range: one set of limits for the node and the
-    command line (a length of 1500 m, mm typed as m, is refused by both)."""
-    def conv(text):
-        try:
-            v = check_number(f"--{name}", text)
-        except ValueError as e:
-            raise argparse.ArgumentTypeError(str(e)) from None
-        if param is not None:
-            from .params import PARAMS
-            lo, hi = PARAMS[param].range
-            if not lo <= v <= hi:
-                raise argparse.ArgumentTypeError(f"--{name} must be within [{lo:g}, {hi:g}] "
-                                                 f"(the node's {param}), got {text}")
-        return v
-    return conv
-
-
-def _count(name, param: str):
-    """An integer for ``--name`` within node parameter ``param``'s range."""
-    def conv(text):
-        from .params import PARAMS
-        lo, hi = PARAMS[param].range
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"--{name} must be an integer, got {text!r}") from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"--{name} must be within [{lo}, {hi}] (the node's {param}), got {v}")
-        return v
-    return conv
-
-
-class Parser(argparse.ArgumentParser):
-    """No abbreviated options (``--mod`` is not ``--modes``), and negative
-    numbers in any notation are values (``--k -1e4``), not options."""
-
-    def __init__(self, *args, **kwargs):
-        kwargs.setdefault("allow_abbrev", False)
-        super().__init__(*args, **kwargs)
-        import re
-        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf$|^-nan$")
+from .cliargs import Parser, finite, geometry_args, geometry_from
+from .core.choices import EXCITATIONS, FORMS, GL_FORMS, HISTORIES, SCHEMES
 
 
 def _add_osc(p, need_c=True):
-    p.add_argument("--m", type=_finite("m"), default=1.0, help="mass m (kg)")
+    p.add_argument("--m", type=finite("m"), default=1.0, help="mass m (kg)")
     if need_c:
-        p.add_argument("--c", type=_finite("c"), default=1.0, help="damper coefficient c (N s^α/m)")
-    p.add_argument("--k", type=_finite("k"), default=1.0, help="stiffness k (N/m)")
-    p.add_argument("--alpha", type=_finite("alpha"), default=0.5, help="fractional order α in [0, 1]")
+        p.add_argument("--c", type=finite("c"), default=1.0, help="damper coefficient c (N s^α/m)")
+    p.add_argument("--k", type=finite("k"), default=1.0, help="stiffness k (N/m)")
+    p.add_argument("--alpha", type=finite("alpha"), default=0.5, help="fractional order α in [0, 1]")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
 
@@ -132,27 +88,13 @@ def cmd_critical(a):
     return f"no critical damping for alpha={cd.alpha:g}: {cd.reason}"
 
 
-def geometry_args(p):
-    """The shaft's geometry and the end bearings' k, c, α: the flags of
-    `modes`, `simulate`, `campbell` and `unbalance`."""
-    p.add_argument("--length", type=_finite("length", "shaft.length"), default=1.0, help="m")
-    p.add_argument("--diameter", type=_finite("diameter", "shaft.diameter"), default=0.04, help="m")
-    p.add_argument("--youngs-modulus", type=_finite("youngs-modulus", "shaft.youngs_modulus"), default=210e9,
-                   help="Pa")
-    p.add_argument("--density", type=_finite("density", "shaft.density"), default=7900.0, help="kg/m^3")
-    p.add_argument("--elements", type=_count("elements", "shaft.elements"), default=60)
-    p.add_argument("--k", type=_finite("k", "bearing_left.k"), default=1e4, help="both end bearings: k (N/m)")
-    p.add_argument("--c", type=_finite("c", "bearing_left.c"), default=50.0, help="both end bearings: c (N s^α/m)")
-    p.add_argument("--alpha", type=_finite("alpha", "bearing_left.alpha"), default=1.0, help="both end bearings: α")
-
-
 def _shaft_args(p, bearing_type=None):
     """The shaft's flags; ``bearing_type`` parses --bearing (default: the shaft's NODE:K:C:ALPHA)."""
     bearing_type = bearing_type or _bearing_spec
     geometry_args(p)
     for side in ("left", "right"):
         for q in ("k", "c", "alpha"):
-            p.add_argument(f"--{side}-{q}", type=_finite(f"{side}-{q}"), default=None,
+            p.add_argument(f"--{side}-{q}", type=finite(f"{side}-{q}"), default=None,
                            help=f"{side} bearing {q} (overrides --{q})")
     p.add_argument("--bearing", action="append", type=bearing_type, default=None, metavar="NODE:K:C:ALPHA",
                    help="a bearing at NODE (0-based); repeat for each one. Given, the list replaces "
@@ -171,12 +113,6 @@ def _bearing_spec(text):
         return node, Bearing(*(float(x) for x in parts[1:]))
     except ValueError as e:
         raise argparse.ArgumentTypeError(f"{text!r}: {e}") from None
-
-
-def geometry_from(a):
-    """The ShaftGeometry of :func:`geometry_args`' flags."""
-    from .core.shaft import ShaftGeometry
-    return ShaftGeometry(a.length, a.diameter, a.youngs_modulus, a.density, a.elements)
 
 
 def _shaft_from(a):
@@ -216,11 +152,19 @@ def cmd_modes(a):
 
 
 def cmd_simulate(a):
+    """`fracdamp simulate --model NAME`: the model's own run."""
+    from .models import MODELS
+    spec = MODELS[a.model]
+    if spec.simulate is None:
+        have = [name for name in MODELS if MODELS[name].simulate is not None]
+        raise ValueError(f"--model {a.model} has no simulate (the models that have: {', '.join(have)})")
+    return spec.simulate(a)
+
+
+def simulate_shaft(a):
+    """`fracdamp simulate` of the FE shaft: a seismic case or a release."""
     from .core.newmark import DEFAULT_SUBSTEPS
-    from .core.plant import SEISMIC_CASES, ShaftPlant, run_seismic_case
-    if a.model == "rotor":
-        from .rotor_cli import cmd_simulate_rotor
-        return cmd_simulate_rotor(a)
+    from .models.shaft import SEISMIC_CASES, ShaftPlant, run_seismic_case
     if any(x for x in (a.unbalance, a.disk, a.probe, a.speed, a.speed_profile)):
         raise ValueError("--unbalance, --disk, --probe, --speed and --speed-profile need --model rotor")
     if a.bearing:
@@ -333,7 +277,7 @@ def _sweep_args(p):
     p.add_argument("--no-response", action="store_true", help="modes only (no release response)")
     p.add_argument("--critical", action="store_true",
                    help="also the critical damping of each bearing's 1-DOF equivalent")
-    p.add_argument("--t-end", type=_finite("t-end"), default=1.0)
+    p.add_argument("--t-end", type=finite("t-end"), default=1.0)
     p.add_argument("--steps", type=int, default=1000)
     p.add_argument("--elements", type=int, default=60)
     _substeps_arg(p)
@@ -349,6 +293,7 @@ def _sweep_args(p):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .models import DEFAULT_MODEL, MODELS
     ap = Parser(prog="fracdamp", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
 
@@ -362,10 +307,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--excitation", choices=EXCITATIONS, default="ic")
     p.add_argument("--force-file", default=None,
                    help="with --excitation force: samples F(n dt), one per line (N)")
-    p.add_argument("--x0", type=_finite("x0"), default=0.0)
-    p.add_argument("--v0", type=_finite("v0"), default=0.0)
-    p.add_argument("--dt", type=_finite("dt"), default=1e-3)
-    p.add_argument("--t-end", type=_finite("t-end"), default=20.0)
+    p.add_argument("--x0", type=finite("x0"), default=0.0)
+    p.add_argument("--v0", type=finite("v0"), default=0.0)
+    p.add_argument("--dt", type=finite("dt"), default=1e-3)
+    p.add_argument("--t-end", type=finite("t-end"), default=20.0)
     p.add_argument("--scheme", choices=SCHEMES, default="newmark")
     p.add_argument("--form", choices=GL_FORMS, default="caputo")
     p.add_argument("--history", choices=HISTORIES, default="soe",
@@ -387,12 +332,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="time response of the shaft (seismic cases) or of the spinning rotor")
     _shaft_args(p, bearing_type=str)
-    from .rotor_cli import simulate_rotor_args
-    simulate_rotor_args(p)
+    p.add_argument("--model", default=DEFAULT_MODEL, help="the model to run (one with a simulate: "
+                   f"{', '.join(n for n in MODELS if MODELS[n].simulate is not None)})")
+    for name in MODELS:           # each model's own flags
+        if MODELS[name].simulate_args is not None:
+            MODELS[name].simulate_args(p)
     p.add_argument("--case", type=int, choices=[1, 2, 3, 4], default=None)
-    p.add_argument("--t-end", type=_finite("t-end"), default=1.0)
+    p.add_argument("--t-end", type=finite("t-end"), default=1.0)
     p.add_argument("--steps", type=int, default=1000)
-    p.add_argument("--imposed", type=_finite("imposed"), default=3e-3,
+    p.add_argument("--imposed", type=finite("imposed"), default=3e-3,
                    help="imposed right-end displacement of the static start (m); 0: start at rest")
     p.add_argument("--history", choices=HISTORIES, default="soe",
                    help="soe: bounded history (the plant's; 1e-8 relative); full: exact GL sum, "
@@ -407,8 +355,9 @@ def build_parser() -> argparse.ArgumentParser:
     _sweep_args(p)
     p.set_defaults(func=cmd_sweep)
 
-    from . import rotor_cli
-    rotor_cli.register(sub)
+    for name in MODELS:            # the models' own verbs (the rotor's campbell, unbalance)
+        if MODELS[name].commands is not None:
+            MODELS[name].commands(sub)
 
     try:
         from .analysis import cli as analysis_cli

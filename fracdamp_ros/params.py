@@ -8,12 +8,12 @@ import math
 
 from .core.choices import FORMS, HISTORIES, SYNC_MODES, SYNC_TOPICS
 from .core.newmark import DEFAULT_SUBSTEPS, MAX_SUBSTEPS
-from .models import MODELS, Param, check_names  # noqa: F401  (check_names: the models' list parameters)
+from .models import DEFAULT_MODEL, MODELS, Param, check_names  # noqa: F401  (check_names: the models' list parameters)
 from .models.planar import DEFAULT_BEARINGS, RIGHT_END, PlantConfig, bearing_node, bearing_params, check_bearing_names  # noqa: F401
 
 # The parameters of every model (the model adds its own: ``ModelSpec.parameters``).
 COMMON = {
-    "model": ("shaft", "plant: shaft (FE shaft), oscillator (1-DOF), rotor (spinning), or a model an "
+    "model": (DEFAULT_MODEL, "plant: shaft (FE shaft), oscillator (1-DOF), rotor (spinning), or a model an "
               "installed package registers (fracdamp_ros.models entry points)", None, True),
     "time_step": (1e-3, "integration step dt (s)", (1e-6, 0.1), True),
     "real_time_factor": (1.0, "1 = wall clock; 0 = as fast as possible, publishing /clock", (0.0, 100.0), True),
@@ -60,12 +60,12 @@ def layout(values: dict) -> dict:
     """The parameters that decide which others exist (the model and its
     list parameters: ``bearings``, a rotor's ``disks``, ...), from
     ``values`` (missing: the defaults)."""
-    spec = MODELS[values.get("model", "shaft")]
+    spec = MODELS[values.get("model", DEFAULT_MODEL)]
     own = spec.parameters() if spec.lists else {}
     return {"model": spec.name, **{k: values.get(k, own[k][0]) for k in spec.lists}}
 
 
-def table(model: str = "shaft", **lists) -> dict:
+def table(model: str = DEFAULT_MODEL, **lists) -> dict:
     """Every parameter of a plant of ``model`` with these named items (the
     bearings, and for the rotor its disks, unbalances and probes): name -> Param."""
     spec = MODELS[model]
@@ -163,6 +163,6 @@ def file_values(path: str) -> dict:
                        for k, v in flat.items()}}
 
 
-def defaults(model: str = "shaft", **lists) -> dict:
+def defaults(model: str = DEFAULT_MODEL, **lists) -> dict:
     """Every parameter's default for ``model`` with these named items."""
     return {k: v[0] for k, v in table(model, **lists).items()}

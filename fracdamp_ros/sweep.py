@@ -171,8 +171,8 @@ def evaluate(pt: dict, spec: dict) -> dict:
     """One point: modes, release metrics, critical damping (a CSV row)."""
     from .core.eigen import complex_modes
     from .core.oscillator import critical_damping
-    from .core.plant import ShaftPlant
     from .core.shaft import Shaft
+    from .models.shaft import ShaftPlant
     geom = ShaftGeometry(length=pt.get("length", DEFAULTS["length"]),
                          diameter=pt.get("diameter", DEFAULTS["diameter"]), elements=spec["elements"])
     left, right = _bearings(pt)

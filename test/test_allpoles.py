@@ -19,8 +19,8 @@ import pytest
 from scipy import linalg
 
 from fracdamp_ros.core.allpoles import FractionalSystem, all_poles, count_zeros
-from fracdamp_ros.core.rotor import Disk, Rotor, RotorBearing, campbell, rotor_modes, unbalance_response
 from fracdamp_ros.core.shaft import ShaftGeometry
+from fracdamp_ros.models.rotor.physics import Disk, Rotor, RotorBearing, campbell, rotor_modes, unbalance_response
 
 
 def _coefficients(rotor: Rotor, speed: float):

@@ -161,8 +161,8 @@ def test_frf_of_a_synthetic_run_matches_the_model(tmp_path):
 
     from fracdamp_ros.analysis.frf import run_frf
     from fracdamp_ros.analysis.reader import open_run
-    from fracdamp_ros.core.plant import ShaftPlant
     from fracdamp_ros.core.shaft import Bearing, ShaftGeometry
+    from fracdamp_ros.models.shaft import ShaftPlant
     from fracdamp_ros.params import defaults
     from fracdamp_ros.signals import samples
     b = Bearing(1e4, 1000.0, 0.5)
@@ -202,8 +202,8 @@ def test_frf_takes_the_force_from_the_step_it_acted_at(tmp_path):
 
     from fracdamp_ros.analysis.frf import run_frf
     from fracdamp_ros.analysis.reader import open_run
-    from fracdamp_ros.core.plant import ShaftPlant
     from fracdamp_ros.core.shaft import Bearing, ShaftGeometry
+    from fracdamp_ros.models.shaft import ShaftPlant
     from fracdamp_ros.params import defaults
     from fracdamp_ros.ros import messages
     from fracdamp_ros.signals import samples

@@ -15,8 +15,9 @@ from geometry_msgs.msg import Vector3Stamped, WrenchStamped  # noqa: E402
 from rosutil import ROOT, Diag, _env, running_node, spin_until  # noqa: E402
 
 from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS  # noqa: E402
-from fracdamp_ros.core.plant import ShaftPlant, closed_loop  # noqa: E402
+from fracdamp_ros.core.plant import closed_loop
 from fracdamp_ros.core.shaft import Bearing, ShaftGeometry  # noqa: E402
+from fracdamp_ros.models.shaft import ShaftPlant  # noqa: E402
 
 pytestmark = pytest.mark.ros
 EXAMPLE = os.path.join(ROOT, "examples", "velocity_feedback.py")

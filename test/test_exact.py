@@ -6,8 +6,8 @@ import pytest
 
 from fracdamp_ros.core.exact import shaft_exact_response, viscous_exact_response
 from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS, NewmarkGL
-from fracdamp_ros.core.plant import SEISMIC_CASES, ShaftPlant, run_seismic_case
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
+from fracdamp_ros.models.shaft import SEISMIC_CASES, ShaftPlant, run_seismic_case
 
 RELEASE = 3e-3
 pytestmark = pytest.mark.xdist_group("exact")   # one worker: the module's exact responses computed once

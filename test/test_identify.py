@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from fracdamp_ros.analysis.identify import RunData, identify
-from fracdamp_ros.core.plant import ShaftPlant
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
 from fracdamp_ros.core.stepped import SteppedResponse
+from fracdamp_ros.models.shaft import ShaftPlant
 
 GEOM = ShaftGeometry()
 MID = GEOM.elements // 2

@@ -138,7 +138,7 @@ def test_cli_response_to_a_sampled_force_matches_the_api(tmp_path):
 
 
 def test_cli_three_bearings_modes_and_simulate_match_the_library():
-    from fracdamp_ros.core.plant import ShaftPlant
+    from fracdamp_ros.models.shaft import ShaftPlant
     three = [(0, Bearing(1e4, 50.0, 0.5)), (30, Bearing(2e4, 300.0, 0.8)), (60, Bearing(1e4, 50.0, 0.5))]
     args = [a for n, b in three for a in ("--bearing", f"{n}:{b.k!r}:{b.c!r}:{b.alpha!r}")]
     doc = json.loads(_cli("modes", *args, "--modes", "3", "--json").stdout)

@@ -14,8 +14,8 @@ from rosutil import recorded, running_node, spin_until, stamp  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS  # noqa: E402
-from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, ShaftGeometry  # noqa: E402
+from fracdamp_ros.models.shaft import ShaftPlant  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("joints")]
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

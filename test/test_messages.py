@@ -121,7 +121,7 @@ def test_shaft_markers_equal_the_message_built_from_objects():
     from geometry_msgs.msg import Point
     from visualization_msgs.msg import MarkerArray
     x = np.linspace(0.0, 1.0, 61)
-    mk = messages.ShaftMarkers(x, 0.04, [0.0, 1.0], "shaft")
+    mk = messages.LineMarkers(x, 0.04, [0.0, 1.0], "shaft")
     y = np.random.default_rng(4).standard_normal(61) * 0.05
     for ns in STAMPS:
         arr = deserialize_message(mk.build(ns, y).data, MarkerArray)

@@ -21,8 +21,8 @@ from std_srvs.srv import Trigger  # noqa: E402
 from fracdamp_ros.core.eigen import complex_modes  # noqa: E402
 from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS  # noqa: E402
 from fracdamp_ros.core.oscillator import OscillatorParams, poles  # noqa: E402
-from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry  # noqa: E402
+from fracdamp_ros.models.shaft import ShaftPlant  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("node")]   # one worker: one module plant
 
@@ -232,7 +232,7 @@ def test_modal_markers_and_state_topics(ros, install, tmp_path):
 
 
 def test_oscillator_model_as_the_plant(ros, install, tmp_path):
-    from fracdamp_ros.core.plant import OscillatorPlant
+    from fracdamp_ros.models.oscillator import OscillatorPlant
     with running_node(install, tmp_path, ros, "model:=oscillator", "oscillator.alpha:=0.6",
                       "end_displacement_rate:=1000.0", "mcap.enabled:=false", ns="/osc"):
         got = step_response(ros, "/osc", "node_0", 2.0, 300)

@@ -20,6 +20,7 @@ import pytest
 # ---------------------------------------------------------------- the node
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosutil import Diag, _env, _stop, _wait_up, call, running_node, spin_until, start_node  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
@@ -63,16 +64,22 @@ def test_sigint_finishes_file_and_sigkill_leaves_it_recoverable(install, tmp_pat
     for sig in (signal.SIGINT, signal.SIGKILL):
         d = tmp_path / sig.name
         d.mkdir()
-        proc = start_node(install, d, "end_displacement_rate:=1000.0", ns=f"/{sig.name.lower()}")
-        _wait_up(ros, f"/{sig.name.lower()}")
-        spin_until(ros, lambda: False, 3.0)
+        ns = f"/{sig.name.lower()}"
+        proc = start_node(install, d, "end_displacement_rate:=1000.0", ns=ns)
+        _wait_up(ros, ns)
+        got = []          # the samples that crossed DDS: each was recorded before it was published
+        sub = ros.create_subscription(PointStamped, f"{ns}/end_displacement", got.append,
+                                      QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+        assert spin_until(ros, lambda seen=got: len(seen) >= 3000, 120), f"{len(got)} samples in 120 s (hang?)"
         rc = _stop(proc, sig)
+        ros.destroy_subscription(sub)
         f = next(d.glob("*.mcap"))
         if sig == signal.SIGINT:
             assert rc == 0
             with open(f, "rb") as fh:
                 s = make_reader(fh).get_summary()
-            assert s is not None and s.statistics.message_count > 2000
+            ch = next(c for c in s.channels.values() if c.topic == f"{ns}/end_displacement")
+            assert s.statistics.channel_message_counts[ch.id] >= len(got)     # nothing published is lost
         else:
             fixed = d / "fixed.mcap"
             n = recover(str(f), str(fixed))

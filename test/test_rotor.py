@@ -1,4 +1,4 @@
-"""The spinning rotor (core.rotor): the planar shaft in each plane, the
+"""The spinning rotor (models.rotor.physics): the planar shaft in each plane, the
 sign of the gyroscopics, true poles of fractional bearings with their
 residuals and a count by the argument principle, critical speeds, the
 unbalance response, and the CLI."""
@@ -10,7 +10,8 @@ import sys
 import numpy as np
 import pytest
 
-from fracdamp_ros.core.rotor import (
+from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
+from fracdamp_ros.models.rotor.physics import (
     Disk,
     Rotor,
     RotorBearing,
@@ -19,7 +20,6 @@ from fracdamp_ros.core.rotor import (
     unbalance_force,
     unbalance_response,
 )
-from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
 
 GEOM = ShaftGeometry(length=1.5, diameter=0.05, elements=18)
 FRAC = RotorBearing.isotropic(1e6, 3000.0, 0.5)
@@ -175,7 +175,7 @@ def test_the_readme_rotor_example_says_what_it_computes():
     import os
     import re
     text = open(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "README.md")).read()
-    block = next(b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "core.rotor" in b)
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "rotor.physics import" in b)
     line = next(x for x in block.splitlines() if ".critical_speeds" in x)
     shown = [float(v) for v in re.search(r"#\s*\[([^\]]*)\]", line).group(1).split(",")]
     scope = {}
@@ -189,7 +189,7 @@ def test_modes_continued_from_a_nearby_speed_equal_the_modes_solved_afresh():
     speed steps): the same poles, to 1e-10, and the same whirl as the modes
     solved from the viscous starts, over a sweep through the gyroscopic
     splitting of the first pairs."""
-    from fracdamp_ros.core.rotor import rotor_modes
+    from fracdamp_ros.models.rotor.physics import rotor_modes
     r = _rotor()
     prev = rotor_modes(r, 100.0, 6, shapes=True)
     w = 100.0

@@ -19,7 +19,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from rosutil import ROOT, _env, recorded, running_node, spin_until, stamp, start_node  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from fracdamp_ros.core.rotor import RotorModes, rotor_modes, unbalance_response  # noqa: E402
+from fracdamp_ros.models.rotor.physics import RotorModes, rotor_modes, unbalance_response  # noqa: E402
 from fracdamp_ros.params import build_plant, defaults, layout, plant_config  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.xdist_group("rotor")]
@@ -205,7 +205,7 @@ def test_run_up_analysed(run_up, install, tmp_path):
         assert (out / f"{path.stem}_{kind}.png").stat().st_size > 10_000
     assert "run-up peak at" in (out / "summary.txt").read_text()
     from fracdamp_ros.analysis.reader import open_run
-    from fracdamp_ros.analysis.rotor_run import load, track_1x
+    from fracdamp_ros.models.rotor.run import load, track_1x
     rec = load(open_run(str(path)))
     order = track_1x(rec)
     plant, cfg = _library_plant(path)

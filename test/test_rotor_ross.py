@@ -9,8 +9,8 @@ equals ROSS's Newmark one step by step."""
 import numpy as np
 import pytest
 
-from fracdamp_ros.core.rotor import Disk, Rotor, RotorBearing, campbell, unbalance_response
 from fracdamp_ros.core.shaft import ShaftGeometry
+from fracdamp_ros.models.rotor.physics import Disk, Rotor, RotorBearing, campbell, unbalance_response
 
 pytestmark = pytest.mark.xdist_group("ross")      # `import ross` takes ~16 s: once, on one worker
 
@@ -98,7 +98,7 @@ def test_time_response_equals_ross_newmark(rs, name):
     the force starts at zero) and ours, one internal step per step (the
     same average-acceleration scheme; an α = 1 bearing's GL damper is then
     ROSS's viscous one), agree to 1e-9 of the orbit at every step."""
-    from fracdamp_ros.core.rotor_time import RotorPlant
+    from fracdamp_ros.models.rotor.stepping import RotorPlant
     ross_rotor, ours, _lat = _pair(rs, name)
     W, me, phase, node, dt = 300.0, 1e-4, 0.3, 8, 1e-4
     t = np.arange(0.0, 0.12 + dt / 2, dt)          # the ramp and 70 ms (≥ 3 revolutions) at full force

@@ -1,4 +1,4 @@
-"""The rotor in time (core.rotor_time): the orbit at constant speed against
+"""The rotor in time (models.rotor.stepping): the orbit at constant speed against
 the exact steady unbalance response, run-ups against the steady response at
 the same speeds, the speed bands' convergence, the profile's angle, and the
 CLI's JSON."""
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from fracdamp_ros.core.newmark import NewmarkGL
-from fracdamp_ros.core.rotor import Disk, Rotor, RotorBearing, campbell, unbalance_response
-from fracdamp_ros.core.rotor_time import RotorPlant, SpeedProfile
 from fracdamp_ros.core.shaft import ShaftGeometry
+from fracdamp_ros.models.rotor.physics import Disk, Rotor, RotorBearing, campbell, unbalance_response
+from fracdamp_ros.models.rotor.stepping import RotorPlant, SpeedProfile
 
 GEOM = ShaftGeometry(length=1.0, diameter=0.04, elements=8)
 DISK = (4, Disk(5.0, 0.02, 0.04))
@@ -184,7 +184,7 @@ def test_live_speed_ramps_torques_and_integrates_its_angle_exactly():
     """LiveSpeed (the node's drive): a speed command ramps at max_accel to
     its target, a torque's acceleration stops at max_speed, Ω is continuous
     at every command, and φ(t) equals the integral of Ω (a fine trapezoid)."""
-    from fracdamp_ros.core.rotor_time import LiveSpeed
+    from fracdamp_ros.models.rotor.stepping import LiveSpeed
     sp = LiveSpeed(100.0, max_accel=50.0, max_speed=300.0)
     sp.command_speed(1.0, 200.0)                    # 1 → 3 s at +50
     assert sp.speed(2.0) == 150.0 and sp.speed(3.5) == 200.0 and sp.accel(2.0) == 50.0 and sp.accel(3.5) == 0.0
@@ -214,7 +214,7 @@ def test_a_run_cut_into_calls_steps_as_one_call():
     """The node cuts a run into advances at its inputs and ticks: through a
     ramp and the speed that holds after it, 3000 steps in calls of 7 give
     the orbit of one call (to rounding)."""
-    from fracdamp_ros.core.rotor_time import LiveSpeed
+    from fracdamp_ros.models.rotor.stepping import LiveSpeed
     out = []
     for cut in (3000, 7):
         spin = LiveSpeed(150.0, max_accel=100.0)

@@ -9,8 +9,8 @@ from scipy import linalg
 from fracdamp_ros.core.eigen import complex_modes
 from fracdamp_ros.core.newmark import NewmarkGL, NumericalDivergence
 from fracdamp_ros.core.oscillator import OscillatorParams, exact_response
-from fracdamp_ros.core.plant import ShaftPlant, run_seismic_case
 from fracdamp_ros.core.shaft import Bearing, Shaft, ShaftGeometry
+from fracdamp_ros.models.shaft import ShaftPlant, run_seismic_case
 
 FREE_FREE = np.array([4.730040745, 7.853204624, 10.99560784, 14.13716549])
 GEOM = ShaftGeometry()
@@ -469,7 +469,7 @@ def test_reading_the_state_never_changes_the_run():
     read after every step (u, v, a, the damper forces, the bearing forces,
     the energy) runs bit for bit as one never read; an explicit settle()
     forms the block and changes the rounding (~1e-11 of the peak here)."""
-    from fracdamp_ros.core.plant import ShaftPlant
+    from fracdamp_ros.models.shaft import ShaftPlant
     a, b, c = (ShaftPlant(ShaftGeometry(), Bearing(1e4, 50.0, 0.6), dt=1e-3) for _ in range(3))
     ya, yb, yc = [], [], []
     for k in range(300):

@@ -14,8 +14,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosutil import Diag, follow_runs, recorded, running_node, spin_until, stamp  # noqa: E402
 
 from fracdamp_ros.core.newmark import DEFAULT_SUBSTEPS  # noqa: E402
-from fracdamp_ros.core.plant import ShaftPlant  # noqa: E402
 from fracdamp_ros.core.shaft import Bearing, ShaftGeometry  # noqa: E402
+from fracdamp_ros.models.shaft import ShaftPlant  # noqa: E402
 from fracdamp_ros.signals import samples  # noqa: E402
 
 pytestmark = pytest.mark.ros

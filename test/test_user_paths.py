@@ -98,7 +98,8 @@ def test_sourcing_setup_changes_no_shell_option_and_the_venv_imports_the_package
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
     venv_python = os.path.join(ROOT, ".venv", "bin", "python")
     exe = venv_python if os.path.exists(venv_python) else sys.executable
-    r = subprocess.run([exe, "-c", "import fracdamp_ros.core.rotor, fracdamp_ros; print(fracdamp_ros.__file__)"],
+    r = subprocess.run([exe, "-c", "import fracdamp_ros.models.rotor.physics, fracdamp_ros; "
+                        "print(fracdamp_ros.__file__)"],
                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
 

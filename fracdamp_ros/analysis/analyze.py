@@ -484,11 +484,11 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf
     with ``frf``, also the frequency response from the recorded force.  A
     file it refuses leaves nothing behind (the folder is made only once the
     first run has been read)."""
-    from ..models import MODELS
+    from ..models import DEFAULT_MODEL, MODELS
     results, files = [], []
     for p in paths:              # every file is checked before anything is written
         run = open_run(p)
-        own = MODELS[run.params.get("model", "shaft")].analyze     # a model it cannot find is named here
+        own = MODELS[run.params.get("model", DEFAULT_MODEL)].analyze     # a model it cannot find is named here
         if windows and own == "planar":
             D = (run.end_ns - run.start_ns) * 1e-9
             out = [f"{a:g}:{b:g}" for a, b in windows if b > D + 1e-9]
@@ -496,7 +496,7 @@ def analyze(paths, out_dir: str, windows=None, progress: bool | None = None, frf
                 raise ValueError(f"{p}: --windows {','.join(out)} beyond the run's {D:.3f} s")
     for p in paths:
         stem = os.path.splitext(os.path.basename(os.path.realpath(p)))[0]     # latest: its run's name
-        model = open_run(p).params.get("model", "shaft")
+        model = open_run(p).params.get("model", DEFAULT_MODEL)
         own = MODELS[model].analyze
         if own != "planar":           # the model's own reading (a rotor's orbits, 1x order, critical speeds)
             if frf or windows:

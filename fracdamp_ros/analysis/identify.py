@@ -78,12 +78,12 @@ class RunData:
 
 def load_run(path: str) -> RunData:
     """The inputs that acted and the recorded end displacement of a run."""
-    from ..params import MODELS, defaults, layout, plant_config
+    from ..params import DEFAULT_MODEL, MODELS, defaults, layout, plant_config
     from .reader import open_run
     run = open_run(path)
     if run.gap_text():
         raise ValueError(f"{path}: {run.gap_text()}: the fit needs every input and output from the start")
-    model = run.params.get("model", "shaft")
+    model = run.params.get("model", DEFAULT_MODEL)
     if not MODELS[model].identify:
         fits = [name for name in MODELS if MODELS[name].identify]
         raise ValueError(f"{path}: identification needs a run of {' or '.join(fits)} (model = {model})")

@@ -13,8 +13,8 @@ import numpy as np
 
 from ..core.eigen import complex_modes
 from ..core.oscillator import OscillatorParams, critical_damping, poles, response
-from ..core.plant import SEISMIC_CASES, ShaftPlant, run_seismic_case
 from ..core.shaft import Bearing, Shaft, ShaftGeometry
+from ..models.shaft import SEISMIC_CASES, ShaftPlant, run_seismic_case
 from .analyze import spectrum
 from .reader import Progress
 

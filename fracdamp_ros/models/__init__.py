@@ -26,6 +26,7 @@ import re
 from typing import Callable, NamedTuple
 
 ENTRY_POINT_GROUP = "fracdamp_ros.models"
+DEFAULT_MODEL = "shaft"       # a node without ``model``, and a recording made before runs named theirs
 
 # the models of this package, imported when first asked for
 BUILTIN = {"shaft": "fracdamp_ros.models.shaft:SPEC",
@@ -98,7 +99,13 @@ class ModelSpec:
     ``"planar"`` (the end displacement's windows, spectrum and decay: any
     model whose ``end_displacement`` is one number), or a
     :class:`RunAnalysis` of its own.  ``identify``: ``fracdamp identify``
-    can fit its bearings from a run."""
+    can fit its bearings from a run.
+
+    The command line: ``commands(subparsers)`` adds the model's own verbs
+    to ``fracdamp`` (the rotor's ``campbell`` and ``unbalance``);
+    ``simulate_args(parser)`` its flags of ``fracdamp simulate`` and
+    ``simulate(args)`` runs ``fracdamp simulate --model <name>`` (returning
+    what the command prints: text, or a JSON-able document)."""
 
     name: str
     summary: str
@@ -112,6 +119,9 @@ class ModelSpec:
     notes: Callable[[object], list] = _no_notes
     analyze: object = "planar"
     identify: bool = False
+    commands: Callable | None = None
+    simulate_args: Callable | None = None
+    simulate: Callable | None = None
 
 
 class Registry(Mapping):

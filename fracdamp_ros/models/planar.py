@@ -133,3 +133,16 @@ def oscillator_poles(cfg: PlantConfig) -> dict:
     """The ``poles`` output: the oscillator.* parameters' poles (closed form)."""
     from ..core.oscillator import poles
     return poles(cfg.oscillator).as_dict()
+
+
+def planar_io(n_nodes, bearing_names, n_state, n_modal=0):
+    inputs = (("base", "base displacement under each bearing (m)", len(bearing_names)),
+              ("base_at", "base displacement under some bearings, by name (m)", len(bearing_names)),
+              ("force", "force (N) and moment (N m) at a node", n_nodes),
+              ("joints", "efforts on the state's coordinates (N, N m), by joint name", n_state))
+    outputs = [("end_displacement", "m", ()), ("bearing_forces", "N", (len(bearing_names),)),
+               ("state", "m, rad; m/s, rad/s", (2, n_state)),
+               ("poles", "1/s", (7,))]          # of the oscillator.* parameters (topic and service)
+    if n_modal:         # a shaft: modal quantities, and a deflected line to draw
+        outputs += [("modal", "q: kg^0.5 m; energy: J", (n_modal, 5)), ("markers", "m", (n_nodes,))]
+    return inputs, tuple(outputs)

@@ -238,7 +238,7 @@ class JointStates:
         return Raw(JointState, w.bytes())
 
 
-class ShaftMarkers:
+class LineMarkers:
     """The markers message (a MarkerArray: the shaft's deflected line, one
     cube per bearing), serialised once with marker values in the fields that
     change (stamps, the line's y), which are then written in place: a
@@ -249,14 +249,14 @@ class ShaftMarkers:
 
     _SEC, _NSEC = 0x7A5E_1F2D, 0x3B9A_C9FF - 7       # marker stamp (nsec < 1e9)
 
-    def __init__(self, x, diameter: float, bearing_x, frame_id: str = "shaft"):
+    def __init__(self, x, diameter: float, bearing_x, frame_id: str):
         x = np.asarray(x, dtype=float)
         self.n = x.size
         marks = -1.0 - np.arange(self.n) * 1e-3 - 1e-9 * np.pi       # the line's y, unlikely elsewhere
         st = TimeMsg(sec=self._SEC, nanosec=self._NSEC)
         line = Marker()
         line.header.stamp, line.header.frame_id = st, frame_id
-        line.ns, line.id, line.type, line.action = "shaft", 0, Marker.LINE_STRIP, Marker.ADD
+        line.ns, line.id, line.type, line.action = frame_id, 0, Marker.LINE_STRIP, Marker.ADD
         line.scale.x = float(diameter)
         line.pose.orientation = Quaternion(w=1.0)
         line.color = ColorRGBA(r=0.7, g=0.7, b=0.75, a=1.0)
@@ -303,7 +303,7 @@ class ShaftMarkers:
         return Raw(MarkerArray, bytes(buf))
 
 
-class RotorMarkers:
+class SpinningMarkers:
     """The markers of a spinning rotor in 3-D, along the frame's x: the
     deflected centre line (its x, y as the frame's y, z, magnified), the
     disks (cylinders on it), the bearings (translucent cubes) and a fading
@@ -312,7 +312,7 @@ class RotorMarkers:
 
     TRAIL = 60              # orbit points kept per probe (60 ms at 1 kHz probes: 1.4 turns at 150 rad/s)
 
-    def __init__(self, x, diameter: float, bearing_x, disks, probes, frame_id: str = "rotor"):
+    def __init__(self, x, diameter: float, bearing_x, disks, probes, frame_id: str):
         self.x, self.d, self.frame = np.asarray(x, float), float(diameter), frame_id
         self.bearing_x, self.disks = list(bearing_x), list(disks)
         self.probe_x = [px for _name, px in probes]
@@ -342,7 +342,7 @@ class RotorMarkers:
         """The markers at ``stamp_ns``; ``xy`` the nodes' x, y already
         magnified by ``scale``, which the trails take too."""
         st = stamp_msg(stamp_ns)
-        line = self._marker("rotor", 0, Marker.LINE_STRIP, st)
+        line = self._marker(self.frame, 0, Marker.LINE_STRIP, st)
         line.scale.x = self.d
         line.color = ColorRGBA(r=0.7, g=0.7, b=0.75, a=1.0)
         line.points = [Point(x=float(a), y=float(b), z=float(c)) for a, (b, c) in zip(self.x, xy)]
@@ -383,5 +383,5 @@ def markers_for(drawing, frame_id: str):
     """The markers builder of a description's ``Drawing``: a planar shaft's
     deflected line, or a spinning rotor in 3-D with its disks and probes."""
     if drawing.spinning:
-        return RotorMarkers(drawing.x, drawing.diameter, drawing.bearing_x, drawing.disks, drawing.probes, frame_id)
-    return ShaftMarkers(drawing.x, drawing.diameter, drawing.bearing_x, frame_id)
+        return SpinningMarkers(drawing.x, drawing.diameter, drawing.bearing_x, drawing.disks, drawing.probes, frame_id)
+    return LineMarkers(drawing.x, drawing.diameter, drawing.bearing_x, frame_id)

@@ -35,10 +35,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy import linalg
 
-from .allpoles import FractionalSystem, ModalBasis, all_poles, count_zeros, follow_poles, newton
-from .choices import check_number
-from .fractional import check_alpha
-from .shaft import ShaftGeometry, beam_element
+from ...core.allpoles import FractionalSystem, ModalBasis, all_poles, count_zeros, follow_poles, newton
+from ...core.choices import check_number
+from ...core.fractional import check_alpha
+from ...core.shaft import ShaftGeometry, beam_element
 
 DOFS = ("x", "y", "alpha", "beta")      # per node, ROSS's lateral order
 

@@ -1,6 +1,6 @@
 """The spinning rotor as a streaming plant (what the ROS node steps): the
-rotor of ``core.rotor`` under its unbalances, stepped by ``RotorPlant``
-(``core.rotor_time``) at a speed commanded while it runs (``LiveSpeed``: a
+rotor of ``models.rotor.physics`` under its unbalances, stepped by ``RotorPlant``
+(``models.rotor.stepping``) at a speed commanded while it runs (``LiveSpeed``: a
 speed command ramps at the drive's limit, a torque accelerates the spin's
 inertia), with proximity probes and a keyphasor.
 
@@ -16,9 +16,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .plant import Advance, Description, Drawing
-from .rotor import Rotor, RotorModes, rotor_modes
-from .rotor_time import ROTOR_SUBSTEPS, LiveSpeed, RotorPlant
+from ...core.plant import Advance, Description, Drawing
+from .physics import Rotor, RotorModes, rotor_modes
+from .stepping import ROTOR_SUBSTEPS, LiveSpeed, RotorPlant
 
 TWO_PI = 2 * math.pi
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .core.rotor import Disk, RotorBearing
-from .core.rotor_plant import Probe
+from .physics import Disk, RotorBearing
+from .plant import Probe
 
 UNSET = -1.0          # a per-direction bearing value that takes the isotropic one
 
@@ -118,14 +118,14 @@ def rotor_config(values: dict, geom, bearings, node_of) -> RotorConfig:
 
 def rotor_of(cfg):
     """The Rotor (matrices, bearings, disks) of a ``params.PlantConfig`` (model rotor)."""
-    from .core.rotor import Rotor
+    from .physics import Rotor
     r = cfg.rotor
     return Rotor(cfg.geometry, r.bearings, r.disks, rotary_inertia=r.rotary_inertia, gyroscopic=r.gyroscopic)
 
 
 def build_rotor_plant(cfg):
     """The node's rotor plant of a ``params.PlantConfig`` (model rotor)."""
-    from .core.rotor_plant import RotorNodePlant
+    from .plant import RotorNodePlant
     r = cfg.rotor
     return RotorNodePlant(rotor_of(cfg), r.unbalances, r.probes, speed=r.speed, max_accel=r.max_accel,
                           max_speed=r.max_speed, dt=cfg.dt, substeps=cfg.substeps, history=cfg.history,

@@ -40,8 +40,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .newmark import NewmarkGL, StepRecord
-from .rotor import Rotor
+from ...core.newmark import NewmarkGL, StepRecord
+from .physics import Rotor
 
 # Internal steps per output step of the rotor.  The GL damper term is first
 # order in the internal step, and a rotor's bearings work at the running

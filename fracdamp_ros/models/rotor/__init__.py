@@ -3,17 +3,17 @@ gyroscopics, rigid disks, per-direction fractional bearings, unbalances,
 probes and a speed drive) as a plant."""
 from __future__ import annotations
 
-from . import ModelSpec, Param, RunAnalysis, check_names
-from .planar import DEFAULT_BEARINGS, planar_config, planar_parameters
+from .. import ModelSpec, Param, RunAnalysis, check_names
+from ..planar import DEFAULT_BEARINGS, planar_config, planar_parameters
 
 # The rotor's own defaults: a 1 ms step of a rotor at its running speed
-# needs finer substeps (core.rotor_time), and 12 elements describe its
+# needs finer substeps (models.rotor.stepping), and 12 elements describe its
 # first modes (the planar shaft's 60 are the paper's).
 ROTOR_DEFAULTS = {"substeps": 128, "shaft.elements": 12}
 
 
 def parameters(bearings=DEFAULT_BEARINGS, disks=(), unbalances=(), probes=()) -> dict:
-    from ..rotor_params import LISTS, ROTOR_PARAMS, item_params, rotor_bearing_params
+    from .params import LISTS, ROTOR_PARAMS, item_params, rotor_bearing_params
     out = planar_parameters(bearings)
     for name in bearings:       # a spinning rotor's bearings are fixed while it runs
         out.update({k: Param(*v)._replace(read_only=True) for k, v in out.items()
@@ -27,12 +27,12 @@ def parameters(bearings=DEFAULT_BEARINGS, disks=(), unbalances=(), probes=()) ->
 
 
 def config(values: dict):
-    from ..rotor_params import rotor_config
+    from .params import rotor_config
     return planar_config(values, rotor_config)
 
 
 def build(cfg):
-    from ..rotor_params import build_rotor_plant
+    from .params import build_rotor_plant
     return build_rotor_plant(cfg)
 
 
@@ -42,7 +42,7 @@ def check(values: dict) -> None:
 
 
 def _analysis() -> RunAnalysis:
-    from ..analysis.rotor_run import analyze_rotor_run, plot_rotor_run, summary_text
+    from .run import analyze_rotor_run, plot_rotor_run, summary_text
     return RunAnalysis(analyze_rotor_run, plot_rotor_run, summary_text)
 
 
@@ -53,7 +53,23 @@ class _LazyAnalysis:
         return getattr(_analysis(), name)
 
 
+def _commands(sub) -> None:
+    from .cli import register
+    register(sub)
+
+
+def _simulate_args(p) -> None:
+    from .cli import simulate_rotor_args
+    simulate_rotor_args(p)
+
+
+def _simulate(a):
+    from .cli import cmd_simulate_rotor
+    return cmd_simulate_rotor(a)
+
+
 SPEC = ModelSpec(name="rotor", summary="the spinning rotor: gyroscopics, disks, unbalance, probes",
                  parameters=parameters, config=config, build=build,
                  lists=("bearings", "disks", "unbalances", "probes"), defaults=ROTOR_DEFAULTS, check=check,
-                 notes=lambda cfg: cfg.snap_notes(), analyze=_LazyAnalysis())
+                 notes=lambda cfg: cfg.snap_notes(), analyze=_LazyAnalysis(),
+                 commands=_commands, simulate_args=_simulate_args, simulate=_simulate)

@@ -95,16 +95,16 @@ def major_axis(X, Y):
 
 def rotor_of(params: dict):
     """The run's rotor and its configuration, from its recorded parameters."""
-    from ..params import defaults, layout, plant_config
-    from ..rotor_params import rotor_of as built
+    from ...params import defaults, layout, plant_config
+    from .params import rotor_of as built
     cfg = plant_config({**defaults(**layout(params)), **params})
     return built(cfg), cfg.rotor
 
 
 def analyze_rotor_run(path: str, progress=None) -> dict:
     """A rotor run's order tracking, orbits, spectral map and critical speeds."""
-    from ..core.rotor import campbell, unbalance_response
-    from .reader import open_run
+    from ...analysis.reader import open_run
+    from .physics import campbell, unbalance_response
     run = open_run(path)
     rec = load(run)
     rotor, rc = rotor_of(run.params)

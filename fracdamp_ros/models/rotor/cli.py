@@ -1,5 +1,5 @@
 """`fracdamp campbell` and `fracdamp unbalance`: the spinning rotor
-(``core.rotor``) from the command line, with CSV/JSON and plots."""
+(``models.rotor.physics``) from the command line, with CSV/JSON and plots."""
 from __future__ import annotations
 
 import argparse
@@ -31,7 +31,7 @@ def _node(v: float, text: str) -> int:
 
 def rotor_bearing_spec(text):
     """NODE:K:C:ALPHA (isotropic) or NODE:KXX:CXX:AX:KYY:CYY:AY."""
-    from .core.rotor import RotorBearing
+    from .physics import RotorBearing
     v = _floats(text, (4, 7), "NODE:K:C:ALPHA or NODE:KXX:CXX:AX:KYY:CYY:AY")
     try:
         if len(v) == 4:
@@ -43,7 +43,7 @@ def rotor_bearing_spec(text):
 
 def disk_spec(text):
     """NODE:M:ID:IP."""
-    from .core.rotor import Disk
+    from .physics import Disk
     v = _floats(text, (4,), "NODE:M:ID:IP")
     try:
         return _node(v[0], text), Disk(*v[1:])
@@ -61,7 +61,7 @@ def speed_spec(text):
 
 def rotor_args(p):
     """The rotor flags of `campbell`, `unbalance` (and later `simulate --model rotor`)."""
-    from .cli import geometry_args
+    from ...cliargs import geometry_args
     geometry_args(p)                     # --k --c --alpha: both end bearings when no --bearing is given
     p.add_argument("--bearing", action="append", type=rotor_bearing_spec, default=None,
                    metavar="NODE:K:C:ALPHA|NODE:KXX:CXX:AX:KYY:CYY:AY", help="a bearing; repeat for each one")
@@ -74,8 +74,8 @@ def rotor_args(p):
 
 
 def rotor_from(a):
-    from .cli import geometry_from
-    from .core.rotor import Rotor, RotorBearing
+    from ...cliargs import geometry_from
+    from .physics import Rotor, RotorBearing
     geom = geometry_from(a)
     bearings = a.bearing or [(0, RotorBearing.isotropic(a.k, a.c, a.alpha)),
                              (geom.elements, RotorBearing.isotropic(a.k, a.c, a.alpha))]
@@ -83,7 +83,7 @@ def rotor_from(a):
 
 
 def cmd_campbell(a):
-    from .core.rotor import campbell
+    from .physics import campbell
     if a.modes < 1:
         raise ValueError("--modes must be at least 1")
     rotor = rotor_from(a)
@@ -155,7 +155,7 @@ def plot_campbell(res, path):
 
 
 def cmd_unbalance(a):
-    from .core.rotor import campbell, unbalance_response
+    from .physics import campbell, unbalance_response
     rotor = rotor_from(a)
     probes = a.probe or [a.node]
     for n in [a.node, *probes]:
@@ -219,7 +219,7 @@ def _peaks(rotor, unbalances, node, criticals) -> list:
     grid): one entry per distinct peak, with the critical speeds it
     answers (a backward and a forward crossing can share one peak; a
     critical speed the unbalance does not excite has none)."""
-    from .core.rotor import amplification_from_model
+    from .physics import amplification_from_model
     out = []
     for w in criticals:
         amp = amplification_from_model(rotor, unbalances, node, w)
@@ -271,26 +271,25 @@ def simulate_rotor_args(p):
     """`fracdamp simulate --model rotor`: the rotor flags of `campbell` (its
     --bearing, parsed by the model; --k/--c/--alpha and the geometry are
     shared with the shaft) and the run's."""
-    from .cli import _finite
-    p.add_argument("--model", choices=("shaft", "rotor"), default="shaft")
+    from ...cliargs import finite
     p.add_argument("--disk", action="append", type=disk_spec, default=[], metavar="NODE:M:ID:IP",
                    help="rotor: a rigid disk; repeatable")
     p.add_argument("--no-rotary-inertia", action="store_true")
     p.add_argument("--no-gyroscopic", action="store_true")
     p.add_argument("--unbalance", action="append", type=unbalance_spec, default=[], metavar="NODE:ME:PHASE",
                    help="rotor: an unbalance m e (kg m) at a phase (rad); repeatable")
-    p.add_argument("--speed", type=_finite("speed"), default=None, help="rotor: constant speed (rad/s)")
+    p.add_argument("--speed", type=finite("speed"), default=None, help="rotor: constant speed (rad/s)")
     p.add_argument("--speed-profile", default=None, metavar="T0:W0,T1:W1,...",
                    help="rotor: speed (rad/s) through these times (s), linear between")
     p.add_argument("--probe", type=int, action="append", default=None, help="rotor: node to record; repeatable")
-    p.add_argument("--band", type=_finite("band"), default=20.0,
+    p.add_argument("--band", type=finite("band"), default=20.0,
                    help="rotor: speed band (rad/s) of the step maps of a changing speed")
     p.add_argument("--plot", default=None, metavar="FILE.png",
                    help="rotor: the orbit at each probe and its amplitude against speed, beside the steady response")
 
 
 def cmd_simulate_rotor(a):
-    from .core.rotor_time import ROTOR_SUBSTEPS, RotorPlant, SpeedProfile
+    from .stepping import ROTOR_SUBSTEPS, RotorPlant, SpeedProfile
     if a.case is not None:
         raise ValueError("--case is the shaft's seismic test, not a rotor run")
     if (a.speed is None) == (a.speed_profile is None):
@@ -335,7 +334,7 @@ def plot_rotor_run(rotor, unbalances, run, probes, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .core.rotor import unbalance_response
+    from .physics import unbalance_response
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4.2))
     dt = run.t[1] - run.t[0] if run.t.size > 1 else 1.0
     win = max(1, int(round(0.05 / dt)))
@@ -370,7 +369,7 @@ def plot_rotor_run(rotor, unbalances, run, probes, path):
 
 
 def register(sub):
-    from .cli import _finite
+    from ...cliargs import finite
     p = sub.add_parser("campbell", help="Campbell diagram, critical speeds and stability of the spinning rotor")
     rotor_args(p)
     p.add_argument("--speed", type=speed_spec, default=speed_spec("0:1000:21"), metavar="A:B:N")
@@ -379,8 +378,8 @@ def register(sub):
     p = sub.add_parser("unbalance", help="steady unbalance response (Bode) of the spinning rotor")
     rotor_args(p)
     p.add_argument("--node", type=int, required=True, help="node of the unbalance")
-    p.add_argument("--magnitude", type=_finite("magnitude"), required=True, help="m e (kg m)")
-    p.add_argument("--phase", type=_finite("phase"), default=0.0, help="rad")
+    p.add_argument("--magnitude", type=finite("magnitude"), required=True, help="m e (kg m)")
+    p.add_argument("--phase", type=finite("phase"), default=0.0, help="rad")
     p.add_argument("--speed", type=speed_spec, required=True, metavar="A:B:N")
     p.add_argument("--probe", type=int, action="append", default=None, help="node to report; repeatable")
     p.set_defaults(func=cmd_unbalance)
