@@ -62,6 +62,9 @@ def test_the_built_in_models_keep_the_contract():
         step = plant.advance(3, at=(3,))
         assert isinstance(step, Advance) and len(step.t) == 3 and np.isclose(step.t[-1], 3 * values["time_step"])
         np.testing.assert_array_equal(step.u_at[-1], plant.u)
+        if d.has_modes:                       # rule 7: the modes of the plant now, lowest first
+            res = plant.solve_modes(plant.modes_system(), 3)
+            assert len(res.omega) == 3 and np.all(np.diff(res.omega) > 0) and res.omega[0] > 0, name
 
 
 def test_an_unknown_model_is_refused_with_the_known_ones_named():

@@ -43,6 +43,9 @@ EXEMPT = {
     "python examples/velocity_feedback.py": "test_closed_loop.py (the example as the controller)",
     "cat > rig.yaml": "run",
     "scripts/run.sh --params-file rig.yaml": "identify_runs.py::record_runs (the same plant, follow mode)",
+    "ros2 run fracdamp_ros shaft_node --ros-args -p model:=twodof":
+        "test_models.py::test_a_model_from_another_package_runs_in_the_node (the example installed, the "
+        "installed shaft_node, these parameters)",
     "fracdamp identify runs/": "test_identify_runs_unequal.py::test_identify_cli_json_and_fix (fracdamp on PATH)",
 }
 

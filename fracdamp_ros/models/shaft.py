@@ -138,7 +138,7 @@ class ShaftPlant(PlantBase):
     @staticmethod
     def solve_modes(system: Shaft, n: int, start=None):
         """The complex modes of ``system`` (``start``: a previous solution to continue from)."""
-        from .eigen import complex_modes
+        from ..core.eigen import complex_modes
         return complex_modes(system, n, start=start)
 
     # -- stepping ------------------------------------------------------------
