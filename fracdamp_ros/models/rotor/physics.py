@@ -39,6 +39,7 @@ from ...core.allpoles import FractionalSystem, ModalBasis, all_poles, count_zero
 from ...core.choices import check_number
 from ...core.fractional import check_alpha
 from ...core.shaft import ShaftGeometry, beam_element
+from .sections import SectionedShaft
 
 DOFS = ("x", "y", "alpha", "beta")      # per node, ROSS's lateral order
 
@@ -130,14 +131,12 @@ class Rotor:
         if not self.bearings:
             raise ValueError("a rotor needs at least one bearing")
         self.rotary_inertia, self.gyroscopic = bool(rotary_inertia), bool(gyroscopic)
-        Ke, Me = beam_element(geom)
-        Nr = _rotary_inertia(geom)
-        if self.rotary_inertia:
-            Me = Me + Nr
         N = self.N
         M, K, G = np.zeros((N, N)), np.zeros((N, N)), np.zeros((N, N))
         sy = np.array([1.0, -1.0, 1.0, -1.0])               # (y, −α) is the planar (w, θ)
-        for e in range(geom.elements):
+        for e, (Ke, Me, Nr) in enumerate(self._elements()):
+            if self.rotary_inertia:
+                Me = Me + Nr
             ix = np.array([4 * e, 4 * e + 3, 4 * e + 4, 4 * e + 7])     # x_a, β_a, x_b, β_b
             iy = np.array([4 * e + 1, 4 * e + 2, 4 * e + 5, 4 * e + 6])  # y_a, α_a, y_b, α_b
             for idx, sgn in ((ix, np.ones(4)), (iy, sy)):
@@ -163,6 +162,21 @@ class Rotor:
         # each bearing's (x, y) block of D, indexed once (D is built twice per Newton step)
         self._bearing_xy = [np.ix_(*(2 * [np.array(self.node_dofs(n)[:2])])) for n, _ in self.bearings]
 
+    def _elements(self):
+        """Each element's planar (K, M, Nr): of the sections (``sections``),
+        or of a uniform ``ShaftGeometry``'s Rayleigh element, made once."""
+        if isinstance(self.geom, SectionedShaft):
+            return [self.geom.element(e) for e in range(self.geom.elements)]
+        Ke, Me = beam_element(self.geom)
+        return [(Ke, Me, _rotary_inertia(self.geom))] * self.geom.elements
+
+    def _element_rho_inertia(self):
+        """(L, ρ I) of each element."""
+        g = self.geom
+        if isinstance(g, SectionedShaft):
+            return [(g.element_length(e), g.rho_inertia(e)) for e in range(g.elements)]
+        return [(g.length / g.elements, g.density * g.inertia)] * g.elements
+
     def _ksdt(self) -> np.ndarray:
         """The stiffness that multiplies the spin's acceleration Ω̇ in a
         run-up (M q̈ + (C + Ω G) q̇ + (K + Ω̇ K_sdt) q = F), as ROSS 2.3.0
@@ -170,13 +184,10 @@ class Rotor:
         matrix below, from (y, α) into the (x, β) equations; per disk I_p
         from α into β (the Lagrangian of small tilts, d/dt(I_p Ω θ) = I_p Ω θ̇ + I_p Ω̇ θ,
         keeps only one of the two tilt products)."""
-        g = self.geom
-        l = g.length / g.elements
-        block = np.array([[-36, 3 * l, 36, 3 * l], [-3 * l, 4 * l * l, 3 * l, -l * l],
-                          [36, -3 * l, -36, -3 * l], [-3 * l, -l * l, 3 * l, 4 * l * l]]) * (
-            g.density * g.inertia / (15 * l))
         Ks = np.zeros((self.N, self.N))
-        for e in range(g.elements):
+        for e, (l, rI) in enumerate(self._element_rho_inertia()):
+            block = np.array([[-36, 3 * l, 36, 3 * l], [-3 * l, 4 * l * l, 3 * l, -l * l],
+                              [36, -3 * l, -36, -3 * l], [-3 * l, -l * l, 3 * l, 4 * l * l]]) * (rI / (15 * l))
             rows = [4 * e, 4 * e + 3, 4 * e + 4, 4 * e + 7]        # x_a, β_a, x_b, β_b
             cols = [4 * e + 1, 4 * e + 2, 4 * e + 5, 4 * e + 6]    # y_a, α_a, y_b, α_b
             Ks[np.ix_(rows, cols)] += block
@@ -203,7 +214,8 @@ class Rotor:
     def polar_inertia(self) -> float:
         """I_p of the whole rotor (kg m²): shaft and disks (the spin's inertia)."""
         g = self.geom
-        return g.density * 2 * g.inertia * g.length + sum(d.ip for _, d in self.disks)
+        shaft = g.polar_inertia if isinstance(g, SectionedShaft) else g.density * 2 * g.inertia * g.length
+        return shaft + sum(d.ip for _, d in self.disks)
 
     def dynamic_stiffness(self, s: complex, speed: float) -> np.ndarray:
         """D(s) at spin speed ``speed`` (rad/s)."""
