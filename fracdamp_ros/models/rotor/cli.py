@@ -6,6 +6,7 @@ import argparse
 import csv
 import math
 import os
+import sys
 
 import numpy as np
 
@@ -69,13 +70,33 @@ def rotor_args(p):
                    help="a rigid disk: m (kg), I_d, I_p (kg m^2); repeatable")
     p.add_argument("--no-rotary-inertia", action="store_true")
     p.add_argument("--no-gyroscopic", action="store_true")
+    p.add_argument("--rotor", default=None, metavar="FILE.yaml",
+                   help="the rotor from a rotor file (sections, materials, disks, bearings, unbalances, probes; "
+                        "docs/rotor_file.md) instead of the geometry flags")
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None, help="folder for the CSV and the plot")
+
+
+def rotor_file(a):
+    """The rotor file of ``--rotor`` (None without it); its snapped positions on stderr."""
+    if getattr(a, "rotor", None) is None:
+        return None
+    if a.bearing or a.disk or a.no_rotary_inertia or a.no_gyroscopic:
+        raise ValueError("--rotor FILE describes the whole rotor: --bearing, --disk, --no-rotary-inertia and "
+                         "--no-gyroscopic go in the file")
+    from .rotorfile import load_rotor
+    rf = load_rotor(a.rotor)
+    for line in rf.notes:
+        print(line, file=sys.stderr)
+    return rf
 
 
 def rotor_from(a):
     from ...cliargs import geometry_from
     from .physics import Rotor, RotorBearing
+    rf = rotor_file(a)
+    if rf is not None:
+        return rf.rotor
     geom = geometry_from(a)
     bearings = a.bearing or [(0, RotorBearing.isotropic(a.k, a.c, a.alpha)),
                              (geom.elements, RotorBearing.isotropic(a.k, a.c, a.alpha))]
@@ -156,11 +177,21 @@ def plot_campbell(res, path):
 
 def cmd_unbalance(a):
     from .physics import campbell, unbalance_response
-    rotor = rotor_from(a)
-    probes = a.probe or [a.node]
+    rf = rotor_file(a)
+    rotor = rf.rotor if rf is not None else rotor_from(a)
+    if a.node is None:                  # the file's unbalances (and probes)
+        if rf is None or not rf.unbalances:
+            raise ValueError("--node and --magnitude are needed (or a --rotor file with unbalances)")
+        unb = rf.unbalances
+        a.node, a.magnitude, a.phase = unb[0]
+    else:
+        if a.magnitude is None:
+            raise ValueError("--magnitude is needed with --node")
+        unb = [(a.node, a.magnitude, a.phase)]
+    probes = a.probe or ([n for _name, n, _angle in rf.probes] if rf is not None and rf.probes else None) or [a.node]
+    probes = list(dict.fromkeys(probes))
     for n in [a.node, *probes]:
         rotor.node_index(n)                             # ValueError naming a node not on the rotor
-    unb = [(a.node, a.magnitude, a.phase)]
     res = unbalance_response(rotor, unb, a.speed)
     # the critical speeds inside the range, from a Campbell diagram over it
     if res.speeds.size > 1 and res.speeds[-1] > 0:
@@ -169,6 +200,7 @@ def cmd_unbalance(a):
     else:
         crit = []
     doc = {"speeds": res.speeds.tolist(), "unbalance": {"node": a.node, "magnitude": a.magnitude, "phase": a.phase},
+           "unbalances": [{"node": n, "magnitude": me, "phase": ph} for n, me, ph in unb],
            "probes": [], "critical_speeds": crit}
     for n in probes:
         p = res.probe(n)
@@ -377,8 +409,8 @@ def register(sub):
     p.set_defaults(func=cmd_campbell)
     p = sub.add_parser("unbalance", help="steady unbalance response (Bode) of the spinning rotor")
     rotor_args(p)
-    p.add_argument("--node", type=int, required=True, help="node of the unbalance")
-    p.add_argument("--magnitude", type=finite("magnitude"), required=True, help="m e (kg m)")
+    p.add_argument("--node", type=int, default=None, help="node of the unbalance (default: the --rotor file's)")
+    p.add_argument("--magnitude", type=finite("magnitude"), default=None, help="m e (kg m)")
     p.add_argument("--phase", type=finite("phase"), default=0.0, help="rad")
     p.add_argument("--speed", type=speed_spec, required=True, metavar="A:B:N")
     p.add_argument("--probe", type=int, action="append", default=None, help="node to report; repeatable")

@@ -1,0 +1,142 @@
+"""The rotor file: a stepped, bored rotor with a disk from its geometry,
+a point mass, anisotropic bearings and a material of its own, read and
+compared with the same rotor built in ROSS 2.3.0 (modes at two speeds);
+its mistakes refused naming the entry; `fracdamp campbell|unbalance
+--rotor FILE` on the command line."""
+import json
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+from fracdamp_ros.models.rotor.rotorfile import load_rotor, read_rotor
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SHIPPED = os.path.join(ROOT, "examples", "rotors", "stepped.yaml")
+
+FILE = """
+materials:
+  mine: {E: 2.05e11, rho: 7850.0, poisson: 0.29}
+shear: true
+sections:
+  - {length: 0.1, od: 0.05, material: mine, elements: 2}
+  - {length: 0.6, od: 0.08, id: 0.03, material: mine, elements: 6}
+  - {length: 0.2, od: 0.05, material: mine, elements: 2}
+disks:
+  - {position: 0.4, width: 0.05, od: 0.35, id: 0.08, material: mine}
+masses:
+  - {node: 9, m: 2.5}
+bearings:
+  - {name: a, position: 0.05, k: 2.0e7, c: 3000.0, alpha: 1.0}
+  - {name: b, position: 0.8, kxx: 2.0e7, kyy: 3.0e7, cxx: 3000.0, cyy: 4000.0, alpha_x: 1.0}
+unbalances:
+  - {position: 0.41, magnitude: 1.0e-4, phase: 0.5}
+"""
+
+
+def _write(tmp_path, text, name="rotor.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+def test_the_file_is_the_rotor_it_describes(tmp_path):
+    import yaml
+    rf = load_rotor(_write(tmp_path, FILE))
+    r = rf.rotor
+    assert r.n_nodes == 11 and r.geom.length == pytest.approx(0.9) and r.geom.shear
+    x = r.geom.nodes_x
+    assert [n for n, _ in r.bearings] == [1, 9] and x[1] == pytest.approx(0.05) and x[9] == pytest.approx(0.8)
+    (n_disk, disk), (n_mass, mass) = r.disks
+    m = 7850.0 * np.pi * 0.05 * (0.35 ** 2 - 0.08 ** 2) / 4          # a ring of steel 50 mm wide
+    assert (n_disk, n_mass) == (5, 9) and disk.m == pytest.approx(m, rel=1e-12) and mass.m == 2.5
+    assert disk.ip == pytest.approx(m * (0.35 ** 2 + 0.08 ** 2) / 8, rel=1e-12)
+    b = r.bearings[1][1]
+    assert (b.kxx, b.kyy, b.cxx, b.cyy) == (2e7, 3e7, 3000.0, 4000.0)
+    assert rf.unbalances == [(5, 1e-4, 0.5)] and any("0.41 m at node 5" in n for n in rf.notes)
+    # the same dictionary read directly: the same matrices
+    again = read_rotor(yaml.safe_load(FILE)).rotor
+    np.testing.assert_array_equal(again.M, r.M)
+
+
+@pytest.mark.xdist_group("ross")
+def test_the_file_rotor_equals_ross(tmp_path):
+    rs = pytest.importorskip("ross")
+    r = load_rotor(_write(tmp_path, FILE)).rotor
+    mat = rs.Material(name="mine_t", rho=7850.0, E=2.05e11, Poisson=0.29)
+    els = [rs.ShaftElement(L / n, idl=i_d, odl=od, material=mat, shear_effects=True, rotary_inertia=True,
+                           gyroscopic=True) for L, od, i_d, n in ((0.1, 0.05, 0.0, 2), (0.6, 0.08, 0.03, 6),
+                                                                  (0.2, 0.05, 0.0, 2)) for _ in range(n)]
+    disks = [rs.DiskElement.from_geometry(n=5, material=mat, width=0.05, i_d=0.08, o_d=0.35),
+             rs.DiskElement(n=9, m=2.5, Id=0.0, Ip=0.0)]
+    bearings = [rs.BearingElement(n=1, kxx=2e7, cxx=3000.0), rs.BearingElement(n=9, kxx=2e7, kyy=3e7, cxx=3000.0,
+                                                                               cyy=4000.0)]
+    ross_rotor = rs.Rotor(els, disks, bearings)
+    for speed in (0.0, 1000.0):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            modal = ross_rotor.run_modal(speed, num_modes=60, sparse=False)
+        whirl = np.asarray(modal.whirl_direction())
+        lateral = [i for i, w in enumerate(whirl) if w != "None"][:6]
+        ms = r.modes(speed, 6)
+        np.testing.assert_allclose(ms.omega, modal.wd[lateral], rtol=1e-6)
+        np.testing.assert_allclose(ms.log_dec, modal.log_dec[lateral], rtol=0, atol=1e-4)
+
+
+@pytest.mark.parametrize("change, message", [
+    (("od: 0.08, id: 0.03", "od: 0.03, id: 0.03"), r"sections\[1\].*inner diameter"),
+    (("material: mine, elements: 6", "material: unobtainium, elements: 6"), r"sections\[1\].*unobtainium"),
+    (("position: 0.8, kxx", "position: 1.8, kxx"), r"bearings\[1\].*off the shaft"),
+    (("{name: a, position: 0.05, k: 2.0e7", "{name: a, position: 0.05, k: 2.0e7, kxx: 1.0"),
+     r"bearings\[0\].*not both"),
+    (("masses:", "mases:"), r"unknown key.*mases"),
+    (("{node: 9, m: 2.5}", "{node: 11, m: 2.5}"), r"masses\[0\].*node must be"),
+    (("magnitude: 1.0e-4", "magnitude: lots"), r"unbalances\[0\].*must be a number"),
+    (("shear: true", "shear: maybe"), r"shear must be true or false"),
+    (("sections:\n", "sections: []\nx:\n"), r"unknown key"),
+])
+def test_a_mistake_is_named(tmp_path, change, message):
+    with pytest.raises(ValueError, match=message):
+        load_rotor(_write(tmp_path, FILE.replace(*change)))
+
+
+def test_a_file_that_is_not_a_rotor_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="not YAML"):
+        load_rotor(_write(tmp_path, "sections: [\n"))
+    with pytest.raises(ValueError, match="expected a mapping"):
+        load_rotor(_write(tmp_path, "- 1\n- 2\n"))
+    with pytest.raises(ValueError, match="No such file"):
+        load_rotor(str(tmp_path / "missing.yaml"))
+
+
+def _fracdamp(*args):
+    return subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", *args], capture_output=True, text=True,
+                          timeout=300, cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT})
+
+
+def test_campbell_and_unbalance_of_a_rotor_file(tmp_path):
+    """The shipped example through the CLI: its Campbell diagram as JSON
+    equals the library's on the file's rotor, and the unbalance response
+    takes the file's unbalance and probe."""
+    from fracdamp_ros.models.rotor.physics import campbell
+    r = _fracdamp("campbell", "--rotor", SHIPPED, "--speed", "0:1500:4", "--modes", "4", "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    ref = campbell(load_rotor(SHIPPED).rotor, np.linspace(0, 1500, 4), 4)
+    assert doc["speeds"] == ref.speeds.tolist() and doc["complete"]
+    np.testing.assert_allclose([[m["omega"] for m in ms] for ms in doc["modes"]],
+                               [[m.omega for m in ms.modes] for ms in ref.modes], rtol=1e-9)
+    assert {"omega", "log_dec", "whirl", "pole", "residual"} <= set(doc["modes"][0][0])
+    r = _fracdamp("unbalance", "--rotor", SHIPPED, "--speed", "100:1500:30", "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["unbalances"] == [{"node": 6, "magnitude": 2e-4, "phase": 0.0}]
+    assert [p["node"] for p in doc["probes"]] == [6]
+    bad = _write(tmp_path, FILE.replace("od: 0.08, id: 0.03", "od: 0.03, id: 0.03"))
+    r = _fracdamp("campbell", "--rotor", bad)
+    assert r.returncode == 2 and "sections[1]" in r.stderr and "Traceback" not in r.stderr
+    r = _fracdamp("campbell", "--rotor", SHIPPED, "--disk", "3:1:0.1:0.2")
+    assert r.returncode == 2 and "--rotor FILE describes the whole rotor" in r.stderr
