@@ -400,8 +400,40 @@ def plot_rotor_run(rotor, unbalances, run, probes, path):
     return path
 
 
+def _fractional_spec(text):
+    tag, sep, alpha = text.rpartition(":")
+    try:
+        return tag, float(alpha)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected TAG:ALPHA, got {text!r}") from None
+
+
+def cmd_rotor_import(a):
+    from .ross_file import import_ross, write_rotor_file
+    from .rotorfile import read_rotor
+    doc = import_ross(a.source, dict(a.fractional))
+    rf = read_rotor(doc, f"{a.source} as a rotor file")      # it must make a rotor before it is written
+    write_rotor_file(doc, a.out, os.path.basename(a.source))
+    r = rf.rotor
+    summary = {"out": a.out, "nodes": r.n_nodes, "elements": r.geom.elements, "disks": len(r.disks),
+               "bearings": len(r.bearings), "speed_dependent": r.speed_dependent}
+    if a.json:
+        return summary
+    return (f"wrote {a.out}: {r.geom.elements} elements, {r.n_nodes} nodes, {len(r.disks)} disks, "
+            f"{len(r.bearings)} bearings and seals" + (" (speed-dependent)" if r.speed_dependent else ""))
+
+
 def register(sub):
     from ...cliargs import finite
+    p = sub.add_parser("rotor", help="rotor files: import a ROSS rotor")
+    verbs = p.add_subparsers(dest="verb", required=True)
+    q = verbs.add_parser("import", help="a ROSS 2.3.0 Rotor.save TOML as a rotor file")
+    q.add_argument("source", metavar="IN.toml")
+    q.add_argument("--out", required=True, metavar="OUT.yaml")
+    q.add_argument("--fractional", action="append", type=_fractional_spec, default=[], metavar="TAG:ALPHA",
+                   help="make the direct dampers of the ROSS bearing TAG fractional of order ALPHA; repeatable")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_rotor_import)
     p = sub.add_parser("campbell", help="Campbell diagram, critical speeds and stability of the spinning rotor")
     rotor_args(p)
     p.add_argument("--speed", type=speed_spec, default=speed_spec("0:1000:21"), metavar="A:B:N")

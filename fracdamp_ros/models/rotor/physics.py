@@ -101,6 +101,79 @@ class RotorBearing:
         return np.array([[d(self.cxx, self.alpha_x), self.cxy], [self.cyx, d(self.cyy, self.alpha_y)]], complex)
 
 
+_COEFFS = ("kxx", "kyy", "kxy", "kyx", "cxx", "cyy", "cxy", "cyx")
+
+
+def _interpolant(speeds, values):
+    """A coefficient against speed as ROSS 2.3.0 interpolates it: scipy's
+    smoothing cubic spline (``UnivariateSpline``, its defaults) from four
+    points, linear or quadratic through two or three, a constant from one;
+    extrapolated beyond the table."""
+    from scipy import interpolate
+    if len(values) == 1:
+        v = float(values[0])
+        return lambda w: v
+    if len(values) > 3:
+        f = interpolate.UnivariateSpline(speeds, values)
+    else:
+        f = interpolate.interp1d(speeds, values, kind=len(values) - 1, fill_value="extrapolate")
+    return lambda w: float(f(w))
+
+
+@dataclass(frozen=True)
+class TabulatedBearing:
+    """A bearing or seal whose coefficients depend on the running speed:
+    ``speeds`` (rad/s, increasing) and for each coefficient of
+    :class:`RotorBearing` (kxx, kyy, kxy, kyx in N/m; cxx, cyy, cxy, cyx)
+    one value per speed (or one value: constant), interpolated as ROSS does
+    (:func:`_interpolant`).  The direct dampers are fractional of order
+    ``alpha_x``, ``alpha_y`` (1: viscous, as a ROSS bearing).  ``at(Ω)`` is
+    the bearing at one speed; the rotor evaluates it at each speed of a
+    Campbell diagram or an unbalance response.  Values from a table are
+    taken as given (a seal's direct stiffness or damping may be negative)."""
+
+    speeds: tuple
+    kxx: tuple
+    kyy: tuple | None = None
+    kxy: tuple = (0.0,)
+    kyx: tuple = (0.0,)
+    cxx: tuple = (0.0,)
+    cyy: tuple | None = None
+    cxy: tuple = (0.0,)
+    cyx: tuple = (0.0,)
+    alpha_x: float = 1.0
+    alpha_y: float | None = None
+
+    def __post_init__(self):
+        sp = tuple(check_number("bearing speeds", w, nonnegative=True) for w in self.speeds)
+        if not sp or any(b <= a for a, b in zip(sp, sp[1:])):
+            raise ValueError(f"bearing speeds must be increasing, got {list(self.speeds)}")
+        object.__setattr__(self, "speeds", sp)
+        for y, x in (("kyy", "kxx"), ("cyy", "cxx"), ("alpha_y", "alpha_x")):
+            if getattr(self, y) is None:
+                object.__setattr__(self, y, getattr(self, x))
+        fns = {}
+        for name in _COEFFS:
+            v = getattr(self, name)
+            v = tuple(check_number(f"bearing {name}", x) for x in (v if isinstance(v, (list, tuple)) else [v]))
+            if len(v) not in (1, len(sp)):
+                raise ValueError(f"bearing {name}: {len(v)} values for {len(sp)} speeds")
+            object.__setattr__(self, name, v)
+            fns[name] = _interpolant(sp, v)
+        for name in ("alpha_x", "alpha_y"):
+            object.__setattr__(self, name, check_alpha(getattr(self, name)))
+        object.__setattr__(self, "_fns", fns)
+
+    def at(self, speed: float) -> RotorBearing:
+        """The bearing at running speed ``speed`` (rad/s)."""
+        b = object.__new__(RotorBearing)            # tabulated values as given (no sign checks)
+        for name, f in self._fns.items():
+            object.__setattr__(b, name, f(speed))
+        object.__setattr__(b, "alpha_x", self.alpha_x)
+        object.__setattr__(b, "alpha_y", self.alpha_y)
+        return b
+
+
 def _rotary_inertia(geom: ShaftGeometry) -> np.ndarray:
     """The planar element's rotary inertia ρI/(30L) [...] in (w, θ)."""
     l = geom.length / geom.elements
@@ -161,6 +234,20 @@ class Rotor:
         self.M_inv = np.linalg.inv(M)       # the linearised systems' starts (M is positive definite)
         # each bearing's (x, y) block of D, indexed once (D is built twice per Newton step)
         self._bearing_xy = [np.ix_(*(2 * [np.array(self.node_dofs(n)[:2])])) for n, _ in self.bearings]
+        tables = [b for _n, b in self.bearings if isinstance(b, TabulatedBearing)]
+        self.speed_dependent = bool(tables)
+        self._basis_speed = min(b.speeds[0] for b in tables) if tables else 0.0
+        self._at = (None, None)
+
+    def bearings_at(self, speed: float) -> list:
+        """(node, RotorBearing) of each bearing at running speed ``speed``
+        (a speed-dependent one evaluated there; the last speed's kept)."""
+        if not self.speed_dependent:
+            return self.bearings
+        if self._at[0] != speed:
+            self._at = (speed, [(n, b.at(speed) if isinstance(b, TabulatedBearing) else b)
+                                for n, b in self.bearings])
+        return self._at[1]
 
     def _elements(self):
         """Each element's planar (K, M, Nr): of the sections (``sections``),
@@ -220,14 +307,14 @@ class Rotor:
     def dynamic_stiffness(self, s: complex, speed: float) -> np.ndarray:
         """D(s) at spin speed ``speed`` (rad/s)."""
         D = (s * s) * self.M + s * speed * self.G + self.K + 0j
-        for idx, (_n, b) in zip(self._bearing_xy, self.bearings):
+        for idx, (_n, b) in zip(self._bearing_xy, self.bearings_at(speed)):
             D[idx] += b.stiffness(s)
         return D
 
     def dynamic_stiffness_derivative(self, s: complex, speed: float) -> np.ndarray:
         """dD/ds."""
         D = 2 * s * self.M + speed * self.G + 0j
-        for idx, (_n, b) in zip(self._bearing_xy, self.bearings):
+        for idx, (_n, b) in zip(self._bearing_xy, self.bearings_at(speed)):
             D[idx] += b.stiffness_derivative(s)
         return D
 
@@ -237,7 +324,7 @@ class Rotor:
         dampers in C, each direct fractional damper on its DOF."""
         C, K = float(speed) * self.G, self.K.copy()
         frac = []
-        for n, b in self.bearings:
+        for n, b in self.bearings_at(speed):
             x, y, _a, _b = self.node_dofs(n)
             K[x, x] += b.kxx
             K[y, y] += b.kyy
@@ -252,16 +339,17 @@ class Rotor:
     def pole_basis(self) -> ModalBasis:
         """The complete search's basis (speed-independent: M, K and the dampers' DOFs), made once."""
         if getattr(self, "_pole_basis", None) is None:
-            self._pole_basis = ModalBasis(self.system(0.0))
+            self._pole_basis = ModalBasis(self.system(self._basis_speed))
         return self._pole_basis
 
-    def linearised(self, omega: float):
+    def linearised(self, omega: float, speed: float | None = None):
         """(C, K) of the viscous system whose bearings have the fractional
         ones' dynamic stiffness at the frequency ``omega`` (rad/s): k + c
-        (iω)^α = (k + c ω^α cos(απ/2)) + i ω (c ω^(α−1) sin(απ/2))."""
+        (iω)^α = (k + c ω^α cos(απ/2)) + i ω (c ω^(α−1) sin(απ/2)); a
+        speed-dependent bearing taken at ``speed`` (default ``omega``)."""
         C, K = np.zeros((self.N, self.N)), self.K.copy()
         w = max(float(omega), 1e-9)
-        for idx, (_n, b) in zip(self._bearing_xy, self.bearings):
+        for idx, (_n, b) in zip(self._bearing_xy, self.bearings_at(omega if speed is None else speed)):
             kc = []
             for k, c, a in ((b.kxx, b.cxx, b.alpha_x), (b.kyy, b.cyy, b.alpha_y)):
                 kc.append((k + c * w ** a * math.cos(a * math.pi / 2), c * w ** (a - 1) * math.sin(a * math.pi / 2)))

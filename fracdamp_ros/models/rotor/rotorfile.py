@@ -34,11 +34,11 @@ import math
 
 import numpy as np
 
-from .physics import Disk, Rotor, RotorBearing
+from .physics import Disk, Rotor, RotorBearing, TabulatedBearing
 from .sections import MATERIALS, Material, Section, SectionedShaft
 
 _BEARING_KEYS = {"name", "position", "node", "k", "c", "alpha", "kxx", "kyy", "cxx", "cyy", "alpha_x", "alpha_y",
-                 "kxy", "kyx", "cxy", "cyx"}
+                 "kxy", "kyx", "cxy", "cyx", "speeds"}
 _TOP = {"materials", "shear", "rotary_inertia", "gyroscopic", "sections", "disks", "masses", "bearings",
         "unbalances", "probes"}
 
@@ -98,9 +98,14 @@ def _materials(doc: dict, where: str) -> dict:
     mats = dict(MATERIALS)
     for name, m in (doc.get("materials") or {}).items():
         w = f"{where}: materials.{name}"
-        _only(m, {"E", "rho", "poisson"}, w)
+        _only(m, {"E", "rho", "poisson", "G"}, w)
+        if "G" in m and "poisson" in m:
+            raise ValueError(f"{w}: give poisson or G, not both")
         try:
-            mats[name] = Material(name, _num(m, "E", w), _num(m, "rho", w), _num(m, "poisson", w, 0.3))
+            if "G" in m:
+                mats[name] = Material.from_shear_modulus(name, _num(m, "E", w), _num(m, "rho", w), _num(m, "G", w))
+            else:
+                mats[name] = Material(name, _num(m, "E", w), _num(m, "rho", w), _num(m, "poisson", w, 0.3))
         except ValueError as e:
             raise ValueError(f"{w}: {e}") from None
     return mats
@@ -113,8 +118,30 @@ def _material(mats: dict, entry: dict, where: str) -> Material:
     return mats[name]
 
 
-def _bearing(b: dict, where: str) -> RotorBearing:
+def _table(b: dict, where: str) -> TabulatedBearing:
+    """A bearing whose coefficients are tables over ``speeds`` (rad/s)."""
+    def values(key, default=None):
+        v = b.get(key, default)
+        if v is None:
+            return None
+        items = v if isinstance(v, list) else [v]
+        return tuple(_num({key: x}, key, where) for x in items)
+    iso = {"k", "c", "alpha"} & set(b)
+    if iso:
+        raise ValueError(f"{where}: with speeds, give the coefficients per direction (kxx, cxx, ...)")
+    try:
+        return TabulatedBearing(values("speeds"), values("kxx"), values("kyy"), values("kxy", 0.0),
+                                values("kyx", 0.0), values("cxx", 0.0), values("cyy"), values("cxy", 0.0),
+                                values("cyx", 0.0), _num(b, "alpha_x", where, 1.0),
+                                _num(b, "alpha_y", where, b.get("alpha_x", 1.0)))
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+
+
+def _bearing(b: dict, where: str):
     _only(b, _BEARING_KEYS, where)
+    if "speeds" in b:
+        return _table(b, where)
     iso = {"k", "c", "alpha"} & set(b)
     per = {"kxx", "kyy", "cxx", "cyy", "alpha_x", "alpha_y"} & set(b)
     if iso and per:
@@ -161,13 +188,22 @@ def read_rotor(doc: dict, where: str = "rotor file") -> RotorFile:
     sections = []
     for i, s in enumerate(_list(doc, "sections", where)):
         w = f"{where}: sections[{i}]"
-        _only(s, {"length", "od", "id", "material", "elements"}, w)
+        _only(s, {"length", "od", "id", "material", "elements", "layers"}, w)
         n = s.get("elements", 1)
+        layers = s.get("layers")
+        if layers is not None and ({"od", "id", "material"} & set(s) or not isinstance(layers, list) or not layers):
+            raise ValueError(f"{w}: layers is a list of {{od, id, material}}, and then od, id, material go in it")
         try:
-            sections.append(Section(_num(s, "length", w), _num(s, "od", w), _num(s, "id", w, 0.0),
-                                    _material(mats, s, w), n))
+            parts = []
+            for j, layer in enumerate(layers or [s]):
+                lw = f"{w}.layers[{j}]" if layers else w
+                if layers:
+                    _only(layer, {"od", "id", "material"}, lw)
+                parts.append(Section(_num(s, "length", w), _num(layer, "od", lw), _num(layer, "id", lw, 0.0),
+                                     _material(mats, layer, lw), n))
         except ValueError as e:
             raise ValueError(str(e) if str(e).startswith(w) else f"{w}: {e}") from None
+        sections.append(tuple(parts) if layers else parts[0])
     if not sections:
         raise ValueError(f"{where}: sections: at least one is needed")
     flags = {}

@@ -51,6 +51,12 @@ class Material:
     def G(self) -> float:
         return self.E / (2 * (1 + self.poisson))
 
+    @classmethod
+    def from_shear_modulus(cls, name: str, E: float, rho: float, G: float) -> Material:
+        """A material given E and G (ROSS's ``G_s``): ν = E/(2G) − 1."""
+        G = check_number(f"material {name} G", G, positive=True)
+        return cls(name, E, rho, E / (2 * G) - 1)
+
 
 # A small library; a rotor file adds its own by name.
 MATERIALS = {
@@ -116,35 +122,44 @@ def _planar(le, EI, rA, rI, phi):
 
 class SectionedShaft:
     """A shaft of :class:`Section` s, left to right, as the rotor assembles
-    it: its nodes, and each element's matrices (``shear``: Timoshenko)."""
+    it: its nodes, and each element's matrices (``shear``: Timoshenko).  An
+    item may be a tuple of sections of one length and element count: coaxial
+    layers (a sleeve on a shaft, as ROSS's elements on one node), whose
+    matrices add."""
 
     def __init__(self, sections, shear: bool = True):
-        self.sections = tuple(sections)
+        self.sections = tuple(tuple(s) if isinstance(s, (tuple, list)) else (s,) for s in sections)
         if not self.sections:
             raise ValueError("a shaft needs at least one section")
+        for layers in self.sections:
+            if not layers or len({(s.length, s.elements) for s in layers}) != 1:
+                raise ValueError("coaxial layers need one length and one element count")
         self.shear = bool(shear)
-        self.per_element = [s for s in self.sections for _ in range(s.elements)]
+        self.per_element = [layers for layers in self.sections for _ in range(layers[0].elements)]
         self.elements = len(self.per_element)
-        lengths = np.array([s.length / s.elements for s in self.per_element])
+        lengths = np.array([layers[0].length / layers[0].elements for layers in self.per_element])
         self.nodes_x = np.concatenate(([0.0], np.cumsum(lengths)))
         self.length = float(self.nodes_x[-1])
-        self.diameter = max(s.od for s in self.sections)          # for drawing
+        self.diameter = max(s.od for layers in self.sections for s in layers)          # for drawing
 
     def element_length(self, e: int) -> float:
-        s = self.per_element[e]
+        s = self.per_element[e][0]
         return s.length / s.elements
 
     def element(self, e: int):
-        """(K, M, Nr) of element ``e``."""
-        s, le = self.per_element[e], self.element_length(e)
-        E, rho = s.material.E, s.material.rho
-        phi = 12 * E * s.inertia / (s.material.G * s.kappa() * s.area * le * le) if self.shear else 0.0
-        return _planar(le, E * s.inertia, rho * s.area, rho * s.inertia, phi)
+        """(K, M, Nr) of element ``e`` (its layers' summed)."""
+        le = self.element_length(e)
+        out = None
+        for s in self.per_element[e]:
+            E, rho = s.material.E, s.material.rho
+            phi = 12 * E * s.inertia / (s.material.G * s.kappa() * s.area * le * le) if self.shear else 0.0
+            mats = _planar(le, E * s.inertia, rho * s.area, rho * s.inertia, phi)
+            out = mats if out is None else tuple(a + b for a, b in zip(out, mats))
+        return out
 
     def rho_inertia(self, e: int) -> float:
         """ρ I of element ``e`` (kg m): its diametral inertia per length."""
-        s = self.per_element[e]
-        return s.material.rho * s.inertia
+        return sum(s.material.rho * s.inertia for s in self.per_element[e])
 
     @property
     def polar_inertia(self) -> float:
@@ -153,4 +168,4 @@ class SectionedShaft:
 
     @property
     def mass(self) -> float:
-        return sum(s.material.rho * s.area * s.length for s in self.sections)
+        return sum(s.material.rho * s.area * s.length for layers in self.sections for s in layers)

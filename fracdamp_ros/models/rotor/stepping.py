@@ -200,6 +200,9 @@ class RotorPlant:
             raise ValueError(f"band must be positive (rad/s), got {band!r}")
         self.band = float(band)
         self.dt = float(dt)
+        if rotor.speed_dependent:
+            raise ValueError("bearings whose coefficients depend on the speed are not stepped in time yet "
+                             "(campbell and unbalance take them)")
         N = rotor.N
         dofs, k, c, alpha = [], [], [], []
         K, C0 = rotor.K.copy(), np.zeros((N, N))

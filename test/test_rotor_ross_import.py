@@ -1,0 +1,106 @@
+"""ROSS's rotors brought in: `fracdamp rotor import` of ROSS 2.3.0's own
+files (its compressor example: 91 Timoshenko elements, sleeves as coaxial
+layers, 7 disks, 2 bearings and 12 seals whose coefficients depend on the
+speed; and `rotor_example()` as ROSS's `Rotor.save` writes it) gives a
+rotor file whose first 8 modes equal ROSS's at four speeds (damped
+frequency 1e-6 relative, log decrement 1e-4, whirl identical; at rest
+ROSS's tie-break against our "planar")."""
+import json
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+from fracdamp_ros.models.rotor.ross_file import ross_to_rotor_file
+from fracdamp_ros.models.rotor.rotorfile import load_rotor
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+pytestmark = pytest.mark.xdist_group("ross")
+
+
+@pytest.fixture(scope="module")
+def rs():
+    return pytest.importorskip("ross")
+
+
+def _import(src, out, *extra):
+    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "import", str(src), "--out", str(out),
+                        "--json", *extra], capture_output=True, text=True, timeout=300, cwd=ROOT,
+                       env={**os.environ, "PYTHONPATH": ROOT})
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def _same_modes(ours, ross_rotor, speeds, n=8):
+    for speed in speeds:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            modal = ross_rotor.run_modal(speed, num_modes=2 * n + 60, sparse=False)
+        whirl = np.asarray(modal.whirl_direction())
+        lateral = [i for i, w in enumerate(whirl) if w != "None"][:n]
+        ms = ours.modes(speed, n)
+        assert ms.complete, speed
+        np.testing.assert_allclose(ms.omega, modal.wd[lateral], rtol=1e-6, err_msg=f"{speed} rad/s")
+        np.testing.assert_allclose(ms.log_dec, modal.log_dec[lateral], rtol=0, atol=1e-4, err_msg=f"{speed} rad/s")
+        theirs = [_whirl(modal.shapes[i]) for i in lateral]
+        # at rest a plane mode is "planar" here (ROSS labels it by a tie-break)
+        assert all(o == t or (speed == 0 and o == "planar") for o, t in zip(ms.whirl, theirs)), (speed, ms.whirl)
+
+
+def _whirl(shape):
+    """ROSS's whirl of a mode (every node's orbit forward, backward, or
+    mixed), from the nodes that move: ROSS also counts a node the mode
+    leaves at rest (a mid-span node of an antisymmetric mode, 1e-10 of the
+    largest orbit), whose orbit is noise, and calls such a mode mixed."""
+    size = np.array([o.major_axis for o in shape.orbits])
+    kappa = np.array([o.kappa for o in shape.orbits])[size > 1e-6 * size.max()]
+    return "forward" if np.all(kappa > 0) else "backward" if np.all(kappa <= 0) else "mixed"
+
+
+def test_the_compressor_example_equals_ross(rs, tmp_path):
+    src = os.path.join(os.path.dirname(rs.__file__), "tests", "data", "compressor_example.toml")
+    out = tmp_path / "compressor.yaml"
+    summary = _import(src, out)
+    assert summary["bearings"] == 14 and summary["speed_dependent"] and summary["disks"] == 7
+    rf = load_rotor(str(out))
+    _same_modes(rf.rotor, rs.compressor_example(), (0.0, 300.0, 600.0, 1000.0))
+
+
+def test_a_rotor_ross_saves_equals_ross(rs, tmp_path):
+    ross_rotor = rs.rotor_example()
+    src = tmp_path / "example.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ross_rotor.save(src)
+    out = tmp_path / "example.yaml"
+    _import(src, out)
+    _same_modes(load_rotor(str(out)).rotor, ross_rotor, (0.0, 250.0, 500.0, 1000.0))
+
+
+def test_a_ross_bearing_made_fractional(rs, tmp_path):
+    """--fractional TAG:ALPHA: that bearing's direct dampers of order α
+    (its c then in N s^α/m); the others as ROSS gave them."""
+    src = tmp_path / "example.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rs.rotor_example().save(src)
+    tags = [k.split("_", 1)[1] for k in open(src).read().split("\n") if k.startswith('["BearingElement_')]
+    tag = tags[0].rstrip('"]')
+    _import(src, tmp_path / "f.yaml", "--fractional", f"{tag}:0.5")
+    r = load_rotor(str(tmp_path / "f.yaml")).rotor
+    alphas = sorted(b.alpha_x for _n, b in r.bearings)
+    assert alphas[0] == 0.5 and alphas[-1] == 1.0
+
+
+def test_what_is_not_handled_is_refused_by_name():
+    shaft = {"L": 0.1, "idl": 0.0, "odl": 0.05, "idr": 0.0, "odr": 0.04, "n": 0, "shear_effects": True,
+             "material": {"name": "s", "E": 2e11, "rho": 7800.0, "G_s": 8e10}}
+    with pytest.raises(ValueError, match="conical"):
+        ross_to_rotor_file({"ShaftElement_a": shaft})
+    with pytest.raises(ValueError, match="not handled.*MagneticBearingElement"):
+        ross_to_rotor_file({"ShaftElement_a": {**shaft, "odr": 0.05}, "MagneticBearingElement_m": {"n": 0}})
+    with pytest.raises(ValueError, match="no bearing named"):
+        ross_to_rotor_file({"ShaftElement_a": {**shaft, "odr": 0.05}}, fractional={"nope": 0.5})
