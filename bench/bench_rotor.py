@@ -5,6 +5,8 @@ response over 200 speeds, on the same rotor (two disks, viscous bearings,
 ROSS cannot take).  Writes bench/results_rotor.json.
 
     python bench/bench_rotor.py [--elements 24] [--repeats 3]
+    python bench/bench_rotor.py --compressor     ROSS's compressor_example(), imported
+                                                 (bench/results_rotor_compressor.json)
 """
 from __future__ import annotations
 
@@ -42,11 +44,56 @@ def _median_fresh(make, run, repeats):
     return statistics.median(ts)
 
 
+def compressor(repeats: int) -> dict:
+    """The Campbell diagram (50 speeds, 8 lateral modes) of ROSS's
+    compressor_example() (91 Timoshenko elements, 12 speed-dependent seals):
+    ours on the rotor file `fracdamp rotor import` makes of ROSS's TOML,
+    against ROSS's run_campbell, a fresh rotor each repeat (neither's
+    making timed), and how far apart their frequencies are."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        import ross as rs
+    from threadpoolctl import threadpool_limits
+
+    from fracdamp_ros.models.rotor.ross_file import import_ross
+    from fracdamp_ros.models.rotor.rotorfile import read_rotor
+    src = os.path.join(os.path.dirname(rs.__file__), "tests", "data", "compressor_example.toml")
+    doc = import_ross(src)
+    speeds = np.linspace(0.0, 1500.0, 50)
+    got = {}
+
+    def ours(r):
+        got["campbell"] = campbell(r, speeds, 8)
+
+    t_ours = _median_fresh(lambda: read_rotor(doc).rotor, ours, repeats)
+    ross_t = {}
+    for threads in (None, 1):
+        with threadpool_limits(limits=threads, user_api="blas"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ross_t[threads] = _median_fresh(rs.compressor_example,
+                                            lambda rr: got.__setitem__("ross", rr.run_campbell(speeds, frequencies=24)),
+                                            repeats)
+    t_ross = min(ross_t.values())
+    ours_w = np.array([[m.omega for m in ms.modes] for ms in got["campbell"].modes])
+    return {**provenance(), "rotor": "ross.compressor_example() imported (fracdamp rotor import)", "repeats": repeats,
+            "speeds": 50, "modes": 8, "ours_s": t_ours, "ross_s": t_ross, "ross_s_default_blas": ross_t[None],
+            "ross_s_one_blas_thread": ross_t[1], "ross_over_ours": t_ross / t_ours,
+            "complete": got["campbell"].complete, "ours_first_frequency_range_rad_s": [float(ours_w[:, 0].min()),
+                                                                                      float(ours_w[:, 0].max())]}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--elements", type=int, default=24)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--compressor", action="store_true", help="ROSS's compressor example only")
     a = ap.parse_args()
+    if a.compressor:
+        res = compressor(a.repeats)
+        print(json.dumps(res, indent=1))
+        with open(OUT.replace(".json", "_compressor.json"), "w") as f:
+            json.dump(res, f, indent=1)
+        return
     ne = a.elements
     disks = [(ne // 3, 10.0, 0.05, 0.1), (2 * ne // 3, 15.0, 0.08, 0.16)]
     geom = ShaftGeometry(length=L, diameter=D, youngs_modulus=E, density=RHO, elements=ne)

@@ -135,8 +135,41 @@ def test_campbell_and_unbalance_of_a_rotor_file(tmp_path):
     doc = json.loads(r.stdout)
     assert doc["unbalances"] == [{"node": 6, "magnitude": 2e-4, "phase": 0.0}]
     assert [p["node"] for p in doc["probes"]] == [6]
+    r = _fracdamp("simulate", "--model", "rotor", "--rotor", SHIPPED, "--speed", "300", "--t-end", "0.1",
+                  "--steps", "100", "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert [p["node"] for p in doc["probes"]] == [6] and len(doc["t"]) == 101 and max(map(abs, doc["probes"][0]["x"])) > 0
     bad = _write(tmp_path, FILE.replace("od: 0.08, id: 0.03", "od: 0.03, id: 0.03"))
     r = _fracdamp("campbell", "--rotor", bad)
     assert r.returncode == 2 and "sections[1]" in r.stderr and "Traceback" not in r.stderr
     r = _fracdamp("campbell", "--rotor", SHIPPED, "--disk", "3:1:0.1:0.2")
     assert r.returncode == 2 and "--rotor FILE describes the whole rotor" in r.stderr
+
+
+def test_the_shipped_stepped_rotor_its_poles_and_its_orbit():
+    """examples/rotors/stepped.yaml (stepped and bored, Timoshenko, a disk
+    from its geometry, fractional bearings α = 0.5): each reported pole is a
+    root of the full dynamic stiffness (σ_min(D(s)) a hundredth of its value
+    1e-6 away at least), and from rest at 300 rad/s the orbit at the probe
+    settles to the frequency-domain unbalance response within 2e-3 of its
+    amplitude (α = 0.5 leaves a t^(-1.5) tail: 6 s of run)."""
+    from fracdamp_ros.models.rotor.physics import unbalance_response
+    from fracdamp_ros.models.rotor.stepping import RotorPlant
+    rf = load_rotor(SHIPPED)
+    r, speed = rf.rotor, 300.0
+    smin = lambda s: np.linalg.svd(r.dynamic_stiffness(s, speed), compute_uv=False)[-1]  # noqa: E731
+    ms = r.modes(speed, 6)
+    assert ms.complete
+    for m in ms.modes:
+        assert smin(m.pole) <= 1e-2 * smin(m.pole * (1 + 1e-6)), m
+    _name, node, _angle = rf.probes[0]
+    run = RotorPlant(r, rf.unbalances, speed, dt=1e-3).run(6.0, probes=[node])
+    x, y = run.probes[node]
+    q = unbalance_response(r, rf.unbalances, [speed]).response[0]
+    X, Y = q[4 * node], q[4 * node + 1]
+    amp = max(abs(X), abs(Y))
+    last = run.t > 5.0
+    assert np.max(np.abs(x[last] - np.real(X * np.exp(1j * speed * run.t[last])))) < 2e-3 * amp
+    assert np.max(np.abs(y[last] - np.real(Y * np.exp(1j * speed * run.t[last])))) < 2e-3 * amp
+    assert np.max(np.abs(x[last])) > 0.5 * amp

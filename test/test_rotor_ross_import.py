@@ -77,7 +77,12 @@ def test_a_rotor_ross_saves_equals_ross(rs, tmp_path):
         ross_rotor.save(src)
     out = tmp_path / "example.yaml"
     _import(src, out)
-    _same_modes(load_rotor(str(out)).rotor, ross_rotor, (0.0, 250.0, 500.0, 1000.0))
+    rotor = load_rotor(str(out)).rotor
+    _same_modes(rotor, ross_rotor, (0.0, 250.0, 500.0, 1000.0))
+    # its bearings have no damping: poles on the axis to roundoff (1e-33 s), which is no instability
+    from fracdamp_ros.models.rotor.physics import campbell
+    res = campbell(rotor, np.linspace(0.0, 1000.0, 5), 4)
+    assert res.instability_speed is None and max(abs(m.log_dec) for ms in res.modes for m in ms.modes) < 1e-12
 
 
 def test_a_ross_bearing_made_fractional(rs, tmp_path):

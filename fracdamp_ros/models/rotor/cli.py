@@ -308,6 +308,9 @@ def simulate_rotor_args(p):
                    help="rotor: a rigid disk; repeatable")
     p.add_argument("--no-rotary-inertia", action="store_true")
     p.add_argument("--no-gyroscopic", action="store_true")
+    p.add_argument("--rotor", default=None, metavar="FILE.yaml",
+                   help="rotor: the rotor from a rotor file (docs/rotor_file.md; its unbalances and probes "
+                        "unless --unbalance, --probe are given)")
     p.add_argument("--unbalance", action="append", type=unbalance_spec, default=[], metavar="NODE:ME:PHASE",
                    help="rotor: an unbalance m e (kg m) at a phase (rad); repeatable")
     p.add_argument("--speed", type=finite("speed"), default=None, help="rotor: constant speed (rad/s)")
@@ -327,9 +330,14 @@ def cmd_simulate_rotor(a):
     if (a.speed is None) == (a.speed_profile is None):
         raise ValueError("--model rotor needs one of --speed W or --speed-profile T0:W0,T1:W1,...")
     a.bearing = [rotor_bearing_spec(b) for b in a.bearing] if a.bearing else None
-    rotor = rotor_from(a)
+    rf = rotor_file(a)
+    rotor = rf.rotor if rf is not None else rotor_from(a)
+    if rf is not None and not a.unbalance:          # the file's unbalances and probes unless given
+        a.unbalance = rf.unbalances
     profile = SpeedProfile.constant(a.speed) if a.speed is not None else SpeedProfile.parse(a.speed_profile)
-    probes = a.probe or [rotor.n_nodes // 2]
+    probes = a.probe or ([n for _name, n, _angle in rf.probes] if rf is not None and rf.probes else None) \
+        or [rotor.n_nodes // 2]
+    probes = list(dict.fromkeys(probes))
     for n in [*probes, *(u[0] for u in a.unbalance)]:
         rotor.node_index(n)                             # ValueError naming a node not on the rotor
     plant = RotorPlant(rotor, a.unbalance, profile, dt=a.t_end / a.steps,

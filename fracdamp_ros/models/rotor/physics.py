@@ -715,7 +715,10 @@ def campbell(rotor: Rotor, speeds, n: int = 8, *, order: float = 1.0) -> Campbel
                     crit.append((float(got[0]), j, got[1]))
         criticals = [Critical(x, j + 1, md.whirl, md.forward, md.log_dec, md.pole)
                      for x, j, md in sorted(crit, key=lambda c: c[0])]
-    growth = np.array([max([mm.pole.real for mm in ms.modes] + [p for p in ms.real_poles]) for ms in modes])
+    # Re s beyond the roundoff of the poles (1e-10 |s|): an undamped rotor's
+    # poles come out at ±1e-33 s, which is no instability
+    growth = np.array([max([mm.pole.real - 1e-10 * abs(mm.pole) for mm in ms.modes]
+                           + [p - 1e-10 * abs(p) for p in ms.real_poles]) for ms in modes])
     unstable = None
     if len(growth):
         if growth[0] >= 0:
