@@ -139,7 +139,8 @@ def test_campbell_and_unbalance_of_a_rotor_file(tmp_path):
                   "--steps", "100", "--json")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
-    assert [p["node"] for p in doc["probes"]] == [6] and len(doc["t"]) == 101 and max(map(abs, doc["probes"][0]["x"])) > 0
+    assert [p["node"] for p in doc["probes"]] == [6] and len(doc["t"]) == 101
+    assert max(map(abs, doc["probes"][0]["x"])) > 0
     bad = _write(tmp_path, FILE.replace("od: 0.08, id: 0.03", "od: 0.03, id: 0.03"))
     r = _fracdamp("campbell", "--rotor", bad)
     assert r.returncode == 2 and "sections[1]" in r.stderr and "Traceback" not in r.stderr
