@@ -387,3 +387,28 @@ def test_run_up_example_against_a_free_real_time_plant(install, tmp_path, ros):
     w = np.array([m.ros_msg.velocity[-1] for m in st])
     assert abs(w.max() - 350.0) < 1e-9 and abs(w[-1] - 100.0) < 1e-9
     assert np.all(np.abs(np.diff(w)) <= 100.0 * np.diff(t) + 1e-4)       # (stamps on the system clock: ~1e-8 s)
+
+
+def test_a_rotor_file_in_the_node(install, tmp_path):
+    """``rotor.file``: the shipped stepped, bored Timoshenko rotor with its
+    fractional bearings runs in the node (sim time, 300 rad/s, 1 s): its
+    probes carry the file's names and equal the library's plant of the
+    recorded parameters (the same file) to 1e-9; its bearings' forces the
+    file's bearing names."""
+    rotor_file = os.path.join(ROOT, "examples", "rotors", "stepped.yaml")
+    cfg = tmp_path / "file.yaml"
+    cfg.write_text("/**/shaft:\n  ros__parameters:\n    model: rotor\n"
+                   f"    rotor: {{speed: 300.0, file: {rotor_file}}}\n    end_displacement_rate: 1000.0\n")
+    proc = start_node(install, tmp_path, "real_time_factor:=0.0", "run.duration:=1.0", ns="/rfile",
+                      params_files=[cfg], shipped=False)
+    assert proc.wait(timeout=120) == 0, f"log in {tmp_path}"
+    path = next(tmp_path.glob("*.mcap"))
+    t, rows, names = _probes(path)
+    assert names == ["px", "keyphasor"] and t.size == 1001
+    plant, pcfg = _library_plant(path)
+    assert pcfg.bearing_names == ("drive_end", "free_end") and pcfg.geometry.shear
+    lib = plant.advance(1000).probes
+    scale = np.abs(lib[:, :1]).max()
+    assert scale > 0 and np.abs(rows[1:, :1] - lib[:, :1]).max() <= 1e-9 * scale
+    forces = recorded(path, "bearing_forces")
+    assert forces and "drive_end" in str(forces[-1].ros_msg)

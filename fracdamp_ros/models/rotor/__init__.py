@@ -27,8 +27,14 @@ def parameters(bearings=DEFAULT_BEARINGS, disks=(), unbalances=(), probes=()) ->
 
 
 def config(values: dict):
-    from .params import rotor_config
-    return planar_config(values, rotor_config)
+    from .params import rotor_config, with_rotor_file
+    cfg = planar_config(values, rotor_config)
+    path = values.get("rotor.file", "")
+    return with_rotor_file(cfg, path) if path else cfg
+
+
+def notes(cfg) -> list:
+    return cfg.snap_notes() + list(cfg.rotor.notes)
 
 
 def build(cfg):
@@ -71,5 +77,5 @@ def _simulate(a):
 SPEC = ModelSpec(name="rotor", summary="the spinning rotor: gyroscopics, disks, unbalance, probes",
                  parameters=parameters, config=config, build=build,
                  lists=("bearings", "disks", "unbalances", "probes"), defaults=ROTOR_DEFAULTS, check=check,
-                 notes=lambda cfg: cfg.snap_notes(), analyze=_LazyAnalysis(),
+                 notes=notes, analyze=_LazyAnalysis(),
                  commands=_commands, simulate_args=_simulate_args, simulate=_simulate)

@@ -30,6 +30,9 @@ ROTOR_PARAMS = {
                                "(of at least 1 rad/s)", (1e-4, 1.0), False),
     "rotor.band": (20.0, "width of the speed bands whose step maps a changing speed uses (rad/s)",
                    (0.1, 1000.0), True),
+    "rotor.file": ("", "a rotor file (docs/rotor_file.md: sections, materials, disks, bearings, unbalances, "
+                   "probes) that describes the whole rotor; empty = these parameters (shaft.*, bearings, "
+                   "disks, unbalances, probes), which it then replaces", None, True),
     "rotor.gyroscopic": (True, "gyroscopic coupling Omega G", None, True),
     "rotor.rotary_inertia": (True, "rotary inertia of the shaft's elements", None, True),
     "disks": ([], "the rigid disks' names; each has disk_<name>.{position,m,id,ip}", None, True),
@@ -82,6 +85,7 @@ class RotorConfig:
     band: float
     gyroscopic: bool
     rotary_inertia: bool
+    notes: tuple = ()      # where a rotor file's positions were snapped
 
 
 def _direction(values, name, q, iso):
@@ -114,6 +118,30 @@ def rotor_config(values: dict, geom, bearings, node_of) -> RotorConfig:
                        float(values["rotor.max_acceleration"]), float(values["rotor.max_speed"]),
                        float(values["rotor.modes_speed_step"]), float(values["rotor.band"]),
                        bool(values["rotor.gyroscopic"]), bool(values["rotor.rotary_inertia"]))
+
+
+def with_rotor_file(cfg, path: str):
+    """``cfg`` (a ``PlantConfig`` of model rotor) with the rotor of the
+    rotor file ``path``: its shaft, bearings (by their names), disks,
+    unbalances, probes and switches; the drive and the step as the
+    parameters say.  ValueError naming the file's entry."""
+    from dataclasses import replace
+
+    from .rotorfile import load_rotor
+    rf = load_rotor(path)
+    r = rf.rotor
+    if r.speed_dependent:
+        raise ValueError(f"rotor.file {path}: bearings whose coefficients depend on the speed are not stepped "
+                         "in time yet (fracdamp campbell and unbalance take them)")
+    probes = tuple(Probe(name, node, angle) for name, node, angle in rf.probes)
+    if len({p.name for p in probes}) != len(probes):
+        raise ValueError(f"rotor.file {path}: two probes with one name")
+    rot = replace(cfg.rotor, bearings=tuple(r.bearings), disks=tuple(r.disks), unbalances=tuple(rf.unbalances),
+                  probes=probes, gyroscopic=r.gyroscopic, rotary_inertia=r.rotary_inertia,
+                  notes=tuple(rf.notes))
+    names = tuple(name for _node, name in sorted(rf.bearing_names))
+    return replace(cfg, geometry=r.geom, bearings=tuple(r.bearings), bearing_names=names, bearing_snaps=(),
+                   rotor=rot)
 
 
 def rotor_of(cfg):

@@ -16,6 +16,13 @@ _COEFFS = ("kxx", "kyy", "kxy", "kyx", "cxx", "cyy", "cxy", "cyx")
 _MASS = ("mxx", "mxy", "myx", "myy")
 
 
+def _name(tag: str) -> str:
+    """A ROSS tag ("Seal 12") as a name of ours (``seal_12``)."""
+    import re
+    name = re.sub(r"[^a-z0-9_]+", "_", tag.lower()).strip("_") or "bearing"
+    return name if name[0].isalpha() else "b_" + name
+
+
 def _elements(doc: dict, kind: str) -> list:
     return [(k.split("_", 1)[1], v) for k, v in doc.items() if k.startswith(kind + "_") and isinstance(v, dict)]
 
@@ -70,7 +77,7 @@ def ross_to_rotor_file(doc: dict, where: str = "ROSS file", fractional=None) -> 
         for tag, v in _elements(doc, kind):
             if any(any(float(x) != 0.0 for x in (v.get(q) or [0])) for q in _MASS):
                 raise ValueError(f"{where}: {tag!r} has added-mass coefficients (not handled)")
-            b = {"name": tag, "node": int(v["n"])}
+            b = {"name": _name(tag), "node": int(v["n"])}
             speeds = [float(w) for w in v.get("frequency") or []]
             table = {q: [float(x) for x in (v.get(q) if isinstance(v.get(q), list) else [v.get(q, 0.0)])]
                      for q in _COEFFS}

@@ -49,6 +49,7 @@ class RotorFile:
     its probes (name, node, angle) and where positions were snapped."""
 
     rotor: Rotor
+    bearing_names: list = field(default_factory=list)    # (node, name) per bearing
     unbalances: list = field(default_factory=list)
     probes: list = field(default_factory=list)
     notes: list = field(default_factory=list)
@@ -225,6 +226,14 @@ def read_rotor(doc: dict, where: str = "rotor file") -> RotorFile:
         merged[n] = Disk(o.m + d.m, o.id + d.id, o.ip + d.ip)
     bearings = [(_node(b, x, f"{where}: bearings[{i}]", notes), _bearing(b, f"{where}: bearings[{i}]"))
                 for i, b in enumerate(_list(doc, "bearings", where))]
+    names = []
+    for i, ((n, _b), b) in enumerate(zip(bearings, _list(doc, "bearings", where))):
+        name = str(b.get("name", f"b{i}"))
+        if not name.replace("_", "").isalnum() or not name[:1].isalpha() or name != name.lower():
+            raise ValueError(f"{where}: bearings[{i}]: name {name!r}: lower case letters, digits and _")
+        names.append((n, name))
+    if len({nm for _n, nm in names}) != len(names):
+        raise ValueError(f"{where}: bearings: two with one name")
     if len({n for n, _ in bearings}) != len(bearings):
         raise ValueError(f"{where}: bearings: two at one node")
     try:
@@ -245,7 +254,7 @@ def read_rotor(doc: dict, where: str = "rotor file") -> RotorFile:
         w = f"{where}: probes[{i}]"
         _only(p, {"name", "position", "node", "angle"}, w)
         probes.append((str(p.get("name", f"probe{i}")), _node(p, x, w, notes), _num(p, "angle", w, 0.0)))
-    return RotorFile(rotor, unbalances, probes, notes)
+    return RotorFile(rotor, names, unbalances, probes, notes)
 
 
 def load_rotor(path: str) -> RotorFile:
