@@ -109,3 +109,37 @@ def test_what_is_not_handled_is_refused_by_name():
         ross_to_rotor_file({"ShaftElement_a": {**shaft, "odr": 0.05}, "MagneticBearingElement_m": {"n": 0}})
     with pytest.raises(ValueError, match="no bearing named"):
         ross_to_rotor_file({"ShaftElement_a": {**shaft, "odr": 0.05}}, fractional={"nope": 0.5})
+
+
+def test_import_export_gives_ross_its_own_matrices(rs, tmp_path):
+    """compressor_example's TOML → our rotor file → `fracdamp rotor export`
+    → ROSS's Rotor.load: M, G, K(Ω) and C(Ω) at three speeds equal those of
+    ROSS's own compressor_example() to 1e-12 of their largest entry."""
+    src = os.path.join(os.path.dirname(rs.__file__), "tests", "data", "compressor_example.toml")
+    ours = tmp_path / "compressor.yaml"
+    _import(src, ours)
+    back = tmp_path / "back.toml"
+    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "export", str(ours), "--out", str(back)],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT})
+    assert r.returncode == 0, r.stderr
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a, b = rs.compressor_example(), rs.Rotor.load(back)
+    assert a.ndof == b.ndof
+
+    def close(x, y, what):
+        assert np.abs(x - y).max() <= 1e-12 * np.abs(x).max(), what
+    close(a.M(), b.M(), "M")
+    close(a.G(), b.G(), "G")
+    for w in (0.0, 500.0, 1000.0):
+        close(a.K(w), b.K(w), f"K({w})")
+        close(a.C(w), b.C(w), f"C({w})")
+
+
+def test_a_fractional_bearing_is_not_exported(tmp_path):
+    """ROSS has no fractional damper: export refuses it by the bearing's name."""
+    shipped = os.path.join(ROOT, "examples", "rotors", "stepped.yaml")
+    out = tmp_path / "x.toml"
+    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "export", shipped, "--out", str(out)],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT})
+    assert r.returncode == 2 and "drive_end" in r.stderr and "fractional" in r.stderr and not out.exists()

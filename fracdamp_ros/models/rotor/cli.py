@@ -431,10 +431,26 @@ def cmd_rotor_import(a):
             f"{len(r.bearings)} bearings and seals" + (" (speed-dependent)" if r.speed_dependent else ""))
 
 
+def cmd_rotor_export(a):
+    from .ross_file import rotor_to_ross
+    from .rotorfile import load_rotor
+    text = rotor_to_ross(load_rotor(a.source), os.path.basename(a.source))
+    tmp = a.out + ".tmp"
+    with open(tmp, "w") as f:
+        f.write(text)
+    os.replace(tmp, a.out)
+    return {"out": a.out} if a.json else f"wrote {a.out}"
+
+
 def register(sub):
     from ...cliargs import finite
-    p = sub.add_parser("rotor", help="rotor files: import a ROSS rotor")
+    p = sub.add_parser("rotor", help="rotor files: import a ROSS rotor, export one for ROSS")
     verbs = p.add_subparsers(dest="verb", required=True)
+    q = verbs.add_parser("export", help="a rotor file as a TOML file that ROSS 2.3.0's Rotor.load reads")
+    q.add_argument("source", metavar="IN.yaml")
+    q.add_argument("--out", required=True, metavar="OUT.toml")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_rotor_export)
     q = verbs.add_parser("import", help="a ROSS 2.3.0 Rotor.save TOML as a rotor file")
     q.add_argument("source", metavar="IN.toml")
     q.add_argument("--out", required=True, metavar="OUT.yaml")

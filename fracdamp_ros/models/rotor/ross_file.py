@@ -131,3 +131,64 @@ def write_rotor_file(doc: dict, out: str, source: str) -> None:
         f.write(text)
     import os
     os.replace(tmp, out)
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v) if v == v and abs(v) != float("inf") else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML for {v!r}")
+
+
+def rotor_to_ross(rf, source: str = "") -> str:
+    """A rotor file's rotor (``rotorfile.RotorFile``) as ROSS 2.3.0's
+    ``Rotor.load`` reads it (TOML): each element of each section (each
+    layer) a ShaftElement on its node, each disk a DiskElement, each bearing
+    a BearingElement (a speed-dependent one with its tables).  A fractional
+    damper has no ROSS element: refused by name."""
+    from .physics import TabulatedBearing
+    r = rf.rotor
+    g = r.geom
+    if not hasattr(g, "per_element"):
+        raise ValueError("a rotor of sections is needed (a rotor file)")
+    names = dict(rf.bearing_names)
+    tables = []
+
+    def table(key, fields, sub=None):
+        lines = [f'["{key}"]'] + [f"{k} = {_toml_value(v)}" for k, v in fields.items()]
+        if sub:
+            lines += ["", f'["{key}".material]'] + [f"{k} = {_toml_value(v)}" for k, v in sub.items()]
+        tables.append("\n".join(lines))
+
+    for e, layers in enumerate(g.per_element):
+        for j, s in enumerate(layers):
+            m = s.material
+            table(f"ShaftElement_shaft {e} {j}",
+                  {"L": s.length / s.elements, "idl": s.id, "odl": s.od, "idr": s.id, "odr": s.od, "n": e,
+                   "axial_force": 0, "torque": 0, "shear_effects": g.shear, "rotary_inertia": r.rotary_inertia,
+                   "gyroscopic": r.gyroscopic, "shear_method_calc": "cowper", "tag": f"shaft {e} {j}"},
+                  {"name": m.name, "rho": m.rho, "E": m.E, "G_s": m.G})
+    for k, (n, d) in enumerate(r.disks):
+        table(f"DiskElement_disk {k}", {"n": n, "m": d.m, "Id": d.id, "Ip": d.ip, "tag": f"disk {k}"})
+    for n, b in r.bearings:
+        name = names.get(n, f"bearing_{n}")
+        if b.alpha_x != 1.0 or b.alpha_y != 1.0:
+            raise ValueError(f"bearing {name}: a fractional damper (alpha {b.alpha_x:g}, {b.alpha_y:g}) has no "
+                             "ROSS element")
+        if isinstance(b, TabulatedBearing):
+            sp = list(b.speeds)
+            coefs = {q: list(getattr(b, q)) * (len(sp) if len(getattr(b, q)) == 1 else 1) for q in _COEFFS}
+            fields = {**coefs, "frequency": sp}
+        else:
+            fields = {q: float(getattr(b, q)) for q in _COEFFS}
+        table(f"BearingElement_{name}", {"n": n, **fields, "tag": name})
+    head = ("# A rotor exported by fracdamp_ros" + (f" from {source}" if source else "")
+            + " for ROSS 2.3.0 (Rotor.load).\n\nross_version = \"2.3.0\"\n\n[parameters]\n")
+    return head + "\n" + "\n\n".join(tables) + "\n"
