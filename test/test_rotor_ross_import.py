@@ -143,3 +143,30 @@ def test_a_fractional_bearing_is_not_exported(tmp_path):
     r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "export", shipped, "--out", str(out)],
                        capture_output=True, text=True, timeout=300, cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT})
     assert r.returncode == 2 and "drive_end" in r.stderr and "fractional" in r.stderr and not out.exists()
+
+
+@pytest.mark.parametrize("which", ["compressor", "rotor_example"])
+def test_static_deflection_equals_ross(rs, tmp_path, which):
+    """`fracdamp rotor static` of the imported rotor: the deflection under
+    gravity at every node and each bearing's load equal ROSS's run_static
+    (rigid supports at the bearings, its seals left out) to 1e-9."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ross_rotor = rs.compressor_example() if which == "compressor" else rs.rotor_example()
+        src = tmp_path / "r.toml"
+        ross_rotor.save(src)
+        ref = ross_rotor.run_static()
+    out = tmp_path / "r.yaml"
+    _import(src, out)
+    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "static", str(out), "--json"],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT})
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    y_ref = np.asarray(ref.deformation).ravel()
+    y = np.array(doc["displacement_y_m"])
+    assert y.shape == y_ref.shape and np.abs(y).max() > 0
+    np.testing.assert_allclose(y, y_ref, rtol=0, atol=1e-9 * np.abs(y_ref).max())
+    loads = sorted(doc["bearing_loads_N"].values())
+    ref_loads = sorted(float(v) for v in ref.bearing_forces.values())
+    np.testing.assert_allclose(loads, ref_loads, rtol=1e-9)
+    assert sum(loads) == pytest.approx(doc["weight_N"], rel=1e-9)

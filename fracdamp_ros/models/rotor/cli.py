@@ -442,10 +442,33 @@ def cmd_rotor_export(a):
     return {"out": a.out} if a.json else f"wrote {a.out}"
 
 
+def cmd_rotor_static(a):
+    from .physics import static_deflection
+    from .rotorfile import load_rotor
+    rf = load_rotor(a.source)
+    names = dict(rf.bearing_names)
+    supports = [n for n, _b in rf.rotor.bearings if n not in set(rf.seals)]
+    st = static_deflection(rf.rotor, supports)
+    doc = {"nodes_x_m": st.nodes_x.tolist(), "displacement_y_m": st.displacement_y.tolist(),
+           "bearing_loads_N": {names.get(n, f"node {n}"): v for n, v in st.loads.items()}, "weight_N": st.weight}
+    if a.json:
+        return doc
+    k = int(np.argmax(np.abs(st.displacement_y)))
+    lines = [f"static deflection under gravity (supports rigid at {', '.join(doc['bearing_loads_N'])}): "
+             f"weight {st.weight:.6g} N, largest deflection {st.displacement_y[k]:.6g} m at node {k} "
+             f"({st.nodes_x[k]:.6g} m)"]
+    lines += [f"  {name}: {v:.6g} N" for name, v in doc["bearing_loads_N"].items()]
+    return "\n".join(lines)
+
+
 def register(sub):
     from ...cliargs import finite
-    p = sub.add_parser("rotor", help="rotor files: import a ROSS rotor, export one for ROSS")
+    p = sub.add_parser("rotor", help="rotor files: import a ROSS rotor, export one for ROSS, static deflection")
     verbs = p.add_subparsers(dest="verb", required=True)
+    q = verbs.add_parser("static", help="static deflection and bearing loads under gravity (rigid supports)")
+    q.add_argument("source", metavar="IN.yaml")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_rotor_static)
     q = verbs.add_parser("export", help="a rotor file as a TOML file that ROSS 2.3.0's Rotor.load reads")
     q.add_argument("source", metavar="IN.yaml")
     q.add_argument("--out", required=True, metavar="OUT.toml")

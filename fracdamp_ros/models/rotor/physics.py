@@ -821,3 +821,34 @@ def amplification_from_model(rotor: Rotor, unbalances, node: int, critical: floa
     sm = None if af is None else (0.0 if af < 2.5 else 17.0 * (1 - 1 / (af - 1.5)))
     return {"critical_speed": float(critical), "peak_speed": nc, "peak_amplitude": peak,
             "half_power_speeds": [n1, n2], "amplification_factor": af, "separation_margin_required_percent": sm}
+
+
+class Static(NamedTuple):
+    """The rotor's static deflection under its weight on rigid supports."""
+
+    nodes_x: np.ndarray          # m
+    displacement_y: np.ndarray   # m, per node (gravity along −y)
+    loads: dict                  # support node -> vertical reaction (N, upwards positive)
+    weight: float                # N, the rotor's (shaft and disks)
+
+
+def static_deflection(rotor: Rotor, supports=None, g: float = 9.8065) -> Static:
+    """The static deflection under gravity (g along −y, the consistent
+    masses' weight M g) with x and y held at ``supports`` (nodes; default
+    every bearing's), rotations free, as ROSS 2.3.0's ``run_static`` takes
+    it (its supports rigid, its seals left out), and each support's
+    reaction."""
+    nodes = [rotor.node_index(n) for n in (supports if supports is not None else [n for n, _ in rotor.bearings])]
+    if not nodes:
+        raise ValueError("a static deflection needs at least one support")
+    gravity = np.zeros(rotor.N)
+    gravity[1::4] = -float(g)
+    W = rotor.M @ gravity
+    held = sorted({d for n in nodes for d in rotor.node_dofs(n)[:2]})
+    free = np.setdiff1d(np.arange(rotor.N), held)
+    q = np.zeros(rotor.N)
+    q[free] = linalg.solve(rotor.K[np.ix_(free, free)], W[free], assume_a="sym")
+    R = rotor.K @ q - W
+    x = getattr(rotor.geom, "nodes_x", None)
+    return Static(np.asarray(x, float), q[1::4].copy(), {n: float(R[4 * n + 1]) for n in nodes},
+                  float(-W[1::4].sum()))

@@ -78,6 +78,8 @@ def ross_to_rotor_file(doc: dict, where: str = "ROSS file", fractional=None) -> 
             if any(any(float(x) != 0.0 for x in (v.get(q) or [0])) for q in _MASS):
                 raise ValueError(f"{where}: {tag!r} has added-mass coefficients (not handled)")
             b = {"name": _name(tag), "node": int(v["n"])}
+            if kind == "SealElement":
+                b["seal"] = True             # not a support of the static deflection (as ROSS's run_static)
             speeds = [float(w) for w in v.get("frequency") or []]
             table = {q: [float(x) for x in (v.get(q) if isinstance(v.get(q), list) else [v.get(q, 0.0)])]
                      for q in _COEFFS}
@@ -188,7 +190,8 @@ def rotor_to_ross(rf, source: str = "") -> str:
             fields = {**coefs, "frequency": sp}
         else:
             fields = {q: float(getattr(b, q)) for q in _COEFFS}
-        table(f"BearingElement_{name}", {"n": n, **fields, "tag": name})
+        kind = "SealElement" if n in set(rf.seals) else "BearingElement"
+        table(f"{kind}_{name}", {"n": n, **fields, "tag": name})
     head = ("# A rotor exported by fracdamp_ros" + (f" from {source}" if source else "")
             + " for ROSS 2.3.0 (Rotor.load).\n\nross_version = \"2.3.0\"\n\n[parameters]\n")
     return head + "\n" + "\n\n".join(tables) + "\n"

@@ -15,7 +15,7 @@ throughout (m, kg, kg m², Pa, kg/m³, N/m, N s^α/m, N s/m, rad)::
       - {position: 0.7, width: 0.04, od: 0.3, id: 0.08, material: steel}
     masses:                     # point masses (no inertia)
       - {position: 0.9, m: 1.5}
-    bearings:                   # k, c, alpha in both directions, or per direction
+    bearings:                   # k, c, alpha in both directions, or per direction (seal: true: not a support)
       - {name: left, position: 0.0, k: 1.0e6, c: 500.0, alpha: 0.7}
       - {name: right, position: 1.0, kxx: 1.0e6, kyy: 1.5e6, cxx: 500.0, alpha_x: 0.7, kxy: 1.0e4}
     unbalances:
@@ -38,7 +38,7 @@ from .physics import Disk, Rotor, RotorBearing, TabulatedBearing
 from .sections import MATERIALS, Material, Section, SectionedShaft
 
 _BEARING_KEYS = {"name", "position", "node", "k", "c", "alpha", "kxx", "kyy", "cxx", "cyy", "alpha_x", "alpha_y",
-                 "kxy", "kyx", "cxy", "cyx", "speeds"}
+                 "kxy", "kyx", "cxy", "cyx", "speeds", "seal"}
 _TOP = {"materials", "shear", "rotary_inertia", "gyroscopic", "sections", "disks", "masses", "bearings",
         "unbalances", "probes"}
 
@@ -50,6 +50,7 @@ class RotorFile:
 
     rotor: Rotor
     bearing_names: list = field(default_factory=list)    # (node, name) per bearing
+    seals: list = field(default_factory=list)            # the nodes of the bearings marked seal: true
     unbalances: list = field(default_factory=list)
     probes: list = field(default_factory=list)
     notes: list = field(default_factory=list)
@@ -141,6 +142,7 @@ def _table(b: dict, where: str) -> TabulatedBearing:
 
 def _bearing(b: dict, where: str):
     _only(b, _BEARING_KEYS, where)
+    b = {k: v for k, v in b.items() if k != "seal"}
     if "speeds" in b:
         return _table(b, where)
     iso = {"k", "c", "alpha"} & set(b)
@@ -226,8 +228,12 @@ def read_rotor(doc: dict, where: str = "rotor file") -> RotorFile:
         merged[n] = Disk(o.m + d.m, o.id + d.id, o.ip + d.ip)
     bearings = [(_node(b, x, f"{where}: bearings[{i}]", notes), _bearing(b, f"{where}: bearings[{i}]"))
                 for i, b in enumerate(_list(doc, "bearings", where))]
-    names = []
+    names, seals = [], []
     for i, ((n, _b), b) in enumerate(zip(bearings, _list(doc, "bearings", where))):
+        if not isinstance(b.get("seal", False), bool):
+            raise ValueError(f"{where}: bearings[{i}]: seal must be true or false")
+        if b.get("seal", False):
+            seals.append(n)
         name = str(b.get("name", f"b{i}"))
         if not name.replace("_", "").isalnum() or not name[:1].isalpha() or name != name.lower():
             raise ValueError(f"{where}: bearings[{i}]: name {name!r}: lower case letters, digits and _")
@@ -254,7 +260,7 @@ def read_rotor(doc: dict, where: str = "rotor file") -> RotorFile:
         w = f"{where}: probes[{i}]"
         _only(p, {"name", "position", "node", "angle"}, w)
         probes.append((str(p.get("name", f"probe{i}")), _node(p, x, w, notes), _num(p, "angle", w, 0.0)))
-    return RotorFile(rotor, names, unbalances, probes, notes)
+    return RotorFile(rotor, names, seals, unbalances, probes, notes)
 
 
 def load_rotor(path: str) -> RotorFile:
