@@ -174,3 +174,24 @@ def test_the_shipped_stepped_rotor_its_poles_and_its_orbit():
     assert np.max(np.abs(x[last] - np.real(X * np.exp(1j * speed * run.t[last])))) < 2e-3 * amp
     assert np.max(np.abs(y[last] - np.real(Y * np.exp(1j * speed * run.t[last])))) < 2e-3 * amp
     assert np.max(np.abs(x[last])) > 0.5 * amp
+
+
+def test_speeds_in_rpm(tmp_path):
+    """--speed-unit rpm: the speeds asked in rpm are the same diagram as
+    in rad/s (its JSON in rad/s), and the text and the CSV say rpm."""
+    import math
+    a = _fracdamp("campbell", "--rotor", SHIPPED, "--speed", "0:12000:3", "--modes", "2", "--speed-unit", "rpm",
+                  "--json")
+    b = _fracdamp("campbell", "--rotor", SHIPPED, "--speed", f"0:{12000 * math.pi / 30!r}:3", "--modes", "2",
+                  "--json")
+    assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
+    da, db = json.loads(a.stdout), json.loads(b.stdout)
+    np.testing.assert_allclose(da["speeds"], db["speeds"], rtol=1e-12)
+    np.testing.assert_allclose(da["critical_speeds"], db["critical_speeds"], rtol=1e-9)
+    t = _fracdamp("campbell", "--rotor", SHIPPED, "--speed", "0:12000:3", "--modes", "2", "--speed-unit", "rpm",
+                  "--out", str(tmp_path))
+    assert t.returncode == 0, t.stderr
+    line = next(x for x in t.stdout.splitlines() if x.startswith("critical speeds (rpm)"))
+    first = float(line.split(":")[1].split("(")[0])
+    assert first == pytest.approx(da["critical_speeds"][0] * 30 / math.pi, rel=1e-5)
+    assert open(tmp_path / "campbell.csv").readline().startswith("speed (rpm),mode,omega (cpm)")

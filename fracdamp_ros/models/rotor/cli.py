@@ -53,11 +53,27 @@ def disk_spec(text):
 
 
 def speed_spec(text):
-    """A:B:N, an inclusive linspace in rad/s (A:A:1 allowed)."""
-    v = _floats(text, (3,), "A:B:N (rad/s)")
+    """A:B:N, an inclusive linspace (in --speed-unit, rad/s by default; A:A:1 allowed)."""
+    v = _floats(text, (3,), "A:B:N")
     if v[2] != int(v[2]) or v[2] < 1 or v[0] < 0 or v[1] < v[0] or (v[2] == 1 and v[1] != v[0]):
         raise argparse.ArgumentTypeError(f"--speed {text!r}: expected 0 <= A <= B and N >= 1 points (A:A:1 for one)")
     return np.linspace(v[0], v[1], int(v[2]))
+
+
+# --speed-unit: rad/s of the model, or the machine's rpm (a frequency then in cycles per minute) or Hz
+SPEED_UNITS = {"rad/s": 1.0, "rpm": 2 * math.pi / 60, "Hz": 2 * math.pi}
+FREQ_LABEL = {"rad/s": "rad/s", "rpm": "cpm", "Hz": "Hz"}
+
+
+class Unit:
+    """Speeds and frequencies shown in ``name`` (given there too), the model's rad/s inside."""
+
+    def __init__(self, name: str = "rad/s"):
+        self.name, self.f = name, SPEED_UNITS[name]
+        self.freq = FREQ_LABEL[name]
+
+    def show(self, w):
+        return np.asarray(w, float) / self.f if np.ndim(w) else float(w) / self.f
 
 
 def rotor_args(p):
@@ -73,6 +89,9 @@ def rotor_args(p):
     p.add_argument("--rotor", default=None, metavar="FILE.yaml",
                    help="the rotor from a rotor file (sections, materials, disks, bearings, unbalances, probes; "
                         "docs/rotor_file.md) instead of the geometry flags")
+    p.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default="rad/s",
+                   help="the unit of --speed and of the speeds and frequencies shown, written (CSV) and plotted "
+                        "(rpm: frequencies in cycles per minute); --json stays in rad/s")
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None, help="folder for the CSV and the plot")
 
@@ -108,7 +127,8 @@ def cmd_campbell(a):
     if a.modes < 1:
         raise ValueError("--modes must be at least 1")
     rotor = rotor_from(a)
-    res = campbell(rotor, a.speed, a.modes)
+    u = Unit(a.speed_unit)
+    res = campbell(rotor, np.asarray(a.speed) * u.f, a.modes)
     doc = {"speeds": res.speeds.tolist(), "modes": [[m.as_dict() for m in ms.modes] for ms in res.modes],
            "search": [ms.region() for ms in res.modes], "complete": res.complete,
            "critical_speeds": res.critical_speeds, "criticals": [c.as_dict() for c in res.criticals],
@@ -117,42 +137,46 @@ def cmd_campbell(a):
         os.makedirs(a.out, exist_ok=True)
         with open(os.path.join(a.out, "campbell.csv"), "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(["speed (rad/s)", "mode", "omega (rad/s)", "log_dec", "whirl", "forward content",
+            w.writerow([f"speed ({u.name})", "mode", f"omega ({u.freq})", "log_dec", "whirl", "forward content",
                         "pole_re (1/s)", "pole_im (rad/s)", "residual"])
             for sp, ms in zip(res.speeds, res.modes):
                 for j, m in enumerate(ms.modes):
-                    w.writerow([sp, j + 1, m.omega, m.log_dec, m.whirl, m.forward, m.pole.real, m.pole.imag,
-                                m.residual])
-        doc["plot"] = plot_campbell(res, os.path.join(a.out, "campbell.png"))
+                    w.writerow([u.show(sp), j + 1, u.show(m.omega), m.log_dec, m.whirl, m.forward, m.pole.real,
+                                m.pole.imag, m.residual])
+        doc["plot"] = plot_campbell(res, os.path.join(a.out, "campbell.png"), u)
     if a.json:
         return doc
-    lines = [f"Campbell diagram: {len(res.speeds)} speeds {res.speeds[0]:g} .. {res.speeds[-1]:g} rad/s, "
-             f"{a.modes} modes; bearings " + "; ".join(f"node {n}" for n, _ in rotor.bearings)]
+    lines = [f"Campbell diagram: {len(res.speeds)} speeds {u.show(res.speeds[0]):g} .. "
+             f"{u.show(res.speeds[-1]):g} {u.name}, {a.modes} modes; bearings "
+             + "; ".join(f"node {n}" for n, _ in rotor.bearings)]
     last = res.modes[-1]
-    lines.append(f"at {last.speed:g} rad/s: " + ", ".join(f"{m.omega:.6g} ({m.whirl[0]}, δ={m.log_dec:.4g})"
-                                                           for m in last.modes))
+    lines.append(f"at {u.show(last.speed):g} {u.name} ({u.freq}): "
+                 + ", ".join(f"{u.show(m.omega):.6g} ({m.whirl[0]}, δ={m.log_dec:.4g})" for m in last.modes))
     lines.append("complete: " + ("every pole below each speed's band top (argument principle)" if res.complete
                                  else "NO: at some speed the count of poles disagrees with those found"))
-    lines.append("critical speeds (rad/s): " + (", ".join(f"{c.speed:.6g} ({c.whirl})" for c in res.criticals)
-                                                or "none"))
-    lines.append("instability onset (rad/s): " + ("none" if res.instability_speed is None
-                                                  else f"{res.instability_speed:.6g}"))
+    lines.append(f"critical speeds ({u.name}): " + (", ".join(f"{u.show(c.speed):.6g} ({c.whirl})"
+                                                             for c in res.criticals) or "none"))
+    lines.append(f"instability onset ({u.name}): " + ("none" if res.instability_speed is None
+                                                      else f"{u.show(res.instability_speed):.6g}"))
     if "plot" in doc:
         lines.append(f"plot: {doc['plot']}")
     return "\n".join(lines)
 
 
-def plot_campbell(res, path):
+def plot_campbell(res, path, unit=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    u = unit or Unit()
     fig, ax = plt.subplots(figsize=(7, 4.8))
-    pts = [(sp, m.omega, m.log_dec, m.whirl) for sp, ms in zip(res.speeds, res.modes) for m in ms.modes]
+    pts = [(u.show(sp), u.show(m.omega), m.log_dec, m.whirl) for sp, ms in zip(res.speeds, res.modes)
+           for m in ms.modes]
+    speeds = u.show(res.speeds)
     ld = np.array([p[2] for p in pts])
     norm = matplotlib.colors.Normalize(vmin=min(0.0, ld.min()), vmax=max(ld.max(), 1e-9))
     if res.tracks is not None and len(res.speeds) > 1:      # the mode lines, tracked by shape
         for j in range(res.tracks.shape[1]):
-            ax.plot(res.speeds, [ms.modes[res.tracks[i, j]].omega for i, ms in enumerate(res.modes)],
+            ax.plot(speeds, [u.show(ms.modes[res.tracks[i, j]].omega) for i, ms in enumerate(res.modes)],
                     color="0.75", lw=0.7, zorder=0)
     for whirl, marker in (("forward", "^"), ("backward", "v"), ("mixed", "o"), ("planar", "s")):
         sel = [p for p in pts if p[3] == whirl]
@@ -160,12 +184,12 @@ def plot_campbell(res, path):
             sc = ax.scatter([p[0] for p in sel], [p[1] for p in sel], c=[p[2] for p in sel], cmap="viridis",
                             norm=norm, marker=marker, s=18, label=whirl)
     top = max(p[1] for p in pts)
-    ax.plot(res.speeds, res.speeds, "k--", lw=0.8, label="1×")
+    ax.plot(speeds, speeds, "k--", lw=0.8, label="1×")
     for w in res.critical_speeds:
-        ax.plot([w], [w], "rx", ms=8)
+        ax.plot([u.show(w)], [u.show(w)], "rx", ms=8)
     ax.set_ylim(0, 1.05 * top)
-    ax.set_xlabel("speed Ω (rad/s)")
-    ax.set_ylabel("damped frequency Im s (rad/s)")
+    ax.set_xlabel(f"speed Ω ({u.name})")
+    ax.set_ylabel(f"damped frequency Im s ({u.freq})")
     ax.set_title("Campbell diagram (colour: log decrement; x: critical speeds)")
     fig.colorbar(sc, ax=ax, label="log decrement δ")
     ax.legend(loc="upper left", fontsize=8)
@@ -177,6 +201,8 @@ def plot_campbell(res, path):
 
 def cmd_unbalance(a):
     from .physics import campbell, unbalance_response
+    u = Unit(a.speed_unit)
+    a.speed = np.asarray(a.speed) * u.f
     rf = rotor_file(a)
     rotor = rf.rotor if rf is not None else rotor_from(a)
     if a.node is None:                  # the file's unbalances (and probes)
@@ -213,31 +239,32 @@ def cmd_unbalance(a):
         os.makedirs(a.out, exist_ok=True)
         with open(os.path.join(a.out, "unbalance.csv"), "w", newline="") as f:
             w = csv.writer(f)
-            head = ["speed (rad/s)"]
+            head = [f"speed ({u.name})"]
             for p in doc["probes"]:
                 n = p["node"]
                 head += [f"node {n} x amplitude (m)", f"node {n} x phase (rad)", f"node {n} y amplitude (m)",
                          f"node {n} y phase (rad)", f"node {n} major axis (m)"]
             w.writerow(head)
             for i, sp in enumerate(doc["speeds"]):
-                row = [sp]
+                row = [u.show(sp)]
                 for p in doc["probes"]:
                     row += [p["x"]["amplitude"][i], p["x"]["phase"][i], p["y"]["amplitude"][i], p["y"]["phase"][i],
                             p["major_axis"][i]]
                 w.writerow(row)
         doc["csv"] = os.path.join(a.out, "unbalance.csv")
-        doc["plot"] = plot_bode(doc, os.path.join(a.out, "unbalance.png"))
+        doc["plot"] = plot_bode(doc, os.path.join(a.out, "unbalance.png"), u)
     if a.json:
         return doc
     lines = [f"unbalance {a.magnitude:g} kg m at node {a.node}, phase {a.phase:g} rad; "
-             f"{res.speeds.size} speeds {res.speeds[0]:g} .. {res.speeds[-1]:g} rad/s"]
+             f"{res.speeds.size} speeds {u.show(res.speeds[0]):g} .. {u.show(res.speeds[-1]):g} {u.name}"]
     for p in doc["probes"]:
         k = int(np.argmax(p["major_axis"]))
-        lines.append(f"  node {p['node']}: peak major axis {p['major_axis'][k]:.4g} m at {res.speeds[k]:.6g} rad/s")
+        lines.append(f"  node {p['node']}: peak major axis {p['major_axis'][k]:.4g} m at "
+                     f"{u.show(res.speeds[k]):.6g} {u.name}")
         for amp in p["amplification"]:
             af = amp["amplification_factor"]
-            near = ", ".join(f"{w:.6g}" for w in amp["critical_speeds"])
-            lines.append(f"    peak {amp['peak_speed']:.6g} rad/s (critical speeds {near}): AF "
+            near = ", ".join(f"{u.show(w):.6g}" for w in amp["critical_speeds"])
+            lines.append(f"    peak {u.show(amp['peak_speed']):.6g} {u.name} (critical speeds {near}): AF "
                          f"{'n/a' if af is None else f'{af:.3g}'}, required separation margin "
                          f"{'n/a' if af is None else format(amp['separation_margin_required_percent'], '.3g') + ' %'}")
     if "plot" in doc:
@@ -267,11 +294,12 @@ def _peaks(rotor, unbalances, node, criticals) -> list:
     return out
 
 
-def plot_bode(doc, path):
+def plot_bode(doc, path, unit=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    sp = np.array(doc["speeds"])
+    u = unit or Unit()
+    sp = u.show(np.array(doc["speeds"]))
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
     for p in doc["probes"]:
         a1.semilogy(sp, p["major_axis"], label=f"node {p['node']} major axis")
@@ -279,10 +307,10 @@ def plot_bode(doc, path):
         a2.plot(sp, np.degrees(np.unwrap(p["x"]["phase"])), label=f"node {p['node']} x")
     for w in doc["critical_speeds"]:
         for ax in (a1, a2):
-            ax.axvline(w, color="r", lw=0.6, ls=":")
+            ax.axvline(u.show(w), color="r", lw=0.6, ls=":")
     a1.set_ylabel("amplitude (m, 0-peak)")
     a2.set_ylabel("phase (deg)")
-    a2.set_xlabel("speed Ω (rad/s)")
+    a2.set_xlabel(f"speed Ω ({u.name})")
     a1.set_title("unbalance response (dotted: critical speeds)")
     a1.legend(fontsize=8)
     fig.tight_layout()
