@@ -552,7 +552,7 @@ class SOEPropagator:
     # exact GL window (B × K) and the exponential tail (B × L)
     PARTS = ("u", "v", "a", "y_prev", "f_damper", "window", "tail", "phasor")
 
-    def __init__(self, integrator: NewmarkGL):
+    def __init__(self, integrator: NewmarkGL, built: dict | None = None):
         self.ig = ig = integrator   # the integrator whose step this map is
         h = ig._hist
         N, B, K, L = ig.N, ig.B, h.W.shape[1], h.S.shape[1]
@@ -561,16 +561,27 @@ class SOEPropagator:
         self.dim = int(edges[-1])
         self.nw = N + 2 * B
         self.K, self.L = K, L
-        I = np.eye(self.dim)
-        fine = (self._affine_step(I, np.zeros((self.nw, self.dim))),
-                self._affine_step(np.zeros((self.dim, self.nw)), np.eye(self.nw)))
-        self.T, self.Bw = _repeat(fine, ig.substeps)
+        if built is None:
+            I = np.eye(self.dim)
+            fine = (self._affine_step(I, np.zeros((self.nw, self.dim))),
+                    self._affine_step(np.zeros((self.dim, self.nw)), np.eye(self.nw)))
+            self.T, self.Bw = _repeat(fine, ig.substeps)
+        else:                       # made elsewhere by export() of the same system (a worker process)
+            self.T, self.Bw = built["T"], built["Bw"]
+            if self.T.shape != (self.dim, self.dim) or self.Bw.shape != (self.dim, self.nw):
+                raise ValueError("a built map of another system's size")
         # (T^m, G_m = Σ_{i<m} T^i Bw) for every block size, made when first used
         self.powers = _Powers(self.T, self.Bw)
         self.block = max(self.BLOCKS)
-        self._out_cache = {}
+        self._out_cache = dict(built.get("outputs", {})) if built is not None else {}
         self._w, self._gw, self._pw = None, {}, {}   # the held input and its products (_input_terms)
         self._gcols = {}        # input column c -> G_m[:, c] for m = 0..block (deferred blocks)
+
+    def export(self, keys=()) -> dict:
+        """What a propagator of the same system takes instead of building it
+        (``SOEPropagator(ig, built=...)``): the step map and, for each tuple
+        of recorded DOFs in ``keys``, its output rows."""
+        return {"T": self.T, "Bw": self.Bw, "outputs": {tuple(k): self._outputs(tuple(k)) for k in keys}}
 
     def _split(self, X):
         """The parts of X (or of a stack of states, one per column), in PARTS order."""

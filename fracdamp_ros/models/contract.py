@@ -30,7 +30,8 @@ nothing else of the model.  A plant keeps these rules:
    ``bearing_forces()`` (in ``force_labels`` or ``bearing_names`` order),
    and ``probe_readings()`` with a ``probes`` output.  ``substeps`` (the
    integrator's internal steps per step) and ``history_info()`` (a dict of
-   the fractional history, for ``/diagnostics``) describe how it steps;
+   the fractional history, for ``/diagnostics``; its ``"extra"``, if any,
+   the model's own values there) describe how it steps;
    ``max_energy`` can be set.
 5. ``reset()`` returns to rest with the history cleared and the inputs
    zeroed; with ``has_initial_deflection``, ``seismic_start(y)`` starts

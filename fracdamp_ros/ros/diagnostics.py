@@ -79,6 +79,7 @@ class Diagnostics:
                 "sync_mode": self.sim.params["sync.mode"], "sync_timeouts": s["sync_timeouts"],
                 "history_kind": hist["kind"], "history_size_per_bearing": hist["size_per_bearing"],
                 "history_bytes": hist["bytes"], "history_error_bound_N": hist["error_bound_N"],
-                "mcap_status": rec.status() if rec else "disabled"}
+                "mcap_status": rec.status() if rec else "disabled",
+                **hist.get("extra", {})}           # the model's own (a rotor's step maps)
         st.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
         return s["stamp_t"], st

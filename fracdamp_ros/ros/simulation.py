@@ -23,6 +23,7 @@ Locks and hand-overs (everything shared between threads):
 """
 from __future__ import annotations
 
+import math
 import threading
 import time
 
@@ -36,6 +37,11 @@ from . import messages
 from .channels import SETTERS
 
 MARKER_PERIOD = 0.1  # s of wall time between markers (10 Hz: what RViz shows, at any real_time_factor)
+# modes that follow the state (a rotor's speed) are asked for at most this
+# often, in plant time (deterministic): solved at every 1 % of a ramp they
+# kept a core busy beside the stepping (a real-time run-up of the shipped
+# rotor: 138-207 late ticks against 21 with modes held, bench/bench_runup.py)
+MODES_EVERY = 0.2
 
 
 def taker(sim, row):
@@ -87,6 +93,7 @@ class Simulation:
         # newest request was made at (None: they do not follow), and the request
         self.modes_asked = None
         self.modes_due = None
+        self._modes_t = -math.inf      # plant time of the newest request
         self.input_names = {}          # role -> resolved topic name (recording)
         self.joint_index = {name: j for j, name in enumerate(desc.joint_names)}
         self.stop, self.restart, self.finished = threading.Event(), threading.Event(), threading.Event()
@@ -286,8 +293,9 @@ class Simulation:
             s["steps"] += n
             s["ticks"] += 1
             self._publish_steps(out, self.clock.stamp(out.t), self.clock.run_step(before), ticks)
-            if self.modes_asked is not None and self.plant.modes_outdated(self.modes_asked):
-                self.modes_asked = self.plant.modes_point()
+            if (self.modes_asked is not None and self.plant.t - self._modes_t >= MODES_EVERY - 0.5 * self.dt
+                    and self.plant.modes_outdated(self.modes_asked)):
+                self.modes_asked, self._modes_t = self.plant.modes_point(), self.plant.t
                 self.modes_due()          # solved off this thread (ros.modes), asked once per change
             if dur > 0 and self.clock.run_time(self.plant.t) >= dur - 0.5 * self.dt:
                 self.log.info(f"run.duration {dur:g} s reached: stopping")

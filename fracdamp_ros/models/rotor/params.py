@@ -33,6 +33,10 @@ ROTOR_PARAMS = {
     "rotor.file": ("", "a rotor file (docs/rotor_file.md: sections, materials, disks, bearings, unbalances, "
                    "probes) that describes the whole rotor; empty = these parameters (shaft.*, bearings, "
                    "disks, unbalances, probes), which it then replaces", None, True),
+    "rotor.build_ahead": (True, "in a free run in real time: the step maps of the speeds ahead built in a worker "
+                          "process, so that no step waits for one (each band's map is then used from when it "
+                          "arrives); false, or any other pacing: built on the simulation thread when first "
+                          "needed (deterministic)", None, True),
     "rotor.gyroscopic": (True, "gyroscopic coupling Omega G", None, True),
     "rotor.rotary_inertia": (True, "rotary inertia of the shaft's elements", None, True),
     "disks": ([], "the rigid disks' names; each has disk_<name>.{position,m,id,ip}", None, True),
@@ -86,6 +90,7 @@ class RotorConfig:
     gyroscopic: bool
     rotary_inertia: bool
     notes: tuple = ()      # where a rotor file's positions were snapped
+    build_ahead: bool = False   # step maps built in a worker process (a free run in real time)
 
 
 def _direction(values, name, q, iso):
@@ -114,10 +119,12 @@ def rotor_config(values: dict, geom, bearings, node_of) -> RotorConfig:
                    for n in values["probes"])
     if values["rotor.speed"] > values["rotor.max_speed"]:
         raise ValueError(f"rotor.speed {values['rotor.speed']:g} exceeds rotor.max_speed {values['rotor.max_speed']:g}")
+    ahead = (bool(values.get("rotor.build_ahead", False)) and float(values["real_time_factor"]) > 0
+             and values["sync.mode"] == "free")
     return RotorConfig(tuple(rb), disks, unb, probes, float(values["rotor.speed"]),
                        float(values["rotor.max_acceleration"]), float(values["rotor.max_speed"]),
                        float(values["rotor.modes_speed_step"]), float(values["rotor.band"]),
-                       bool(values["rotor.gyroscopic"]), bool(values["rotor.rotary_inertia"]))
+                       bool(values["rotor.gyroscopic"]), bool(values["rotor.rotary_inertia"]), build_ahead=ahead)
 
 
 def with_rotor_file(cfg, path: str):
@@ -159,4 +166,4 @@ def build_rotor_plant(cfg):
                           max_speed=r.max_speed, dt=cfg.dt, substeps=cfg.substeps, history=cfg.history,
                           form="caputo" if cfg.form == "paper_literal" else cfg.form, band=r.band,
                           max_energy=cfg.max_energy, n_modes=cfg.n_modal, modes_step=r.modes_step,
-                          bearing_names=cfg.bearing_names)
+                          bearing_names=cfg.bearing_names, build_ahead=r.build_ahead)

@@ -39,8 +39,12 @@ class RotorNodePlant:
     def __init__(self, rotor: Rotor, unbalances=(), probes=(), *, speed: float = 0.0, max_accel: float = 100.0,
                  max_speed: float = 1e4, dt: float = 1e-3, substeps: int = ROTOR_SUBSTEPS, history: str = "soe",
                  form: str = "caputo", band: float = 20.0, max_energy: float = 1e12, n_modes: int = 8,
-                 modes_step: float = 0.01, bearing_names=None):
+                 modes_step: float = 0.01, bearing_names=None, build_ahead: bool = False):
         self.rotor, self.dt = rotor, float(dt)
+        self._worker = None
+        if build_ahead:                        # a real-time run: no step waits for a speed band's map
+            from .stepping import MapWorker
+            self._worker = MapWorker()
         self.unbalances, self.probes = list(unbalances), list(probes)
         self.n_modes, self.modes_step = int(n_modes), float(modes_step)
         self.bearing_names = tuple(bearing_names or (f"b{j}" for j in range(len(rotor.bearings))))
@@ -60,6 +64,8 @@ class RotorNodePlant:
         self.spin = LiveSpeed(self._speed0, *self._limits)
         self.stepper = RotorPlant(self.rotor, self.unbalances, self.spin, max_energy=self._max_energy, **self._make)
         self.stepper.ig.prepare(record_dofs=self._dofs)     # the first steps do not build the block powers
+        if self._worker is not None:
+            self.stepper.build_ahead(self._worker, self._dofs)
         self.force = np.zeros(self.rotor.N)
 
     @property
@@ -79,7 +85,9 @@ class RotorNodePlant:
         self._max_energy = self.stepper.ig.max_energy = float(value)
 
     def history_info(self) -> dict:
-        return self.stepper.ig.history_info()
+        st = self.stepper
+        extra = {"step_maps_built": st.maps_built, "step_maps_built_ahead": st.maps_ahead}
+        return {**st.ig.history_info(), "extra": extra}
 
     # -- inputs ----------------------------------------------------------------
     def command_joints(self, joints, kinds, values) -> None:

@@ -40,7 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ...core.newmark import NewmarkGL, StepRecord
+from ...core.newmark import NewmarkGL, SOEPropagator, StepRecord
 from .physics import Rotor
 
 # Internal steps per output step of the rotor.  The GL damper term is first
@@ -217,6 +217,8 @@ class RotorPlant:
             C0[x, y] += b.cxy
             C0[y, x] += b.cyx
         self.C0 = C0
+        self._system = dict(M=rotor.M, K=K, dofs=dofs, k=k, c=c, alpha=alpha, dt=self.dt, history=history,
+                            form=form, substeps=substeps)       # what a band's map is built from
         # the unbalance force per unit phasor (p = Ω² e^{iφ} at constant speed): F = U [Re p, Im p]
         U = np.zeros((N, 2))
         for node, me, phase in unbalances:
@@ -233,10 +235,79 @@ class RotorPlant:
         self.ig.set_viscous(self.ig.C, cache=self._maps, key=self._wb)
         self.switches = 0            # changes of the step map so far
         self.maps_built = 1          # step maps built so far (one per speed band met, again once dropped)
+        self.maps_ahead = 0          # of those, built ahead by a worker (build_ahead)
+        self.ahead = None            # a MapWorker: the maps of the speeds ahead built off this thread
+        self._ahead_keys = ()
         self._resync = False         # the phasor was set by a changing speed: set it again when it holds
 
     def _band_of(self, w: float) -> float:
         return round(w / self.band) * self.band
+
+    def build_ahead(self, worker, record_dofs=()) -> None:
+        """Have ``worker`` (a :class:`MapWorker`) build the step maps of the
+        speeds ahead (the bands to the drive's target, and the target's own
+        map) while this plant steps; until a band's map is there the plant
+        steps on with the map it has, the difference from its speed acting
+        as the held force it always is within a band (a real-time run, whose
+        steps must never wait: the result then depends on when the maps
+        arrive).  ``record_dofs``: the DOFs its advances record (their
+        output rows come with the map).  None: every map built here, when
+        first used (deterministic)."""
+        self.ahead = worker
+        self._ahead_keys = (tuple(int(d) for d in record_dofs),) if len(record_dofs) else ()
+        self._around = None
+        if worker is not None:
+            self._prefetch_around(self.profile.speed(self.ig.t))
+
+    AROUND = 5     # bands either side of a speed that holds, built while it holds (the next ramp's first)
+
+    def _prefetch_around(self, w: float) -> None:
+        """Ask for the bands nearest to speed ``w``, nearest first (once per held speed)."""
+        if self._around == w:
+            return
+        self._around = w
+        b0 = self._band_of(w)
+        for i in range(1, self.AROUND + 1):
+            for x in (b0 + i * self.band, b0 - i * self.band):
+                if x >= 0 and x not in self._maps and not self.ahead.asked(x):
+                    self.ahead.ask(x, self._spec(x))
+
+    def _spec(self, w: float) -> dict:
+        return {**self._system, "C": self.C0 + w * self.rotor.G, "dphi": w * self.ig.h, "U": self.ig.U,
+                "keys": self._ahead_keys}
+
+    def _have(self, w: float) -> bool:
+        """Is the map of speed ``w`` here (or can it be built here)? With a
+        worker: ask it for the map if it is not on its way, False until it
+        has come."""
+        if w in self._maps or self.ahead is None:
+            return True
+        got = self.ahead.take(w)
+        if got is None:
+            if self.ahead.broken:            # the worker is gone: build here from now on
+                self.ahead = None
+                return True
+            self.ahead.ask(w, self._spec(w))
+            return False
+        if len(self._maps) >= self.MAPS:
+            self._maps.pop(next(iter(self._maps)))
+        self._maps[w] = SOEPropagator(self.ig, built=got)
+        self.maps_ahead += 1
+        self.maps_built += 1
+        return True
+
+    def _prefetch(self, w: float) -> None:
+        """Ask for the maps between speed ``w`` and the drive's target (at
+        most 8 bands ahead), and the target's own."""
+        target = getattr(self.profile, "target", None)
+        if target is None:
+            return
+        b0, b1 = self._band_of(w), self._band_of(target)
+        step = self.band if b1 >= b0 else -self.band
+        want = [b0 + i * step for i in range(1, min(int(round(abs(b1 - b0) / self.band)), 8) + 1)] + [target]
+        for x in want:
+            if x not in self._maps and not self.ahead.asked(x):
+                self.ahead.ask(x, self._spec(x))
 
     MAPS = 12     # step maps kept (the newest): a speed about a band's edge does not rebuild
 
@@ -248,6 +319,8 @@ class RotorPlant:
             self._maps[wb] = self._maps.pop(wb)          # the newest again
         else:
             self.maps_built += 1
+            if self.ahead is not None:
+                self.ahead.forget(wb)                    # built here: the worker's, if it comes, is not kept
             if len(self._maps) >= self.MAPS:
                 self._maps.pop(next(iter(self._maps)))
         self.ig.set_viscous(self.C0 + wb * self.rotor.G, wb * self.ig.h, cache=self._maps, key=wb)
@@ -280,8 +353,10 @@ class RotorPlant:
         done = 0
         while done < n:
             t0 = self.ig.t
-            if pr.constant_over(t0, t0 + (n - done) * self.dt):
+            if pr.constant_over(t0, t0 + (n - done) * self.dt) and self._have(pr.speed(t0)):
                 recs.append(self._constant(n - done, F, dofs, [a - done for a in at if a > done]))
+                if self.ahead is not None:
+                    self._prefetch_around(pr.speed(t0))
                 break
             recs.append(self._step(F, dofs, done + 1 in at))
             done += 1
@@ -309,8 +384,16 @@ class RotorPlant:
         tm = t + 0.5 * self.dt
         w, wdot = pr.speed(tm), pr.accel(tm)
         wb = self._band_of(w)
-        if wb != self._wb:
+        # a band's map from the worker once it has come; built here if the
+        # speed has moved more than a band from the map this plant steps with
+        # (held-force steps over a larger gap lose stability: measured on the
+        # shipped rotor, maps 0.2 s late on a 100 rad/s² ramp are fine, 0.4 s
+        # late diverge)
+        if wb != self._wb and (self._have(wb) or abs(w - self._wb) > self.band):
             self._use(wb)
+        if self.ahead is not None:
+            self._prefetch(w)
+        wb = self._wb              # the band's map, or the one this plant still steps with
         # the phasor turns at the band's speed within the step: set so that
         # its phase is the profile's at the step's middle (the error of the
         # turn rate then cancels over the step, to second order)
@@ -334,3 +417,81 @@ class RotorPlant:
         t = (self.ig.n - n + np.arange(n + 1)) * self.dt
         speed = np.array([self.profile.speed(x) for x in t])
         return RotorRun(t, speed, {node: (out[:, 2 * j], out[:, 2 * j + 1]) for j, node in enumerate(nodes)})
+
+
+def build_band_map(spec: dict) -> dict:
+    """The step map of one speed band (``RotorPlant._spec``), built where it
+    is called (a worker process: :class:`MapWorker`), on one BLAS thread."""
+    try:
+        from threadpoolctl import threadpool_limits
+        limit = threadpool_limits(limits=1, user_api="blas")
+    except ImportError:
+        limit = None
+    try:
+        ig = NewmarkGL(spec["M"], spec["K"], spec["dofs"], spec["k"], spec["c"], spec["alpha"], spec["dt"],
+                       history=spec["history"], form=spec["form"], substeps=spec["substeps"], C=spec["C"],
+                       phasor=(spec["U"], spec["dphi"], np.zeros(2)))
+        return SOEPropagator(ig).export(spec["keys"])
+    finally:
+        if limit is not None:
+            limit.unregister()
+
+
+def _worker_start() -> None:
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the plant's to handle, not its helper's
+
+
+class MapWorker:
+    """A process of its own that builds step maps (:func:`build_band_map`)
+    asked for by key, so that the plant's thread never waits for one: its
+    ~0.1 s of numpy per band would stall a real-time run (and a thread of
+    the plant's process would hold its interpreter).  Started when first
+    asked; ``close`` ends it."""
+
+    def __init__(self):
+        self._pool = None
+        self._jobs = {}
+        self.broken = False
+
+    def _start(self):
+        import concurrent.futures
+        import multiprocessing
+        self._pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_start)
+
+    def asked(self, key) -> bool:
+        return key in self._jobs
+
+    def ask(self, key, spec: dict) -> None:
+        if self.broken or key in self._jobs:
+            return
+        try:
+            if self._pool is None:
+                self._start()
+            self._jobs[key] = self._pool.submit(build_band_map, spec)
+        except Exception:            # no process could be started, or it has died
+            self.broken = True
+
+    def forget(self, key) -> None:
+        job = self._jobs.pop(key, None)
+        if job is not None:
+            job.cancel()
+
+    def take(self, key):
+        """The map of ``key`` if it has been built (once), else None."""
+        job = self._jobs.get(key)
+        if job is None or not job.done():
+            return None
+        del self._jobs[key]
+        try:
+            return job.result()
+        except Exception:
+            self.broken = True
+            return None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+        self._jobs.clear()
