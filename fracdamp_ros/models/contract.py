@@ -51,6 +51,11 @@ nothing else of the model.  A plant keeps these rules:
 8. Threads: every member is called from the simulation thread (under its
    lock) except ``prepare_change``, ``modes_system`` and ``solve_modes``,
    which run on worker threads and must only read the plant.
+9. Optional: ``pace(real_time)``, called once after the build, says whether
+   the node runs it freely in real time (where no step may wait: a plant
+   may then prepare work off its thread, its results depending on when
+   that work is done) or in a deterministic pacing (sim time, lockstep,
+   follow), where it must not.
 
 :class:`PlantBase` keeps rules 2–5 for any model stepped by one
 ``NewmarkGL`` (``fracdamp_ros.core.newmark``): a subclass sets

@@ -80,6 +80,8 @@ class Plant:
         self.model = MODELS[p["model"]]
         cfg = self.model.config(p)
         self.plant = self.model.build(cfg)
+        if hasattr(self.plant, "pace"):        # contract rule 9: may it work ahead, off the step's thread?
+            self.plant.pace(self.rtf > 0 and p["sync.mode"] == "free")
         self.desc = self.plant.describe()
         for note in self.model.notes(cfg):
             self.log.info(note)

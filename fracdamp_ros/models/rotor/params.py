@@ -90,7 +90,7 @@ class RotorConfig:
     gyroscopic: bool
     rotary_inertia: bool
     notes: tuple = ()      # where a rotor file's positions were snapped
-    build_ahead: bool = False   # step maps built in a worker process (a free run in real time)
+    build_ahead: bool = False   # step maps built in a worker process when paced in real time (``pace``)
 
 
 def _direction(values, name, q, iso):
@@ -119,8 +119,7 @@ def rotor_config(values: dict, geom, bearings, node_of) -> RotorConfig:
                    for n in values["probes"])
     if values["rotor.speed"] > values["rotor.max_speed"]:
         raise ValueError(f"rotor.speed {values['rotor.speed']:g} exceeds rotor.max_speed {values['rotor.max_speed']:g}")
-    ahead = (bool(values.get("rotor.build_ahead", False)) and float(values["real_time_factor"]) > 0
-             and values["sync.mode"] == "free")
+    ahead = bool(values.get("rotor.build_ahead", False))
     return RotorConfig(tuple(rb), disks, unb, probes, float(values["rotor.speed"]),
                        float(values["rotor.max_acceleration"]), float(values["rotor.max_speed"]),
                        float(values["rotor.modes_speed_step"]), float(values["rotor.band"]),

@@ -41,10 +41,7 @@ class RotorNodePlant:
                  form: str = "caputo", band: float = 20.0, max_energy: float = 1e12, n_modes: int = 8,
                  modes_step: float = 0.01, bearing_names=None, build_ahead: bool = False):
         self.rotor, self.dt = rotor, float(dt)
-        self._worker = None
-        if build_ahead:                        # a real-time run: no step waits for a speed band's map
-            from .stepping import MapWorker
-            self._worker = MapWorker()
+        self._worker, self._may_build_ahead = None, bool(build_ahead)
         self.unbalances, self.probes = list(unbalances), list(probes)
         self.n_modes, self.modes_step = int(n_modes), float(modes_step)
         self.bearing_names = tuple(bearing_names or (f"b{j}" for j in range(len(rotor.bearings))))
@@ -67,6 +64,23 @@ class RotorNodePlant:
         if self._worker is not None:
             self.stepper.build_ahead(self._worker, self._dofs)
         self.force = np.zeros(self.rotor.N)
+
+    def pace(self, real_time: bool) -> None:
+        """Told how the node paces it: in a free real-time run (and
+        ``build_ahead``) the speed bands' step maps are built ahead in a
+        worker process, so that no step waits for one; otherwise each is
+        built here when first needed (deterministic)."""
+        if real_time and self._may_build_ahead and self._worker is None:
+            import weakref
+
+            from .stepping import MapWorker
+            self._worker = MapWorker()
+            weakref.finalize(self, self._worker.close)     # its process ends with the plant (a lifecycle cleanup)
+            self.stepper.build_ahead(self._worker, self._dofs)
+        elif not real_time and self._worker is not None:
+            self._worker.close()
+            self._worker = None
+            self.stepper.build_ahead(None)
 
     @property
     def integrator(self):

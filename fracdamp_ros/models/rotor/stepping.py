@@ -438,8 +438,13 @@ def build_band_map(spec: dict) -> dict:
 
 
 def _worker_start() -> None:
+    import os
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the plant's to handle, not its helper's
+    try:
+        os.nice(10)              # the plant's threads first when the cores are busy: the maps can wait
+    except OSError:
+        pass
 
 
 class MapWorker:
