@@ -195,3 +195,31 @@ def test_speeds_in_rpm(tmp_path):
     first = float(line.split(":")[1].split("(")[0])
     assert first == pytest.approx(da["critical_speeds"][0] * 30 / math.pi, rel=1e-5)
     assert open(tmp_path / "campbell.csv").readline().startswith("speed (rpm),mode,omega (cpm)")
+
+
+def test_mode_shapes_and_drawing(tmp_path):
+    """`fracdamp rotor modes FILE --speed W`: the shapes written are the
+    library's mode vectors (x, y per node), each a root of D(s) with its
+    vector (‖D v‖ small against ‖D‖ ‖v‖); `fracdamp rotor draw` writes a PNG
+    that matplotlib reads back."""
+    from fracdamp_ros.models.rotor.physics import rotor_modes
+    r = _fracdamp("rotor", "modes", SHIPPED, "--speed", "300", "--modes", "3", "--json", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    rotor = load_rotor(SHIPPED).rotor
+    ref = rotor_modes(rotor, 300.0, 3, shapes=True)
+    for m, d in zip(ref.modes, doc["modes"]):
+        assert d["omega"] == pytest.approx(m.omega, rel=1e-12)
+        X = np.array(d["x"]["re"]) + 1j * np.array(d["x"]["im"])
+        np.testing.assert_allclose(X, m.shape[0::4], atol=1e-12)
+        v = m.shape
+        D = rotor.dynamic_stiffness(m.pole, 300.0)
+        assert np.linalg.norm(D @ v) <= 1e-8 * np.linalg.norm(D) * np.linalg.norm(v)
+    rows = open(tmp_path / "mode_shapes.csv").read().splitlines()
+    assert rows[0].startswith("mode,omega (rad/s)") and len(rows) == 1 + 3 * rotor.n_nodes
+    png = tmp_path / "rotor.png"
+    r = _fracdamp("rotor", "draw", SHIPPED, "--out", str(png))
+    assert r.returncode == 0, r.stderr
+    import matplotlib.image
+    img = matplotlib.image.imread(str(png))
+    assert img.ndim == 3 and img.shape[1] > 500

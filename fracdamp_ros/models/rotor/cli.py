@@ -489,10 +489,132 @@ def cmd_rotor_static(a):
     return "\n".join(lines)
 
 
+def cmd_rotor_modes(a):
+    """The modes of a rotor file at one speed, with their shapes: x and y of
+    each node (real and imaginary parts, the largest translation 1), as
+    CSV and a plot of each plane and of each node's orbit size."""
+    from .rotorfile import load_rotor
+    u = Unit(a.speed_unit)
+    rf = load_rotor(a.source)
+    r = rf.rotor
+    ms = r.modes(a.speed * u.f, a.modes, shapes=True)
+    x = r.geom.nodes_x
+    doc = {"speed": a.speed * u.f, "complete": ms.complete, "nodes_x_m": x.tolist(),
+           "modes": [{"omega": m.omega, "log_dec": m.log_dec, "whirl": m.whirl,
+                      "x": {"re": m.shape[0::4].real.tolist(), "im": m.shape[0::4].imag.tolist()},
+                      "y": {"re": m.shape[1::4].real.tolist(), "im": m.shape[1::4].imag.tolist()}}
+                     for m in ms.modes]}
+    if a.out:
+        os.makedirs(a.out, exist_ok=True)
+        path = os.path.join(a.out, "mode_shapes.csv")
+        with open(path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["mode", f"omega ({u.freq})", "log_dec", "whirl", "node", "x (m)", "Re x", "Im x",
+                        "Re y", "Im y"])
+            for j, (m, d) in enumerate(zip(ms.modes, doc["modes"])):
+                for n in range(len(x)):
+                    w.writerow([j + 1, u.show(m.omega), m.log_dec, m.whirl, n, x[n], d["x"]["re"][n],
+                                d["x"]["im"][n], d["y"]["re"][n], d["y"]["im"][n]])
+        doc["csv"] = path
+        doc["plot"] = plot_mode_shapes(doc, os.path.join(a.out, "mode_shapes.png"), u)
+    if a.json:
+        return doc
+    lines = [f"modes at {a.speed:g} {a.speed_unit} ({'complete' if ms.complete else 'NOT proven complete'}):"]
+    lines += [f"  {j + 1}: {u.show(m.omega):.6g} {u.freq}, δ = {m.log_dec:.4g}, {m.whirl}"
+              for j, m in enumerate(ms.modes)]
+    if a.out:
+        lines.append(f"shapes: {doc['csv']}, {doc['plot']}")
+    return "\n".join(lines)
+
+
+def plot_mode_shapes(doc, path, unit):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    x = np.array(doc["nodes_x_m"])
+    n = len(doc["modes"])
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.7 * n + 0.6), sharex=True, squeeze=False)
+    for ax, m in zip(axes[:, 0], doc["modes"]):
+        X = np.array(m["x"]["re"]) + 1j * np.array(m["x"]["im"])
+        Y = np.array(m["y"]["re"]) + 1j * np.array(m["y"]["im"])
+        ax.plot(x, X.real, "-", label="x (real part)")
+        ax.plot(x, Y.real, "--", label="y (real part)")
+        major = 0.5 * (np.abs(X + 1j * Y) + np.abs(X - 1j * Y))
+        ax.plot(x, major, ":", color="k", lw=0.8, label="orbit semi-major axis")
+        ax.set_ylabel(f"{unit.show(m['omega']):.4g} {unit.freq}\n{m['whirl']}", fontsize=8)
+        ax.axhline(0, color="0.7", lw=0.5)
+    axes[0, 0].legend(fontsize=7, loc="upper right")
+    axes[-1, 0].set_xlabel("x (m)")
+    fig.suptitle(f"mode shapes at {unit.show(doc['speed']):.5g} {unit.name}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def cmd_rotor_draw(a):
+    """The rotor of a file drawn to scale: its sections (outer and inner
+    diameters), disks, bearings (seals hatched) and probes."""
+    import matplotlib
+
+    from .rotorfile import load_rotor
+    matplotlib.use("Agg")
+    from matplotlib.patches import Rectangle
+    import matplotlib.pyplot as plt
+    rf = load_rotor(a.source)
+    r, g = rf.rotor, rf.rotor.geom
+    x = g.nodes_x
+    fig, ax = plt.subplots(figsize=(9, 3.2))
+    for e, layers in enumerate(g.per_element):
+        for s in layers:
+            for sign in (1, -1):
+                y0 = s.id / 2 if sign > 0 else -s.od / 2
+                ax.add_patch(Rectangle((x[e], y0), x[e + 1] - x[e], (s.od - s.id) / 2, fc="0.75", ec="0.4", lw=0.4))
+    top = g.diameter / 2
+    tall = top
+    for n, d in r.disks:         # a disk's radius from its inertia (a solid disk's: I_p = m R² / 2)
+        h = max(math.sqrt(2 * d.ip / d.m) if d.m > 0 and d.ip > 0 else top * 1.2, top * 1.2)
+        tall = max(tall, h)
+        ax.add_patch(Rectangle((x[n] - 0.006, -h), 0.012, 2 * h, fc="firebrick", ec="k", lw=0.5))
+    seals = set(rf.seals)
+    for node, name in rf.bearing_names:
+        ax.plot([x[node]], [-top * 1.3], marker="^", ms=10, color="0.3" if node in seals else "tab:blue")
+        ax.annotate(name, (x[node], -top * 1.3), textcoords="offset points", xytext=(0, -14), ha="center",
+                    fontsize=7)
+    for name, node, _angle in rf.probes:
+        ax.plot([x[node]], [top * 1.3], marker="v", ms=8, color="tab:green")
+        ax.annotate(name, (x[node], top * 1.3), textcoords="offset points", xytext=(0, 6), ha="center", fontsize=7)
+    ax.set_xlim(x[0] - 0.05 * g.length, x[-1] + 0.05 * g.length)
+    ax.set_ylim(-max(tall * 1.15, top * 1.8), max(tall * 1.15, top * 1.8))
+    ax.set_aspect("auto")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("radius (m)")
+    ax.set_title(f"{os.path.basename(a.source)}: {g.elements} elements, {len(r.disks)} disks, "
+                 f"{len(r.bearings)} bearings and seals")
+    fig.tight_layout()
+    fig.savefig(a.out, dpi=110)
+    plt.close(fig)
+    return {"plot": a.out} if a.json else f"wrote {a.out}"
+
+
 def register(sub):
     from ...cliargs import finite
-    p = sub.add_parser("rotor", help="rotor files: import a ROSS rotor, export one for ROSS, static deflection")
+    p = sub.add_parser("rotor", help="rotor files: import a ROSS rotor, export one for ROSS, static deflection, "
+                                     "mode shapes, a drawing")
     verbs = p.add_subparsers(dest="verb", required=True)
+    q = verbs.add_parser("modes", help="the modes at one speed with their shapes (CSV, plot)")
+    q.add_argument("source", metavar="IN.yaml")
+    q.add_argument("--speed", type=finite("speed"), required=True)
+    q.add_argument("--modes", type=int, default=6)
+    q.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default="rad/s")
+    q.add_argument("--out", default=None, help="folder for mode_shapes.csv and mode_shapes.png")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_rotor_modes)
+    q = verbs.add_parser("draw", help="the rotor drawn to scale (PNG)")
+    q.add_argument("source", metavar="IN.yaml")
+    q.add_argument("--out", required=True, metavar="OUT.png")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_rotor_draw)
     q = verbs.add_parser("static", help="static deflection and bearing loads under gravity (rigid supports)")
     q.add_argument("source", metavar="IN.yaml")
     q.add_argument("--json", action="store_true")
