@@ -230,37 +230,7 @@ def cmd_sweep(a):
         spec = sweep.make_spec(axes, samples=a.samples, seed=a.seed, modes=a.modes,
                                response=not a.no_response, critical=a.critical, t_end=a.t_end,
                                steps=a.steps, substeps=a.substeps, elements=a.elements)
-    sweep.check_request(spec, a.where, a.plot)       # before anything is written into --out
-    if a.workers is not None and a.workers < 0:
-        raise ValueError(f"--workers must be >= 0 (0: in this process), got {a.workers}")
-    if a.batch < 1:
-        raise ValueError(f"--batch must be at least 1, got {a.batch}")
-    if a.scheduler:
-        sweep.reach(a.scheduler)                     # a scheduler that does not answer: nothing written
-    res = sweep.run_sweep(spec, a.out, workers=a.workers, scheduler=a.scheduler, batch=a.batch,
-                          progress=None if not a.quiet else False)
-    rows = res["rows"]
-    doc = {"points": len(rows), "computed": res["computed"], "results": f"{a.out}/results.csv"}
-    mask = None
-    if a.where:
-        mask = sweep.where(rows, a.where)
-        doc["where"] = {"expression": a.where, "satisfied": int(mask.sum()),
-                        "bounds": sweep.region(rows, mask, list(spec["axes"])),
-                        "points": [r["point"] for r, m in zip(rows, mask) if m]}
-    if a.plot:
-        doc["maps"] = sweep.heat_maps(spec, rows, a.out, a.plot, mask)
-    with open(f"{a.out}/summary.json", "w") as f:
-        json.dump(doc, f, indent=1)
-    if a.json:
-        return doc
-    lines = [f"{len(rows)} points in {a.out}/results.csv ({res['computed']} computed now)"]
-    if a.where:
-        w = doc["where"]
-        lines.append(f"where {a.where}: {w['satisfied']} of {len(rows)} points")
-        for v, b in w["bounds"].items():
-            lines.append(f"  {v}: " + ("none" if b is None else f"{b[0]:g} .. {b[1]:g}"))
-    lines += [f"map: {m}" for m in doc.get("maps", [])]
-    return "\n".join(lines)
+    return sweep.run_and_report(spec, a)
 
 
 def _sweep_args(p):

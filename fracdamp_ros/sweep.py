@@ -167,8 +167,22 @@ def release_metrics(t: np.ndarray, w: np.ndarray) -> dict:
             "zero_crossings": int(np.count_nonzero(s[1:] != s[:-1]))}
 
 
+def _own(spec: dict):
+    """The sweep of the model a spec names (its ``ModelSpec.sweep``), or None: the planar shaft's, here."""
+    if "model" not in spec:
+        return None
+    from .models import MODELS
+    own = MODELS[spec["model"]].sweep
+    if own is None:
+        raise ValueError(f"model {spec['model']} has no sweep")
+    return own
+
+
 def evaluate(pt: dict, spec: dict) -> dict:
     """One point: modes, release metrics, critical damping (a CSV row)."""
+    own = _own(spec)
+    if own is not None:
+        return own.evaluate(pt, spec)
     from .core.eigen import complex_modes
     from .core.oscillator import critical_damping
     from .core.shaft import Shaft
@@ -203,6 +217,9 @@ def evaluate_batch(batch: list, spec: dict) -> list:
 
 
 def columns(spec: dict) -> list:
+    own = _own(spec)
+    if own is not None:
+        return own.columns(spec)
     cols = ["point", *spec["axes"]]
     for i in range(1, spec["modes"] + 1):
         cols += [f"omega_{i}", f"eta_{i}", f"pole_re_{i}", f"pole_im_{i}"]
@@ -270,6 +287,43 @@ def run_sweep(spec: dict, out_dir: str, *, workers: int | None = None, scheduler
             bar.update(n)
     bar.close()
     return {"rows": [done[k] for k in sorted(done)], "computed": n}
+
+
+def run_and_report(spec: dict, a) -> object:
+    """A command line's sweep (``a``: its arguments: out, where, plot,
+    workers, scheduler, batch, quiet, json): every request checked before
+    anything is written, the points computed, summary.json, the maps."""
+    check_request(spec, a.where, a.plot)       # before anything is written into --out
+    if a.workers is not None and a.workers < 0:
+        raise ValueError(f"--workers must be >= 0 (0: in this process), got {a.workers}")
+    if a.batch < 1:
+        raise ValueError(f"--batch must be at least 1, got {a.batch}")
+    if a.scheduler:
+        reach(a.scheduler)                     # a scheduler that does not answer: nothing written
+    res = run_sweep(spec, a.out, workers=a.workers, scheduler=a.scheduler, batch=a.batch,
+                    progress=None if not a.quiet else False)
+    rows = res["rows"]
+    doc = {"points": len(rows), "computed": res["computed"], "results": f"{a.out}/results.csv"}
+    mask = None
+    if a.where:
+        mask = where(rows, a.where)
+        doc["where"] = {"expression": a.where, "satisfied": int(mask.sum()),
+                        "bounds": region(rows, mask, list(spec["axes"])),
+                        "points": [r["point"] for r, m in zip(rows, mask) if m]}
+    if a.plot:
+        doc["maps"] = heat_maps(spec, rows, a.out, a.plot, mask)
+    with open(f"{a.out}/summary.json", "w") as f:
+        json.dump(doc, f, indent=1)
+    if a.json:
+        return doc
+    lines = [f"{len(rows)} points in {a.out}/results.csv ({res['computed']} computed now)"]
+    if a.where:
+        w = doc["where"]
+        lines.append(f"where {a.where}: {w['satisfied']} of {len(rows)} points")
+        for v, b in w["bounds"].items():
+            lines.append(f"  {v}: " + ("none" if b is None else f"{b[0]:g} .. {b[1]:g}"))
+    lines += [f"map: {m}" for m in doc.get("maps", [])]
+    return "\n".join(lines)
 
 
 def reach(scheduler: str, timeout: float = 10.0) -> None:

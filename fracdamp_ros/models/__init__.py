@@ -105,7 +105,10 @@ class ModelSpec:
     to ``fracdamp`` (the rotor's ``campbell`` and ``unbalance``);
     ``simulate_args(parser)`` its flags of ``fracdamp simulate`` and
     ``simulate(args)`` runs ``fracdamp simulate --model <name>`` (returning
-    what the command prints: text, or a JSON-able document)."""
+    what the command prints: text, or a JSON-able document).  ``sweep``:
+    what ``fracdamp_ros.sweep`` computes per point of a spec naming this
+    model (``columns(spec)``, ``evaluate(point, spec)``, importable where a
+    Dask worker runs)."""
 
     name: str
     summary: str
@@ -122,6 +125,7 @@ class ModelSpec:
     commands: Callable | None = None
     simulate_args: Callable | None = None
     simulate: Callable | None = None
+    sweep: object = None          # design maps: an object with columns(spec), evaluate(point, spec)
 
 
 class Registry(Mapping):

@@ -52,6 +52,14 @@ def _analysis() -> RunAnalysis:
     return RunAnalysis(analyze_rotor_run, plot_rotor_run, summary_text)
 
 
+class _LazySweep:
+    """The rotor's design maps (models.rotor.sweep), imported when first used."""
+
+    def __getattr__(self, name):
+        from . import sweep
+        return getattr(sweep, name)
+
+
 class _LazyAnalysis:
     """The rotor's run analysis, imported (matplotlib and all) when first used."""
 
@@ -78,4 +86,4 @@ SPEC = ModelSpec(name="rotor", summary="the spinning rotor: gyroscopics, disks, 
                  parameters=parameters, config=config, build=build,
                  lists=("bearings", "disks", "unbalances", "probes"), defaults=ROTOR_DEFAULTS, check=check,
                  notes=notes, analyze=_LazyAnalysis(),
-                 commands=_commands, simulate_args=_simulate_args, simulate=_simulate)
+                 commands=_commands, simulate_args=_simulate_args, simulate=_simulate, sweep=_LazySweep())

@@ -597,6 +597,24 @@ def cmd_rotor_draw(a):
     return {"plot": a.out} if a.json else f"wrote {a.out}"
 
 
+def _vary_spec(text):
+    path, sep, axis = text.partition("=")
+    if not sep or not path or not axis:
+        raise argparse.ArgumentTypeError(f"expected PATH=A:B:N[:log] (bearings.drive_end.k=1e6:1e8:5:log), "
+                                         f"got {text!r}")
+    return path, axis
+
+
+def cmd_rotor_sweep(a):
+    from ... import sweep
+    from .sweep import make_spec
+    if a.spec:
+        raise ValueError("--spec: not for a rotor sweep (the rotor file and --vary describe it)")
+    spec = make_spec(a.source, dict(a.vary), speeds=a.speed, modes=a.modes, criticals=a.criticals,
+                     samples=a.samples, seed=a.seed)
+    return sweep.run_and_report(spec, a)
+
+
 def register(sub):
     from ...cliargs import finite
     p = sub.add_parser("rotor", help="rotor files: import a ROSS rotor, export one for ROSS, static deflection, "
@@ -610,6 +628,26 @@ def register(sub):
     q.add_argument("--out", default=None, help="folder for mode_shapes.csv and mode_shapes.png")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_rotor_modes)
+    q = verbs.add_parser("sweep", help="design maps of a rotor file on Dask: critical speeds, log decrements, "
+                                       "AF and separation margins, instability onset, peak response")
+    q.add_argument("source", metavar="IN.yaml")
+    q.add_argument("--vary", action="append", type=_vary_spec, default=[], metavar="PATH=A:B:N[:log]",
+                   help="a number of the rotor file (bearings.<name>.k, disks.0.m, sections.1.od, ...); repeatable")
+    q.add_argument("--speed", default="0:1000:21", metavar="A:B:N", help="the speed range (rad/s)")
+    q.add_argument("--modes", type=int, default=8)
+    q.add_argument("--criticals", type=int, default=4, help="critical speeds kept per point")
+    q.add_argument("--samples", type=int, default=0, help="Monte Carlo: this many samples instead of the grid")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--spec", default=None, help=argparse.SUPPRESS)
+    q.add_argument("--out", required=True, help="results directory (a sweep resumes there)")
+    q.add_argument("--workers", type=int, default=None, help="local cluster workers (default: one per core; 0: here)")
+    q.add_argument("--scheduler", default=None, help="an existing Dask scheduler, tcp://HOST:PORT")
+    q.add_argument("--batch", type=int, default=2, help="points per task")
+    q.add_argument("--where", default=None, help='e.g. "af_1 < 2.5 and critical_1 > 500"')
+    q.add_argument("--plot", nargs="*", default=None, metavar="COLUMN", help="heat maps of these columns")
+    q.add_argument("--quiet", action="store_true")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_rotor_sweep)
     q = verbs.add_parser("draw", help="the rotor drawn to scale (PNG)")
     q.add_argument("source", metavar="IN.yaml")
     q.add_argument("--out", required=True, metavar="OUT.png")
