@@ -347,7 +347,10 @@ def _execute(batches, spec, workers, scheduler):
         return
     import dask
     from distributed import Client, LocalCluster, as_completed
-    one_thread = {"OMP_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1, "MKL_NUM_THREADS": 1}
+    # one BLAS thread per worker; their teardown (a heartbeat to a scheduler
+    # already gone) logged as tracebacks is not ours to show
+    one_thread = {"OMP_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
+                  "DASK_LOGGING__DISTRIBUTED": "critical"}
     with dask.config.set({"distributed.nanny.pre-spawn-environ": one_thread}):
         if scheduler is not None:
             client, cluster = Client(scheduler, timeout="30s"), None
