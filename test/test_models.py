@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from rosutil import ROOT, _env, recorded, running_node, spin_until, stamp
 
+pytestmark = pytest.mark.xdist_group("models")     # the example installed once, on one worker
 PKG = pathlib.Path(ROOT) / "fracdamp_ros"
 EXAMPLE = pathlib.Path(ROOT) / "examples" / "twodof_model"
 

@@ -170,3 +170,25 @@ def test_static_deflection_equals_ross(rs, tmp_path, which):
     ref_loads = sorted(float(v) for v in ref.bearing_forces.values())
     np.testing.assert_allclose(loads, ref_loads, rtol=1e-9)
     assert sum(loads) == pytest.approx(doc["weight_N"], rel=1e-9)
+
+
+@pytest.mark.parametrize("which", ["compressor", "rotor_example"])
+def test_undamped_critical_speed_map_equals_ross(rs, tmp_path, which):
+    """`fracdamp rotor ucs`: the first 4 natural frequencies with every
+    bearing (its seals left out) a spring k, at 3 stiffnesses from 1e6 to
+    1e10 N/m, equal ROSS's run_ucs to 1e-6."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ross_rotor = rs.compressor_example() if which == "compressor" else rs.rotor_example()
+        src = tmp_path / "r.toml"
+        ross_rotor.save(src)
+        ref = ross_rotor.run_ucs(stiffness_range=(6, 10), num=3, num_modes=16)
+    out = tmp_path / "r.yaml"
+    _import(src, out)
+    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "ucs", str(out), "--k", "1e6:1e10:3:log",
+                        "--modes", "4", "--json"], capture_output=True, text=True, timeout=300, cwd=ROOT,
+                       env={**os.environ, "PYTHONPATH": ROOT})
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    np.testing.assert_allclose(doc["stiffness_N_per_m"], ref.stiffness_log, rtol=1e-12)
+    np.testing.assert_allclose(doc["omega_rad_s"], np.asarray(ref.wn)[:4], rtol=1e-6)

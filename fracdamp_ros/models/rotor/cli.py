@@ -552,6 +552,52 @@ def plot_mode_shapes(doc, path, unit):
     return path
 
 
+def cmd_rotor_ucs(a):
+    """The undamped critical speed map of a rotor file (CSV, plot, JSON)."""
+    from ...sweep import parse_axis
+    from .physics import undamped_critical_map
+    from .rotorfile import load_rotor
+    u = Unit(a.speed_unit)
+    rf = load_rotor(a.source)
+    supports = [n for n, _b in rf.rotor.bearings if n not in set(rf.seals)]
+    cm = undamped_critical_map(rf.rotor, parse_axis(a.k), a.modes, supports)
+    names = dict(rf.bearing_names)
+    doc = {"stiffness_N_per_m": cm.stiffness.tolist(), "omega_rad_s": cm.omega.tolist(),
+           "crossings": [{"bearing": names.get(n, f"node {n}"), "mode": j, "k_N_per_m": k, "omega_rad_s": w}
+                         for n, j, k, w in cm.crossings]}
+    if a.out:
+        os.makedirs(a.out, exist_ok=True)
+        with open(os.path.join(a.out, "ucs.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["k (N/m)"] + [f"mode {j + 1} ({u.freq})" for j in range(a.modes)])
+            for i, k in enumerate(cm.stiffness):
+                w.writerow([k] + [u.show(cm.omega[j, i]) for j in range(a.modes)])
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(7, 4.8))
+        for j in range(a.modes):
+            ax.loglog(cm.stiffness, u.show(cm.omega[j]), label=f"mode {j + 1}")
+        for c in doc["crossings"]:
+            ax.plot([c["k_N_per_m"]], [u.show(c["omega_rad_s"])], "kx")
+        ax.set_xlabel("support stiffness k (N/m)")
+        ax.set_ylabel(f"undamped natural frequency ({u.freq})")
+        ax.set_title("undamped critical speed map (x: where a bearing's own k is met)")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        doc["plot"] = os.path.join(a.out, "ucs.png")
+        fig.savefig(doc["plot"], dpi=110)
+        plt.close(fig)
+        doc["csv"] = os.path.join(a.out, "ucs.csv")
+    if a.json:
+        return doc
+    lines = [f"undamped critical speed map: {cm.stiffness.size} stiffnesses {cm.stiffness[0]:.3g} .. "
+             f"{cm.stiffness[-1]:.3g} N/m, {a.modes} modes"]
+    lines += [f"  {c['bearing']}: mode {c['mode']} at k = {c['k_N_per_m']:.4g} N/m, "
+              f"{u.show(c['omega_rad_s']):.5g} {u.freq}" for c in doc["crossings"]]
+    return "\n".join(lines)
+
+
 def cmd_rotor_draw(a):
     """The rotor of a file drawn to scale: its sections (outer and inner
     diameters), disks, bearings (seals hatched) and probes."""
@@ -648,6 +694,14 @@ def register(sub):
     q.add_argument("--quiet", action="store_true")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_rotor_sweep)
+    q = verbs.add_parser("ucs", help="the undamped critical speed map (frequencies against support stiffness)")
+    q.add_argument("source", metavar="IN.yaml")
+    q.add_argument("--k", default="1e6:1e10:30:log", metavar="A:B:N[:log]", help="support stiffness (N/m)")
+    q.add_argument("--modes", type=int, default=4)
+    q.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default="rad/s")
+    q.add_argument("--out", default=None, help="folder for ucs.csv and ucs.png")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_rotor_ucs)
     q = verbs.add_parser("draw", help="the rotor drawn to scale (PNG)")
     q.add_argument("source", metavar="IN.yaml")
     q.add_argument("--out", required=True, metavar="OUT.png")

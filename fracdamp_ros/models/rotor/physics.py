@@ -852,3 +852,47 @@ def static_deflection(rotor: Rotor, supports=None, g: float = 9.8065) -> Static:
     x = getattr(rotor.geom, "nodes_x", None)
     return Static(np.asarray(x, float), q[1::4].copy(), {n: float(R[4 * n + 1]) for n in nodes},
                   float(-W[1::4].sum()))
+
+
+class CriticalMap(NamedTuple):
+    """The undamped critical speed map: the natural frequencies against the
+    supports' stiffness, and where each line meets each bearing's own."""
+
+    stiffness: np.ndarray        # N/m
+    omega: np.ndarray            # rad/s, (modes, stiffnesses): each x-y pair once
+    crossings: list              # (bearing node, mode, k (N/m), ω (rad/s)) where ω_mode(k) meets the bearing's k
+
+
+def undamped_critical_map(rotor: Rotor, stiffness, n: int = 4, supports=None) -> CriticalMap:
+    """Each support (``supports``: bearing nodes, default every bearing's)
+    made a spring k in x and y with no damper, the rotor at rest: its first
+    ``n`` natural frequencies at each k of ``stiffness`` (as ROSS 2.3.0's
+    ``run_ucs``: seals left out, gyroscopics off at rest), and where each
+    line crosses each bearing's stiffness (a table over speed: kxx at the
+    frequency the line has; interpolated in log k)."""
+    k_all = np.asarray(stiffness, float)
+    if k_all.ndim != 1 or k_all.size < 2 or np.any(k_all <= 0) or np.any(np.diff(k_all) <= 0):
+        raise ValueError("stiffness: at least two increasing positive values (N/m)")
+    nodes = [n_ for n_, _ in rotor.bearings] if supports is None else [rotor.node_index(s) for s in supports]
+    if not nodes:
+        raise ValueError("an undamped critical speed map needs at least one support")
+    omega = np.zeros((n, k_all.size))
+    with _serial():
+        for i, k in enumerate(k_all):
+            r = Rotor(rotor.geom, [(node, RotorBearing(float(k))) for node in nodes], rotor.disks,
+                      rotary_inertia=rotor.rotary_inertia, gyroscopic=rotor.gyroscopic)
+            w = np.array(r.modes(0.0, 2 * n).omega)
+            omega[:, i] = w[::2][:n]
+    crossings = []
+    logk = np.log(k_all)
+    for node, b in rotor.bearings:
+        if node not in nodes:
+            continue
+        for j in range(n):
+            kb = np.array([(b.at(w) if isinstance(b, TabulatedBearing) else b).kxx for w in omega[j]])
+            f = np.log(np.maximum(kb, 1e-300)) - logk
+            for i in np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)[0]:
+                t = f[i] / (f[i] - f[i + 1])
+                crossings.append((int(node), j + 1, float(np.exp(logk[i] + t * (logk[i + 1] - logk[i]))),
+                                  float(omega[j, i] + t * (omega[j, i + 1] - omega[j, i]))))
+    return CriticalMap(k_all, omega, crossings)
