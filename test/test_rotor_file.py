@@ -223,3 +223,47 @@ def test_mode_shapes_and_drawing(tmp_path):
     import matplotlib.image
     img = matplotlib.image.imread(str(png))
     assert img.ndim == 3 and img.shape[1] > 500
+
+
+TABLE = FILE.replace("  - {name: b, position: 0.8, kxx: 2.0e7, kyy: 3.0e7, cxx: 3000.0, cyy: 4000.0, alpha_x: 1.0}",
+                     "  - {name: b, position: 0.8, speeds: [0.0, 500.0, 1000.0], kxx: [1.0e7, 2.0e7, 4.0e7],\n"
+                     "     kyy: [1.5e7, 3.0e7, 6.0e7], cxx: [2000.0, 3000.0, 5000.0], kxy: [0.0, 1.0e6, 3.0e6]}")
+
+
+def test_speed_dependent_bearings_in_time():
+    """A bearing whose k, c and cross-coupling change with speed, stepped in
+    time: from rest at 600 rad/s, and after a run-up 300 → 600 rad/s (its
+    bands' bearings taken at each band's speed), the orbit settles to the
+    steady response with the bearing at 600 rad/s (2e-3 of its amplitude),
+    which is not the one with it at rest (more than 5 % apart)."""
+    import yaml
+
+    from fracdamp_ros.models.rotor.physics import unbalance_response
+    from fracdamp_ros.models.rotor.stepping import RotorPlant, SpeedProfile
+    rf = read_rotor(yaml.safe_load(TABLE))
+    r, node, W = rf.rotor, 5, 600.0
+    assert r.speed_dependent
+    q = unbalance_response(r, rf.unbalances, [W]).response[0]
+    X, Y = q[4 * node], q[4 * node + 1]
+    amp = max(abs(X), abs(Y))
+    at_rest = read_rotor(yaml.safe_load(TABLE.replace("speeds: [0.0, 500.0, 1000.0]", "speeds: [0.0]")
+                                        .replace("[1.0e7, 2.0e7, 4.0e7]", "[1.0e7]")
+                                        .replace("[1.5e7, 3.0e7, 6.0e7]", "[1.5e7]")
+                                        .replace("[2000.0, 3000.0, 5000.0]", "[2000.0]")
+                                        .replace("[0.0, 1.0e6, 3.0e6]", "[0.0]"))).rotor
+    X0 = unbalance_response(at_rest, rf.unbalances, [W]).response[0][4 * node]
+    assert abs(X0 - X) > 0.05 * amp
+    for profile, t_end in ((W, 1.5), (SpeedProfile([(0.0, 300.0), (1.0, W)]), 2.5)):
+        run = RotorPlant(r, rf.unbalances, profile, dt=1e-3).run(t_end, probes=[node])
+        x, y = run.probes[node]
+        last = run.t > t_end - 0.3
+        assert np.abs(x[last] - np.real(X * np.exp(1j * W * run.t[last] + 1j * _phase(profile, run.t[last], W)))
+                      ).max() < 2e-3 * amp
+        assert np.abs(x[last]).max() > 0.5 * amp
+
+
+def _phase(profile, t, W):
+    """The unbalance's angle minus W t (0 at constant speed; after a ramp the angle it gained)."""
+    if not hasattr(profile, "angle"):
+        return 0.0
+    return np.array([profile.angle(ti) for ti in t]) - W * t

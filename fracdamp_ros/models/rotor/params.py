@@ -136,9 +136,6 @@ def with_rotor_file(cfg, path: str):
     from .rotorfile import load_rotor
     rf = load_rotor(path)
     r = rf.rotor
-    if r.speed_dependent:
-        raise ValueError(f"rotor.file {path}: bearings whose coefficients depend on the speed are not stepped "
-                         "in time yet (fracdamp campbell and unbalance take them)")
     probes = tuple(Probe(name, node, angle) for name, node, angle in rf.probes)
     if len({p.name for p in probes}) != len(probes):
         raise ValueError(f"rotor.file {path}: two probes with one name")

@@ -200,25 +200,15 @@ class RotorPlant:
             raise ValueError(f"band must be positive (rad/s), got {band!r}")
         self.band = float(band)
         self.dt = float(dt)
-        if rotor.speed_dependent:
-            raise ValueError("bearings whose coefficients depend on the speed are not stepped in time yet "
-                             "(campbell and unbalance take them)")
         N = rotor.N
-        dofs, k, c, alpha = [], [], [], []
-        K, C0 = rotor.K.copy(), np.zeros((N, N))
-        for n, b in rotor.bearings:
-            x, y, _a, _b = rotor.node_dofs(n)
-            dofs += [x, y]
-            k += [b.kxx, b.kyy]
-            c += [b.cxx, b.cyy]
-            alpha += [b.alpha_x, b.alpha_y]
-            K[x, y] += b.kxy
-            K[y, x] += b.kyx
-            C0[x, y] += b.cxy
-            C0[y, x] += b.cyx
+        w0 = self.profile.speed(0.0)
+        self._wb = w0 if self.profile.constant_over(0.0, self.dt) else self._band_of(w0)
+        dofs = [d for n, _b in rotor.bearings for d in rotor.node_dofs(n)[:2]]
+        alpha = [a for _n, b in rotor.bearings for a in (b.alpha_x, b.alpha_y)]
+        k, c, K, C0 = self._terms(self._wb)
         self.C0 = C0
-        self._system = dict(M=rotor.M, K=K, dofs=dofs, k=k, c=c, alpha=alpha, dt=self.dt, history=history,
-                            form=form, substeps=substeps)       # what a band's map is built from
+        self._system = dict(M=rotor.M, dofs=dofs, alpha=alpha, dt=self.dt, history=history, form=form,
+                            substeps=substeps)       # what a band's map is built from (with _terms)
         # the unbalance force per unit phasor (p = Ω² e^{iφ} at constant speed): F = U [Re p, Im p]
         U = np.zeros((N, 2))
         for node, me, phase in unbalances:
@@ -227,8 +217,6 @@ class RotorPlant:
             U[y] += me * np.array([math.sin(phase), math.cos(phase)])
         self.unbalances = list(unbalances)
         self._maps = {}              # band speed -> SOE propagator
-        w0 = self.profile.speed(0.0)
-        self._wb = w0 if self.profile.constant_over(0.0, self.dt) else self._band_of(w0)
         self.ig = NewmarkGL(rotor.M, K, dofs, k, c, alpha, self.dt, history=history, form=form,
                             max_energy=max_energy, substeps=substeps, C=C0 + self._wb * rotor.G,
                             phasor=(U, self._wb * self.dt / substeps, self._phasor(0.0)))
@@ -242,6 +230,26 @@ class RotorPlant:
 
     def _band_of(self, w: float) -> float:
         return round(w / self.band) * self.band
+
+    def _terms(self, w: float):
+        """The bearings at speed ``w`` (a speed-dependent one evaluated
+        there, as the band's map is built): the supports' direct k and c
+        (x, y of each), and K and the viscous C with the cross terms."""
+        r = self.rotor
+        K, C0 = r.K.copy(), np.zeros((r.N, r.N))
+        k, c = [], []
+        for n, b in r.bearings_at(w):
+            x, y, _a, _b = r.node_dofs(n)
+            k += [b.kxx, b.kyy]
+            c += [b.cxx, b.cyy]
+            K[x, y] += b.kxy
+            K[y, x] += b.kyx
+            C0[x, y] += b.cxy
+            C0[y, x] += b.cyx
+        if min(k + c) < 0:
+            raise ValueError(f"a bearing's direct k or c is negative at {w:g} rad/s (from its table): the time "
+                             "stepping takes direct springs and dampers of k, c >= 0")
+        return k, c, K, C0
 
     def build_ahead(self, worker, record_dofs=()) -> None:
         """Have ``worker`` (a :class:`MapWorker`) build the step maps of the
@@ -273,8 +281,9 @@ class RotorPlant:
                     self.ahead.ask(x, self._spec(x))
 
     def _spec(self, w: float) -> dict:
-        return {**self._system, "C": self.C0 + w * self.rotor.G, "dphi": w * self.ig.h, "U": self.ig.U,
-                "keys": self._ahead_keys}
+        k, c, K, C0 = self._terms(w)
+        return {**self._system, "K": K, "k": k, "c": c, "C": C0 + w * self.rotor.G, "dphi": w * self.ig.h,
+                "U": self.ig.U, "keys": self._ahead_keys}
 
     def _have(self, w: float) -> bool:
         """Is the map of speed ``w`` here (or can it be built here)? With a
@@ -323,6 +332,10 @@ class RotorPlant:
                 self.ahead.forget(wb)                    # built here: the worker's, if it comes, is not kept
             if len(self._maps) >= self.MAPS:
                 self._maps.pop(next(iter(self._maps)))
+        if self.rotor.speed_dependent:       # the bearings at the band's speed (held across it)
+            k, c, K, self.C0 = self._terms(wb)
+            self.ig.settle()
+            self.ig.k, self.ig.c, self.ig.K_struct = np.array(k, float), np.array(c, float), K
         self.ig.set_viscous(self.C0 + wb * self.rotor.G, wb * self.ig.h, cache=self._maps, key=wb)
 
     def _phasor(self, t: float) -> np.ndarray:
