@@ -101,3 +101,30 @@ def test_a_run_up_with_late_maps_stays_on_the_orbit():
     err = np.abs(got - ref).max() / np.abs(ref).max()
     assert err < 1e-3, err
     assert np.abs(got[-500:] - ref[-500:]).max() < 1e-5 * np.abs(ref).max()     # settled: the same orbit
+
+
+class DeadWorker:
+    """A worker whose process could not start (or died): it says so."""
+
+    broken = True
+
+    def asked(self, key):
+        return False
+
+    def ask(self, key, spec):
+        pass
+
+    def forget(self, key):
+        pass
+
+    def take(self, key):
+        return None
+
+
+def test_a_dead_worker_leaves_the_plant_building_its_own_maps():
+    """No map ever comes: the plant notices, builds each map itself from then
+    on, and its run is the run without a worker, bit for bit."""
+    ref, p_ref = _run_up()
+    got, p = _run_up(DeadWorker())
+    assert p.ahead is None and p.maps_ahead == 0 and p.maps_built == p_ref.maps_built
+    np.testing.assert_array_equal(got, ref)
