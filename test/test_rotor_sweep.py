@@ -31,7 +31,7 @@ def _sweep(out, *extra):
 def _rows(out):
     import csv
     with open(out / "results.csv", newline="") as f:
-        return list(csv.DictReader(f))
+        return sorted(csv.DictReader(f), key=lambda r: int(r["point"]))     # written as they come
 
 
 def test_a_rotor_sweep_is_the_library_point_by_point(tmp_path):

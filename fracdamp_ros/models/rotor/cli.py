@@ -199,12 +199,8 @@ def plot_campbell(res, path, unit=None):
     return path
 
 
-def cmd_unbalance(a):
-    from .physics import campbell, unbalance_response
-    u = Unit(a.speed_unit)
-    a.speed = np.asarray(a.speed) * u.f
-    rf = rotor_file(a)
-    rotor = rf.rotor if rf is not None else rotor_from(a)
+def _unbalance_load(a, rf):
+    """(unbalances, probes) of `unbalance`: the flags', else the rotor file's."""
     if a.node is None:                  # the file's unbalances (and probes)
         if rf is None or not rf.unbalances:
             raise ValueError("--node and --magnitude are needed (or a --rotor file with unbalances)")
@@ -215,7 +211,51 @@ def cmd_unbalance(a):
             raise ValueError("--magnitude is needed with --node")
         unb = [(a.node, a.magnitude, a.phase)]
     probes = a.probe or ([n for _name, n, _angle in rf.probes] if rf is not None and rf.probes else None) or [a.node]
-    probes = list(dict.fromkeys(probes))
+    return unb, list(dict.fromkeys(probes))
+
+
+def _unbalance_csv(doc, path, u) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        head = [f"speed ({u.name})"]
+        for p in doc["probes"]:
+            n = p["node"]
+            head += [f"node {n} x amplitude (m)", f"node {n} x phase (rad)", f"node {n} y amplitude (m)",
+                     f"node {n} y phase (rad)", f"node {n} major axis (m)"]
+        w.writerow(head)
+        for i, sp in enumerate(doc["speeds"]):
+            row = [u.show(sp)]
+            for p in doc["probes"]:
+                row += [p["x"]["amplitude"][i], p["x"]["phase"][i], p["y"]["amplitude"][i], p["y"]["phase"][i],
+                        p["major_axis"][i]]
+            w.writerow(row)
+
+
+def _unbalance_text(a, res, doc, u) -> str:
+    lines = [f"unbalance {a.magnitude:g} kg m at node {a.node}, phase {a.phase:g} rad; "
+             f"{res.speeds.size} speeds {u.show(res.speeds[0]):g} .. {u.show(res.speeds[-1]):g} {u.name}"]
+    for p in doc["probes"]:
+        k = int(np.argmax(p["major_axis"]))
+        lines.append(f"  node {p['node']}: peak major axis {p['major_axis'][k]:.4g} m at "
+                     f"{u.show(res.speeds[k]):.6g} {u.name}")
+        for amp in p["amplification"]:
+            af = amp["amplification_factor"]
+            near = ", ".join(f"{u.show(w):.6g}" for w in amp["critical_speeds"])
+            lines.append(f"    peak {u.show(amp['peak_speed']):.6g} {u.name} (critical speeds {near}): AF "
+                         f"{'n/a' if af is None else f'{af:.3g}'}, required separation margin "
+                         f"{'n/a' if af is None else format(amp['separation_margin_required_percent'], '.3g') + ' %'}")
+    if "plot" in doc:
+        lines.append(f"plot: {doc['plot']}")
+    return "\n".join(lines)
+
+
+def cmd_unbalance(a):
+    from .physics import campbell, unbalance_response
+    u = Unit(a.speed_unit)
+    a.speed = np.asarray(a.speed) * u.f
+    rf = rotor_file(a)
+    rotor = rf.rotor if rf is not None else rotor_from(a)
+    unb, probes = _unbalance_load(a, rf)
     for n in [a.node, *probes]:
         rotor.node_index(n)                             # ValueError naming a node not on the rotor
     res = unbalance_response(rotor, unb, a.speed)
@@ -237,39 +277,10 @@ def cmd_unbalance(a):
                               "amplification": _peaks(rotor, unb, n, crit)})
     if a.out:
         os.makedirs(a.out, exist_ok=True)
-        with open(os.path.join(a.out, "unbalance.csv"), "w", newline="") as f:
-            w = csv.writer(f)
-            head = [f"speed ({u.name})"]
-            for p in doc["probes"]:
-                n = p["node"]
-                head += [f"node {n} x amplitude (m)", f"node {n} x phase (rad)", f"node {n} y amplitude (m)",
-                         f"node {n} y phase (rad)", f"node {n} major axis (m)"]
-            w.writerow(head)
-            for i, sp in enumerate(doc["speeds"]):
-                row = [u.show(sp)]
-                for p in doc["probes"]:
-                    row += [p["x"]["amplitude"][i], p["x"]["phase"][i], p["y"]["amplitude"][i], p["y"]["phase"][i],
-                            p["major_axis"][i]]
-                w.writerow(row)
         doc["csv"] = os.path.join(a.out, "unbalance.csv")
+        _unbalance_csv(doc, doc["csv"], u)
         doc["plot"] = plot_bode(doc, os.path.join(a.out, "unbalance.png"), u)
-    if a.json:
-        return doc
-    lines = [f"unbalance {a.magnitude:g} kg m at node {a.node}, phase {a.phase:g} rad; "
-             f"{res.speeds.size} speeds {u.show(res.speeds[0]):g} .. {u.show(res.speeds[-1]):g} {u.name}"]
-    for p in doc["probes"]:
-        k = int(np.argmax(p["major_axis"]))
-        lines.append(f"  node {p['node']}: peak major axis {p['major_axis'][k]:.4g} m at "
-                     f"{u.show(res.speeds[k]):.6g} {u.name}")
-        for amp in p["amplification"]:
-            af = amp["amplification_factor"]
-            near = ", ".join(f"{u.show(w):.6g}" for w in amp["critical_speeds"])
-            lines.append(f"    peak {u.show(amp['peak_speed']):.6g} {u.name} (critical speeds {near}): AF "
-                         f"{'n/a' if af is None else f'{af:.3g}'}, required separation margin "
-                         f"{'n/a' if af is None else format(amp['separation_margin_required_percent'], '.3g') + ' %'}")
-    if "plot" in doc:
-        lines.append(f"plot: {doc['plot']}")
-    return "\n".join(lines)
+    return doc if a.json else _unbalance_text(a, res, doc, u)
 
 
 def _peaks(rotor, unbalances, node, criticals) -> list:

@@ -27,17 +27,8 @@ def _elements(doc: dict, kind: str) -> list:
     return [(k.split("_", 1)[1], v) for k, v in doc.items() if k.startswith(kind + "_") and isinstance(v, dict)]
 
 
-def ross_to_rotor_file(doc: dict, where: str = "ROSS file", fractional=None) -> dict:
-    """A ROSS save (the TOML's content) → a rotor file's content."""
-    fractional = dict(fractional or {})
-    known = ("ShaftElement", "DiskElement", "BearingElement", "SealElement", "PointMass")
-    other = sorted({k.split("_", 1)[0] for k, v in doc.items() if isinstance(v, dict) and k != "parameters"}
-                   - set(known))
-    if other:
-        raise ValueError(f"{where}: element types not handled: {other}")
-    shafts = _elements(doc, "ShaftElement")
-    if not shafts:
-        raise ValueError(f"{where}: no shaft elements")
+def _flags(shafts, where) -> dict:
+    """The shaft elements' switches, one value each for the rotor."""
     flags = {}
     for q in ("shear_effects", "rotary_inertia", "gyroscopic"):
         vals = {bool(v.get(q, True)) for _t, v in shafts}
@@ -46,6 +37,11 @@ def ross_to_rotor_file(doc: dict, where: str = "ROSS file", fractional=None) -> 
         flags[q] = vals.pop()
     if {v.get("shear_method_calc", "cowper") for _t, v in shafts} - {"cowper"}:
         raise ValueError(f"{where}: shear_method_calc other than cowper")
+    return flags
+
+
+def _sections(shafts, where):
+    """(materials, sections): the elements on each node as one section (layers if several)."""
     materials, by_node = {}, {}
     for tag, v in shafts:
         if v["idl"] != v["idr"] or v["odl"] != v["odr"]:
@@ -64,38 +60,61 @@ def ross_to_rotor_file(doc: dict, where: str = "ROSS file", fractional=None) -> 
         parts = [{"od": float(v["odl"]), "id": float(v["idl"]), "material": v["material"]["name"]} for v in layers]
         sections.append({"length": float(layers[0]["L"]), **parts[0]} if len(parts) == 1 else
                         {"length": float(layers[0]["L"]), "layers": parts})
-    disks = [{"node": int(v["n"]), "m": float(v["m"]), "id": float(v["Id"]), "ip": float(v["Ip"])}
-             for _t, v in _elements(doc, "DiskElement")]
-    masses = []
+    return materials, sections
+
+
+def _masses(doc, where) -> list:
+    out = []
     for tag, v in _elements(doc, "PointMass"):
         mx, my = float(v.get("mx", v.get("m", 0.0))), float(v.get("my", v.get("m", 0.0)))
         if mx != my:
             raise ValueError(f"{where}: point mass {tag!r} has mx != my (not handled)")
-        masses.append({"node": int(v["n"]), "m": mx})
-    bearings = []
-    for kind in ("BearingElement", "SealElement"):
-        for tag, v in _elements(doc, kind):
-            if any(any(float(x) != 0.0 for x in (v.get(q) or [0])) for q in _MASS):
-                raise ValueError(f"{where}: {tag!r} has added-mass coefficients (not handled)")
-            b = {"name": _name(tag), "node": int(v["n"])}
-            if kind == "SealElement":
-                b["seal"] = True             # not a support of the static deflection (as ROSS's run_static)
-            speeds = [float(w) for w in v.get("frequency") or []]
-            table = {q: [float(x) for x in (v.get(q) if isinstance(v.get(q), list) else [v.get(q, 0.0)])]
-                     for q in _COEFFS}
-            if len(speeds) > 1 and any(len(set(x)) > 1 for x in table.values()):
-                b["speeds"] = speeds
-                b.update(table)
-            else:
-                b.update({q: x[0] for q, x in table.items()})
-            alpha = fractional.pop(tag, None)
-            if alpha is not None:
-                b["alpha_x"] = float(alpha)
-            bearings.append(b)
+        out.append({"node": int(v["n"]), "m": mx})
+    return out
+
+
+def _bearing_entry(kind, tag, v, where, fractional) -> dict:
+    """One ROSS bearing or seal as a rotor file's bearing (constant, or tables over speed)."""
+    if any(any(float(x) != 0.0 for x in (v.get(q) or [0])) for q in _MASS):
+        raise ValueError(f"{where}: {tag!r} has added-mass coefficients (not handled)")
+    b = {"name": _name(tag), "node": int(v["n"])}
+    if kind == "SealElement":
+        b["seal"] = True             # not a support of the static deflection (as ROSS's run_static)
+    speeds = [float(w) for w in v.get("frequency") or []]
+    table = {q: [float(x) for x in (v.get(q) if isinstance(v.get(q), list) else [v.get(q, 0.0)])] for q in _COEFFS}
+    if len(speeds) > 1 and any(len(set(x)) > 1 for x in table.values()):
+        b["speeds"] = speeds
+        b.update(table)
+    else:
+        b.update({q: x[0] for q, x in table.items()})
+    alpha = fractional.pop(tag, None)
+    if alpha is not None:
+        b["alpha_x"] = float(alpha)
+    return b
+
+
+def ross_to_rotor_file(doc: dict, where: str = "ROSS file", fractional=None) -> dict:
+    """A ROSS save (the TOML's content) → a rotor file's content."""
+    fractional = dict(fractional or {})
+    known = ("ShaftElement", "DiskElement", "BearingElement", "SealElement", "PointMass")
+    other = sorted({k.split("_", 1)[0] for k, v in doc.items() if isinstance(v, dict) and k != "parameters"}
+                   - set(known))
+    if other:
+        raise ValueError(f"{where}: element types not handled: {other}")
+    shafts = _elements(doc, "ShaftElement")
+    if not shafts:
+        raise ValueError(f"{where}: no shaft elements")
+    flags = _flags(shafts, where)
+    materials, sections = _sections(shafts, where)
+    disks = [{"node": int(v["n"]), "m": float(v["m"]), "id": float(v["Id"]), "ip": float(v["Ip"])}
+             for _t, v in _elements(doc, "DiskElement")]
+    bearings = [_bearing_entry(kind, tag, v, where, fractional)
+                for kind in ("BearingElement", "SealElement") for tag, v in _elements(doc, kind)]
     if fractional:
         raise ValueError(f"{where}: no bearing named {sorted(fractional)} to make fractional")
     out = {"materials": materials, "shear": flags["shear_effects"], "rotary_inertia": flags["rotary_inertia"],
            "gyroscopic": flags["gyroscopic"], "sections": sections, "disks": disks, "bearings": bearings}
+    masses = _masses(doc, where)
     if masses:
         out["masses"] = masses
     return out

@@ -184,38 +184,37 @@ def _list(doc, key, where):
     return v
 
 
-def read_rotor(doc: dict, where: str = "rotor file") -> RotorFile:
-    """A rotor file's content (the parsed YAML) → :class:`RotorFile`."""
-    _only(doc, _TOP, where)
-    mats = _materials(doc, where)
-    sections = []
-    for i, s in enumerate(_list(doc, "sections", where)):
-        w = f"{where}: sections[{i}]"
-        _only(s, {"length", "od", "id", "material", "elements", "layers"}, w)
-        n = s.get("elements", 1)
-        layers = s.get("layers")
-        if layers is not None and ({"od", "id", "material"} & set(s) or not isinstance(layers, list) or not layers):
-            raise ValueError(f"{w}: layers is a list of {{od, id, material}}, and then od, id, material go in it")
-        try:
-            parts = []
-            for j, layer in enumerate(layers or [s]):
-                lw = f"{w}.layers[{j}]" if layers else w
-                if layers:
-                    _only(layer, {"od", "id", "material"}, lw)
-                parts.append(Section(_num(s, "length", w), _num(layer, "od", lw), _num(layer, "id", lw, 0.0),
-                                     _material(mats, layer, lw), n))
-        except ValueError as e:
-            raise ValueError(str(e) if str(e).startswith(w) else f"{w}: {e}") from None
-        sections.append(tuple(parts) if layers else parts[0])
-    if not sections:
-        raise ValueError(f"{where}: sections: at least one is needed")
+def _section(s, i, mats, where):
+    """One entry of ``sections``: a Section, or a tuple of coaxial layers."""
+    w = f"{where}: sections[{i}]"
+    _only(s, {"length", "od", "id", "material", "elements", "layers"}, w)
+    layers = s.get("layers")
+    if layers is not None and ({"od", "id", "material"} & set(s) or not isinstance(layers, list) or not layers):
+        raise ValueError(f"{w}: layers is a list of {{od, id, material}}, and then od, id, material go in it")
+    try:
+        parts = []
+        for j, layer in enumerate(layers or [s]):
+            lw = f"{w}.layers[{j}]" if layers else w
+            if layers:
+                _only(layer, {"od", "id", "material"}, lw)
+            parts.append(Section(_num(s, "length", w), _num(layer, "od", lw), _num(layer, "id", lw, 0.0),
+                                 _material(mats, layer, lw), s.get("elements", 1)))
+    except ValueError as e:
+        raise ValueError(str(e) if str(e).startswith(w) else f"{w}: {e}") from None
+    return tuple(parts) if layers else parts[0]
+
+
+def _flags(doc, where) -> dict:
     flags = {}
     for k in ("shear", "rotary_inertia", "gyroscopic"):
         flags[k] = doc.get(k, True)
         if not isinstance(flags[k], bool):
             raise ValueError(f"{where}: {k} must be true or false, got {flags[k]!r}")
-    shaft = SectionedShaft(sections, shear=flags["shear"])
-    x, notes = shaft.nodes_x, []
+    return flags
+
+
+def _masses_on_nodes(doc, x, mats, where, notes) -> list:
+    """The disks and point masses, by node, those at one node one rigid body."""
     disks = [(_node(d, x, f"{where}: disks[{i}]", notes), _disk(d, mats, f"{where}: disks[{i}]"))
              for i, d in enumerate(_list(doc, "disks", where))]
     for i, m in enumerate(_list(doc, "masses", where)):
@@ -223,13 +222,19 @@ def read_rotor(doc: dict, where: str = "rotor file") -> RotorFile:
         _only(m, {"position", "node", "m"}, w)
         disks.append((_node(m, x, w, notes), Disk(_num(m, "m", w), 0.0, 0.0)))
     merged = {}
-    for n, d in disks:                       # two items at one node: one rigid body
+    for n, d in disks:
         o = merged.get(n, Disk(0.0, 0.0, 0.0))
         merged[n] = Disk(o.m + d.m, o.id + d.id, o.ip + d.ip)
+    return sorted(merged.items())
+
+
+def _bearings(doc, x, where, notes):
+    """((node, bearing), ...), ((node, name), ...), the seals' nodes."""
+    entries = _list(doc, "bearings", where)
     bearings = [(_node(b, x, f"{where}: bearings[{i}]", notes), _bearing(b, f"{where}: bearings[{i}]"))
-                for i, b in enumerate(_list(doc, "bearings", where))]
+                for i, b in enumerate(entries)]
     names, seals = [], []
-    for i, ((n, _b), b) in enumerate(zip(bearings, _list(doc, "bearings", where))):
+    for i, ((n, _b), b) in enumerate(zip(bearings, entries)):
         if not isinstance(b.get("seal", False), bool):
             raise ValueError(f"{where}: bearings[{i}]: seal must be true or false")
         if b.get("seal", False):
@@ -242,25 +247,47 @@ def read_rotor(doc: dict, where: str = "rotor file") -> RotorFile:
         raise ValueError(f"{where}: bearings: two with one name")
     if len({n for n, _ in bearings}) != len(bearings):
         raise ValueError(f"{where}: bearings: two at one node")
-    try:
-        rotor = Rotor(shaft, bearings, sorted(merged.items()), rotary_inertia=flags["rotary_inertia"],
-                      gyroscopic=flags["gyroscopic"])
-    except ValueError as e:
-        raise ValueError(f"{where}: {e}") from None
-    unbalances = []
+    return bearings, names, seals
+
+
+def _unbalances(doc, x, where, notes) -> list:
+    out = []
     for i, u in enumerate(_list(doc, "unbalances", where)):
         w = f"{where}: unbalances[{i}]"
         _only(u, {"position", "node", "magnitude", "phase"}, w)
         me = _num(u, "magnitude", w)
         if me < 0:
             raise ValueError(f"{w}: magnitude (m e, kg m) must be non-negative, got {me!r}")
-        unbalances.append((_node(u, x, w, notes), me, _num(u, "phase", w, 0.0)))
-    probes = []
+        out.append((_node(u, x, w, notes), me, _num(u, "phase", w, 0.0)))
+    return out
+
+
+def _probes(doc, x, where, notes) -> list:
+    out = []
     for i, p in enumerate(_list(doc, "probes", where)):
         w = f"{where}: probes[{i}]"
         _only(p, {"name", "position", "node", "angle"}, w)
-        probes.append((str(p.get("name", f"probe{i}")), _node(p, x, w, notes), _num(p, "angle", w, 0.0)))
-    return RotorFile(rotor, names, seals, unbalances, probes, notes)
+        out.append((str(p.get("name", f"probe{i}")), _node(p, x, w, notes), _num(p, "angle", w, 0.0)))
+    return out
+
+
+def read_rotor(doc: dict, where: str = "rotor file") -> RotorFile:
+    """A rotor file's content (the parsed YAML) → :class:`RotorFile`."""
+    _only(doc, _TOP, where)
+    mats = _materials(doc, where)
+    sections = [_section(s, i, mats, where) for i, s in enumerate(_list(doc, "sections", where))]
+    if not sections:
+        raise ValueError(f"{where}: sections: at least one is needed")
+    flags = _flags(doc, where)
+    shaft = SectionedShaft(sections, shear=flags["shear"])
+    x, notes = shaft.nodes_x, []
+    disks = _masses_on_nodes(doc, x, mats, where, notes)
+    bearings, names, seals = _bearings(doc, x, where, notes)
+    try:
+        rotor = Rotor(shaft, bearings, disks, rotary_inertia=flags["rotary_inertia"], gyroscopic=flags["gyroscopic"])
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+    return RotorFile(rotor, names, seals, _unbalances(doc, x, where, notes), _probes(doc, x, where, notes), notes)
 
 
 def load_rotor(path: str) -> RotorFile:
