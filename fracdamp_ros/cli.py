@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from .cliargs import Parser, finite, geometry_args, geometry_from
+from .cliargs import Parser, finite, geometry_args, geometry_from, sweep_run_args
 from .core.choices import EXCITATIONS, FORMS, GL_FORMS, HISTORIES, SCHEMES
 
 
@@ -251,15 +251,7 @@ def _sweep_args(p):
     p.add_argument("--steps", type=int, default=1000)
     p.add_argument("--elements", type=int, default=60)
     _substeps_arg(p)
-    p.add_argument("--out", required=True, help="results directory (a sweep resumes there)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="local cluster workers (default: one per core; 0: in this process)")
-    p.add_argument("--scheduler", default=None, help="an existing Dask scheduler, tcp://HOST:PORT")
-    p.add_argument("--batch", type=int, default=8, help="points per task")
-    p.add_argument("--where", default=None, help='the region to find, e.g. "eta_1 > 0.1 and settling_time < 0.3"')
-    p.add_argument("--plot", nargs="*", default=None, metavar="COLUMN", help="heat maps of these columns")
-    p.add_argument("--quiet", action="store_true")
-    p.add_argument("--json", action="store_true")
+    sweep_run_args(p, batch=8, where_example="eta_1 > 0.1 and settling_time < 0.3")
 
 
 def build_parser() -> argparse.ArgumentParser:

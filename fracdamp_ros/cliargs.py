@@ -72,3 +72,17 @@ def geometry_from(a):
     """The ShaftGeometry of :func:`geometry_args`' flags."""
     from .core.shaft import ShaftGeometry
     return ShaftGeometry(a.length, a.diameter, a.youngs_modulus, a.density, a.elements)
+
+
+def sweep_run_args(p, batch: int, where_example: str) -> None:
+    """How a sweep runs and reports (``fracdamp sweep``, ``fracdamp rotor
+    sweep``: ``fracdamp_ros.sweep.run_and_report`` reads these)."""
+    p.add_argument("--out", required=True, help="results directory (a sweep resumes there)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local cluster workers (default: one per core; 0: in this process)")
+    p.add_argument("--scheduler", default=None, help="an existing Dask scheduler, tcp://HOST:PORT")
+    p.add_argument("--batch", type=int, default=batch, help="points per task")
+    p.add_argument("--where", default=None, help=f'the region to find, e.g. "{where_example}"')
+    p.add_argument("--plot", nargs="*", default=None, metavar="COLUMN", help="heat maps of these columns")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--json", action="store_true")

@@ -7,10 +7,10 @@ import json
 import os
 import subprocess
 import sys
-import warnings
 
 import numpy as np
 import pytest
+from rossutil import assert_modes_equal_ross
 
 from fracdamp_ros.models.rotor.rotorfile import load_rotor, read_rotor
 
@@ -75,15 +75,7 @@ def test_the_file_rotor_equals_ross(tmp_path):
     bearings = [rs.BearingElement(n=1, kxx=2e7, cxx=3000.0), rs.BearingElement(n=9, kxx=2e7, kyy=3e7, cxx=3000.0,
                                                                                cyy=4000.0)]
     ross_rotor = rs.Rotor(els, disks, bearings)
-    for speed in (0.0, 1000.0):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            modal = ross_rotor.run_modal(speed, num_modes=60, sparse=False)
-        whirl = np.asarray(modal.whirl_direction())
-        lateral = [i for i, w in enumerate(whirl) if w != "None"][:6]
-        ms = r.modes(speed, 6)
-        np.testing.assert_allclose(ms.omega, modal.wd[lateral], rtol=1e-6)
-        np.testing.assert_allclose(ms.log_dec, modal.log_dec[lateral], rtol=0, atol=1e-4)
+    assert len(list(assert_modes_equal_ross(r, ross_rotor, (0.0, 1000.0), 6))) == 2
 
 
 @pytest.mark.parametrize("change, message", [

@@ -13,6 +13,7 @@ import warnings
 
 import numpy as np
 import pytest
+from rossutil import assert_modes_equal_ross
 
 from fracdamp_ros.models.rotor.ross_file import ross_to_rotor_file
 from fracdamp_ros.models.rotor.rotorfile import load_rotor
@@ -26,25 +27,20 @@ def rs():
     return pytest.importorskip("ross")
 
 
+def _fracdamp(*args):
+    return subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=300, cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT})
+
+
 def _import(src, out, *extra):
-    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "import", str(src), "--out", str(out),
-                        "--json", *extra], capture_output=True, text=True, timeout=300, cwd=ROOT,
-                       env={**os.environ, "PYTHONPATH": ROOT})
+    r = _fracdamp("rotor", "import", src, "--out", out, "--json", *extra)
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout)
 
 
 def _same_modes(ours, ross_rotor, speeds, n=8):
-    for speed in speeds:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            modal = ross_rotor.run_modal(speed, num_modes=2 * n + 60, sparse=False)
-        whirl = np.asarray(modal.whirl_direction())
-        lateral = [i for i, w in enumerate(whirl) if w != "None"][:n]
-        ms = ours.modes(speed, n)
+    for speed, ms, modal, lateral in assert_modes_equal_ross(ours, ross_rotor, speeds, n):
         assert ms.complete, speed
-        np.testing.assert_allclose(ms.omega, modal.wd[lateral], rtol=1e-6, err_msg=f"{speed} rad/s")
-        np.testing.assert_allclose(ms.log_dec, modal.log_dec[lateral], rtol=0, atol=1e-4, err_msg=f"{speed} rad/s")
         theirs = [_whirl(modal.shapes[i]) for i in lateral]
         # at rest a plane mode is "planar" here (ROSS labels it by a tie-break)
         assert all(o == t or (speed == 0 and o == "planar") for o, t in zip(ms.whirl, theirs)), (speed, ms.whirl)
@@ -119,8 +115,7 @@ def test_import_export_gives_ross_its_own_matrices(rs, tmp_path):
     ours = tmp_path / "compressor.yaml"
     _import(src, ours)
     back = tmp_path / "back.toml"
-    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "export", str(ours), "--out", str(back)],
-                       capture_output=True, text=True, timeout=300, cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT})
+    r = _fracdamp("rotor", "export", ours, "--out", back)
     assert r.returncode == 0, r.stderr
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -140,8 +135,7 @@ def test_a_fractional_bearing_is_not_exported(tmp_path):
     """ROSS has no fractional damper: export refuses it by the bearing's name."""
     shipped = os.path.join(ROOT, "examples", "rotors", "stepped.yaml")
     out = tmp_path / "x.toml"
-    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "export", shipped, "--out", str(out)],
-                       capture_output=True, text=True, timeout=300, cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT})
+    r = _fracdamp("rotor", "export", shipped, "--out", str(out))
     assert r.returncode == 2 and "drive_end" in r.stderr and "fractional" in r.stderr and not out.exists()
 
 
@@ -158,8 +152,7 @@ def test_static_deflection_equals_ross(rs, tmp_path, which):
         ref = ross_rotor.run_static()
     out = tmp_path / "r.yaml"
     _import(src, out)
-    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "static", str(out), "--json"],
-                       capture_output=True, text=True, timeout=300, cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT})
+    r = _fracdamp("rotor", "static", str(out), "--json")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     y_ref = np.asarray(ref.deformation).ravel()
@@ -185,9 +178,8 @@ def test_undamped_critical_speed_map_equals_ross(rs, tmp_path, which):
         ref = ross_rotor.run_ucs(stiffness_range=(6, 10), num=3, num_modes=16)
     out = tmp_path / "r.yaml"
     _import(src, out)
-    r = subprocess.run([sys.executable, "-m", "fracdamp_ros.cli", "rotor", "ucs", str(out), "--k", "1e6:1e10:3:log",
-                        "--modes", "4", "--json"], capture_output=True, text=True, timeout=300, cwd=ROOT,
-                       env={**os.environ, "PYTHONPATH": ROOT})
+    r = _fracdamp("rotor", "ucs", str(out), "--k", "1e6:1e10:3:log",
+                        "--modes", "4", "--json")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     np.testing.assert_allclose(doc["stiffness_N_per_m"], ref.stiffness_log, rtol=1e-12)

@@ -4,10 +4,10 @@ Rayleigh beam at the orders of the elements, equal to the uniform rotor
 where it is one, and equal to ROSS 2.3.0 entry by entry (M, K, G, K_sdt)
 and in its modes on a stepped hollow rotor with shear."""
 import math
-import warnings
 
 import numpy as np
 import pytest
+from rossutil import assert_modes_equal_ross
 
 from fracdamp_ros.core.shaft import ShaftGeometry
 from fracdamp_ros.models.rotor.physics import Disk, Rotor, RotorBearing
@@ -113,12 +113,4 @@ def test_stepped_hollow_rotor_equals_ross(rs, shear):
                        ("Ksdt", ours.Ksdt, sub(ross_rotor.Ksdt())), ("K", K_b, sub(ross_rotor.K(0.0))),
                        ("C", C_b, sub(ross_rotor.C(0.0)))):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max(), err_msg=name)
-    for speed in (0.0, 1500.0):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            modal = ross_rotor.run_modal(speed, num_modes=60, sparse=False)
-        whirl = np.asarray(modal.whirl_direction())
-        lateral = [i for i, w in enumerate(whirl) if w != "None"][:8]
-        ms = ours.modes(speed, 8)
-        np.testing.assert_allclose(ms.omega, modal.wd[lateral], rtol=1e-6)
-        np.testing.assert_allclose(ms.log_dec, modal.log_dec[lateral], rtol=0, atol=1e-4)
+    assert len(list(assert_modes_equal_ross(ours, ross_rotor, (0.0, 1500.0), 8))) == 2

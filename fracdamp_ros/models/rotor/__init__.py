@@ -47,24 +47,27 @@ def check(values: dict) -> None:
         raise ValueError("a rotor takes its inputs on joint_commands: sync.inputs must be [joint_commands]")
 
 
+class _Lazy:
+    """What ``load()`` returns, made when first used (matplotlib and all stay
+    unimported until then)."""
+
+    def __init__(self, load):
+        self._load, self._obj = load, None
+
+    def __getattr__(self, name):
+        if self._obj is None:
+            self._obj = self._load()
+        return getattr(self._obj, name)
+
+
 def _analysis() -> RunAnalysis:
     from .run import analyze_rotor_run, plot_rotor_run, summary_text
     return RunAnalysis(analyze_rotor_run, plot_rotor_run, summary_text)
 
 
-class _LazySweep:
-    """The rotor's design maps (models.rotor.sweep), imported when first used."""
-
-    def __getattr__(self, name):
-        from . import sweep
-        return getattr(sweep, name)
-
-
-class _LazyAnalysis:
-    """The rotor's run analysis, imported (matplotlib and all) when first used."""
-
-    def __getattr__(self, name):
-        return getattr(_analysis(), name)
+def _sweep():
+    from . import sweep
+    return sweep
 
 
 def _commands(sub) -> None:
@@ -85,5 +88,5 @@ def _simulate(a):
 SPEC = ModelSpec(name="rotor", summary="the spinning rotor: gyroscopics, disks, unbalance, probes",
                  parameters=parameters, config=config, build=build,
                  lists=("bearings", "disks", "unbalances", "probes"), defaults=ROTOR_DEFAULTS, check=check,
-                 notes=notes, analyze=_LazyAnalysis(),
-                 commands=_commands, simulate_args=_simulate_args, simulate=_simulate, sweep=_LazySweep())
+                 notes=notes, analyze=_Lazy(_analysis),
+                 commands=_commands, simulate_args=_simulate_args, simulate=_simulate, sweep=_Lazy(_sweep))

@@ -471,13 +471,9 @@ def cmd_rotor_import(a):
 
 
 def cmd_rotor_export(a):
-    from .ross_file import rotor_to_ross
+    from .ross_file import rotor_to_ross, write_atomic
     from .rotorfile import load_rotor
-    text = rotor_to_ross(load_rotor(a.source), os.path.basename(a.source))
-    tmp = a.out + ".tmp"
-    with open(tmp, "w") as f:
-        f.write(text)
-    os.replace(tmp, a.out)
+    write_atomic(a.out, rotor_to_ross(load_rotor(a.source), os.path.basename(a.source)))
     return {"out": a.out} if a.json else f"wrote {a.out}"
 
 
@@ -665,26 +661,36 @@ def _vary_spec(text):
 def cmd_rotor_sweep(a):
     from ... import sweep
     from .sweep import make_spec
-    if a.spec:
-        raise ValueError("--spec: not for a rotor sweep (the rotor file and --vary describe it)")
     spec = make_spec(a.source, dict(a.vary), speeds=a.speed, modes=a.modes, criticals=a.criticals,
                      samples=a.samples, seed=a.seed)
     return sweep.run_and_report(spec, a)
 
 
+def _verb(verbs, name, help, func, source="IN.yaml", out=None, out_help=None):
+    """A `fracdamp rotor` verb on a file: its source, --out (required when
+    ``out`` names the file it writes; optional when it is a folder, with
+    ``out_help``) and --json."""
+    q = verbs.add_parser(name, help=help)
+    q.add_argument("source", metavar=source)
+    if out is not None:
+        q.add_argument("--out", required=True, metavar=out)
+    elif out_help is not None:
+        q.add_argument("--out", default=None, help=out_help)
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=func)
+    return q
+
+
 def register(sub):
-    from ...cliargs import finite
+    from ...cliargs import finite, sweep_run_args
     p = sub.add_parser("rotor", help="rotor files: import a ROSS rotor, export one for ROSS, static deflection, "
                                      "mode shapes, a drawing")
     verbs = p.add_subparsers(dest="verb", required=True)
-    q = verbs.add_parser("modes", help="the modes at one speed with their shapes (CSV, plot)")
-    q.add_argument("source", metavar="IN.yaml")
+    q = _verb(verbs, "modes", "the modes at one speed with their shapes (CSV, plot)", cmd_rotor_modes,
+              out_help="folder for mode_shapes.csv and mode_shapes.png")
     q.add_argument("--speed", type=finite("speed"), required=True)
     q.add_argument("--modes", type=int, default=6)
     q.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default="rad/s")
-    q.add_argument("--out", default=None, help="folder for mode_shapes.csv and mode_shapes.png")
-    q.add_argument("--json", action="store_true")
-    q.set_defaults(func=cmd_rotor_modes)
     q = verbs.add_parser("sweep", help="design maps of a rotor file on Dask: critical speeds, log decrements, "
                                        "AF and separation margins, instability onset, peak response")
     q.add_argument("source", metavar="IN.yaml")
@@ -695,45 +701,21 @@ def register(sub):
     q.add_argument("--criticals", type=int, default=4, help="critical speeds kept per point")
     q.add_argument("--samples", type=int, default=0, help="Monte Carlo: this many samples instead of the grid")
     q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--spec", default=None, help=argparse.SUPPRESS)
-    q.add_argument("--out", required=True, help="results directory (a sweep resumes there)")
-    q.add_argument("--workers", type=int, default=None, help="local cluster workers (default: one per core; 0: here)")
-    q.add_argument("--scheduler", default=None, help="an existing Dask scheduler, tcp://HOST:PORT")
-    q.add_argument("--batch", type=int, default=2, help="points per task")
-    q.add_argument("--where", default=None, help='e.g. "af_1 < 2.5 and critical_1 > 500"')
-    q.add_argument("--plot", nargs="*", default=None, metavar="COLUMN", help="heat maps of these columns")
-    q.add_argument("--quiet", action="store_true")
-    q.add_argument("--json", action="store_true")
+    sweep_run_args(q, batch=2, where_example="af_1 < 2.5 and critical_1 > 500")
     q.set_defaults(func=cmd_rotor_sweep)
-    q = verbs.add_parser("ucs", help="the undamped critical speed map (frequencies against support stiffness)")
-    q.add_argument("source", metavar="IN.yaml")
+    q = _verb(verbs, "ucs", "the undamped critical speed map (frequencies against support stiffness)", cmd_rotor_ucs,
+              out_help="folder for ucs.csv and ucs.png")
     q.add_argument("--k", default="1e6:1e10:30:log", metavar="A:B:N[:log]", help="support stiffness (N/m)")
     q.add_argument("--modes", type=int, default=4)
     q.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default="rad/s")
-    q.add_argument("--out", default=None, help="folder for ucs.csv and ucs.png")
-    q.add_argument("--json", action="store_true")
-    q.set_defaults(func=cmd_rotor_ucs)
-    q = verbs.add_parser("draw", help="the rotor drawn to scale (PNG)")
-    q.add_argument("source", metavar="IN.yaml")
-    q.add_argument("--out", required=True, metavar="OUT.png")
-    q.add_argument("--json", action="store_true")
-    q.set_defaults(func=cmd_rotor_draw)
-    q = verbs.add_parser("static", help="static deflection and bearing loads under gravity (rigid supports)")
-    q.add_argument("source", metavar="IN.yaml")
-    q.add_argument("--json", action="store_true")
-    q.set_defaults(func=cmd_rotor_static)
-    q = verbs.add_parser("export", help="a rotor file as a TOML file that ROSS 2.3.0's Rotor.load reads")
-    q.add_argument("source", metavar="IN.yaml")
-    q.add_argument("--out", required=True, metavar="OUT.toml")
-    q.add_argument("--json", action="store_true")
-    q.set_defaults(func=cmd_rotor_export)
-    q = verbs.add_parser("import", help="a ROSS 2.3.0 Rotor.save TOML as a rotor file")
-    q.add_argument("source", metavar="IN.toml")
-    q.add_argument("--out", required=True, metavar="OUT.yaml")
+    _verb(verbs, "draw", "the rotor drawn to scale (PNG)", cmd_rotor_draw, out="OUT.png")
+    _verb(verbs, "static", "static deflection and bearing loads under gravity (rigid supports)", cmd_rotor_static)
+    _verb(verbs, "export", "a rotor file as a TOML file that ROSS 2.3.0's Rotor.load reads", cmd_rotor_export,
+          out="OUT.toml")
+    q = _verb(verbs, "import", "a ROSS 2.3.0 Rotor.save TOML as a rotor file", cmd_rotor_import, source="IN.toml",
+              out="OUT.yaml")
     q.add_argument("--fractional", action="append", type=_fractional_spec, default=[], metavar="TAG:ALPHA",
                    help="make the direct dampers of the ROSS bearing TAG fractional of order ALPHA; repeatable")
-    q.add_argument("--json", action="store_true")
-    q.set_defaults(func=cmd_rotor_import)
     p = sub.add_parser("campbell", help="Campbell diagram, critical speeds and stability of the spinning rotor")
     rotor_args(p)
     p.add_argument("--speed", type=speed_spec, default=speed_spec("0:1000:21"), metavar="A:B:N")

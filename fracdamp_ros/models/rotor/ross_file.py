@@ -144,14 +144,23 @@ HEADER = """\
 """
 
 
+def write_atomic(path: str, text: str) -> None:
+    """``text`` into ``path`` whole or not at all (a full disk leaves no half file)."""
+    import os
+    tmp = path + ".tmp"
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
 def write_rotor_file(doc: dict, out: str, source: str) -> None:
     import yaml
-    text = HEADER.format(source=source) + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110)
-    tmp = out + ".tmp"
-    with open(tmp, "w") as f:
-        f.write(text)
-    import os
-    os.replace(tmp, out)
+    write_atomic(out, HEADER.format(source=source) + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None,
+                                                                    width=110))
 
 
 def _toml_value(v) -> str:
