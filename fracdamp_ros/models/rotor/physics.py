@@ -244,10 +244,11 @@ class Rotor:
         (a speed-dependent one evaluated there; the last speed's kept)."""
         if not self.speed_dependent:
             return self.bearings
-        if self._at[0] != speed:
-            self._at = (speed, [(n, b.at(speed) if isinstance(b, TabulatedBearing) else b)
-                                for n, b in self.bearings])
-        return self._at[1]
+        at = self._at              # one read: the modes thread and the stepping may ask at two speeds at once
+        if at[0] != speed:
+            at = (speed, [(n, b.at(speed) if isinstance(b, TabulatedBearing) else b) for n, b in self.bearings])
+            self._at = at
+        return at[1]
 
     def _elements(self):
         """Each element's planar (K, M, Nr): of the sections (``sections``),
