@@ -279,6 +279,8 @@ class Plant:
     def close(self):
         """Stop the thread and finish the MCAP (idempotent)."""
         self.stop()
+        if hasattr(self.plant, "pace"):          # contract rule 9: its work ahead ends with the run
+            self.plant.pace(False)
         self.sim.flush_applied()
         self.computed.close()
         if self.out.recorder is not None:

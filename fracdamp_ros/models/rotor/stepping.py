@@ -509,7 +509,12 @@ class MapWorker:
             return None
 
     def close(self) -> None:
+        """End the worker now: the maps it was building are not waited for
+        (the interpreter's exit would otherwise join it, queued builds and all)."""
         if self._pool is not None:
+            procs = list(getattr(self._pool, "_processes", {}).values())    # concurrent.futures' own
             self._pool.shutdown(wait=False, cancel_futures=True)
+            for proc in procs:
+                proc.terminate()
             self._pool = None
         self._jobs.clear()
